@@ -1,0 +1,275 @@
+"""Compiled (numba) kernels of the double integrator: one set of equations for every use.
+
+Everything that advances the state lives here, once: the streaming object, the batch
+function, the sweep and the ROS pipeline all call :func:`advance`, so they produce the
+same floating-point numbers for the same input.  No ``fastmath``: results are IEEE
+reproducible between the scalar (streaming) and the batched/parallel paths.
+
+Parameter rows are ``P = [eps, k1, k2, k3, a3, a2, a1]`` (see ``IntegratorParams.as_row``).
+
+Input hold between two samples ``(t0, a0)`` and ``(t1, a1)`` (dt = t1 - t0):
+
+* ``implicit`` (code 0): backward Euler on substeps of at most ``max_step``; the input at
+  the end of each substep is linearly interpolated between a0 and a1 (so with one substep
+  it uses a1).
+* ``euler`` (code 1): forward Euler on substeps; the input is held at a0 (zero-order
+  hold), which is the paper's recursion x[k+1] = x[k] + h f(x[k], a[k]).
+* ``exact`` (code 2, linear only): the exact solution for the input held at a0 over the
+  whole interval (zero-order hold); no substeps are needed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+_JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
+
+
+@nb.njit(inline='always', **_JIT)
+def spow(z: float, a: float) -> float:
+    """Signed power |z|^a sgn(z) (0 at z = 0)."""
+    if z > 0.0:
+        return z ** a
+    if z < 0.0:
+        return -((-z) ** a)
+    return 0.0
+
+
+@nb.njit(inline='always', **_JIT)
+def dx3(x1: float, x2: float, x3: float, a: float, P: np.ndarray) -> float:  # noqa: N803
+    """Right-hand side of eq. 1 for x3 (eq. 5 when a3 = 1)."""
+    eps = P[0]
+    e4 = eps * eps * eps * eps
+    if P[4] == 1.0:
+        return -(P[1] * eps * x1 + P[2] * eps * eps * x2 + P[3] * (x3 - a)) / e4
+    return -(P[1] * spow(eps * x1, P[6]) + P[2] * spow(eps * eps * x2, P[5])
+             + P[3] * spow(x3 - a, P[4])) / e4
+
+
+@nb.njit(inline='always', **_JIT)
+def euler_substep(x: np.ndarray, a: float, h: float, P: np.ndarray) -> None:  # noqa: N803
+    """One forward-Euler step of length h with input a, in place on x = [x1, x2, x3]."""
+    d3 = dx3(x[0], x[1], x[2], a, P)
+    x[0] = x[0] + h * x[1]
+    x[1] = x[1] + h * x[2]
+    x[2] = x[2] + h * d3
+
+
+@nb.njit(**_JIT)
+def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
+                 P: np.ndarray) -> float:  # noqa: N803
+    """Solve the backward-Euler equation for the new x3 (nonlinear case).
+
+    With y the new x3, the new x2 = x2 + h y and the new x1 = x1 + h x2 + h^2 y, so y is the
+    root of  G(y) = eps^4/h (y - x3) + k1 phi1(eps x1') + k2 phi2(eps^2 x2') + k3 phi3(y - a),
+    a sum of strictly increasing functions of y: the root is unique.  It is found in the
+    variable u = phi3(y - a) (y = a + |u|^(1/a3) sgn u), in which dG/du >= k3 > 0 is bounded
+    away from zero even where phi3 has its infinite slope, by Newton steps safeguarded by
+    a bracket (bisection when a step leaves it).
+    """
+    eps = P[0]
+    k1 = P[1]
+    k2 = P[2]
+    k3 = P[3]
+    a3 = P[4]
+    a2 = P[5]
+    a1 = P[6]
+    c = eps * eps * eps * eps / h
+    inv3 = 1.0 / a3
+    b1 = eps * h * h          # d(eps x1')/dy
+    b2 = eps * eps * h        # d(eps^2 x2')/dy
+    z1c = eps * (x1 + h * x2)  # eps x1' = z1c + b1 y
+    z2c = eps * eps * x2       # eps^2 x2' = z2c + b2 y
+    # Bracket in y: below every term's zero all terms are negative, above all positive.
+    ylo = min(x3, a, -z1c / b1, -z2c / b2)
+    yhi = max(x3, a, -z1c / b1, -z2c / b2)
+    ulo = spow(ylo - a, a3)
+    uhi = spow(yhi - a, a3)
+    if ulo == uhi:
+        return ylo
+    u = spow(x3 - a, a3)
+    for _ in range(100):
+        # psi(u) = |u|^(1/a3) sgn u and its derivative psi/(a3 u)
+        if u != 0.0:
+            pu = spow(u, inv3)
+            dpu = inv3 * pu / u
+        else:
+            pu = 0.0
+            dpu = 0.0
+        y = a + pu
+        z1 = z1c + b1 * y
+        z2 = z2c + b2 * y
+        f1 = spow(z1, a1)
+        f2 = spow(z2, a2)
+        g = c * (y - x3) + k1 * f1 + k2 * f2 + k3 * u
+        if g == 0.0:
+            return y
+        if g > 0.0:
+            uhi = u
+        else:
+            ulo = u
+        # phi'(z) = a phi(z)/z, infinite at z = 0 (then the bracket takes over)
+        s = c
+        if z1 != 0.0:
+            s += k1 * a1 * f1 / z1 * b1
+        else:
+            s = math.inf
+        if z2 != 0.0:
+            s += k2 * a2 * f2 / z2 * b2
+        else:
+            s = math.inf
+        dg = dpu * s + k3
+        if math.isfinite(dg):
+            un = u - g / dg
+        else:
+            un = 0.5 * (ulo + uhi)
+        if not (ulo < un < uhi):
+            un = 0.5 * (ulo + uhi)
+        du = abs(un - u)
+        u = un
+        if du <= 1e-15 * (1.0 + abs(u)) or uhi - ulo <= 4e-16 * (1.0 + abs(u)):
+            break
+    return a + spow(u, inv3)
+
+
+@nb.njit(inline='always', **_JIT)
+def implicit_substep(x: np.ndarray, a: float, h: float, P: np.ndarray) -> None:  # noqa: N803
+    """One backward-Euler step of length h with end-point input a, in place on x."""
+    if P[4] == 1.0:
+        eps = P[0]
+        c = eps * eps * eps * eps / h
+        k1e = P[1] * eps
+        k2e = P[2] * eps * eps
+        y = ((c * x[2] - k1e * (x[0] + h * x[1]) - k2e * x[1] + P[3] * a)
+             / (c + k1e * h * h + k2e * h + P[3]))
+    else:
+        y = _implicit_x3(x[0], x[1], x[2], a, h, P)
+    x[1] = x[1] + h * y
+    x[0] = x[0] + h * x[1]
+    x[2] = y
+
+
+@nb.njit(**_JIT)
+def zoh_matrices(P: np.ndarray, dt: float, phi: np.ndarray, gam: np.ndarray) -> None:  # noqa: N803
+    """Exact ZOH discretisation of eq. 5 over dt: x' = phi x + gam a (in place).
+
+    expm of the augmented 4x4 matrix [[A, B], [0, 0]] dt by scaling and squaring of a
+    degree-18 Taylor polynomial (norm below 1/2 after scaling: truncation < 1e-22).
+    """
+    eps = P[0]
+    e4 = eps * eps * eps * eps
+    m = np.zeros((4, 4))
+    m[0, 1] = dt
+    m[1, 2] = dt
+    m[2, 0] = -P[1] * eps / e4 * dt
+    m[2, 1] = -P[2] * eps * eps / e4 * dt
+    m[2, 2] = -P[3] / e4 * dt
+    m[2, 3] = P[3] / e4 * dt
+    norm = 0.0
+    for i in range(4):
+        r = 0.0
+        for j in range(4):
+            r += abs(m[i, j])
+        norm = max(norm, r)
+    s = 0
+    while norm > 0.5:
+        norm *= 0.5
+        s += 1
+    scale = 0.5 ** s
+    for i in range(4):
+        for j in range(4):
+            m[i, j] *= scale
+    e = np.eye(4)
+    term = np.eye(4)
+    for n in range(1, 19):
+        term = term @ m / n
+        e += term
+    for _ in range(s):
+        e = e @ e
+    for i in range(3):
+        for j in range(3):
+            phi[i, j] = e[i, j]
+        gam[i] = e[i, 3]
+
+
+@nb.njit(**_JIT)
+def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # noqa: N803
+            method: int, max_step: float, phi: np.ndarray, gam: np.ndarray,
+            cache: np.ndarray) -> None:
+    """Advance x = [x1, x2, x3] from a sample (t0, a0) to the next (t0 + dt, a1), in place.
+
+    ``phi``, ``gam`` and ``cache`` (``[dt, valid]``) hold the exact method's matrices for the
+    last dt so that a steady sample rate costs no matrix exponential per step.
+    """
+    if dt <= 0.0:
+        return
+    if method == 2:
+        if cache[1] == 0.0 or cache[0] != dt:
+            zoh_matrices(P, dt, phi, gam)
+            cache[0] = dt
+            cache[1] = 1.0
+        y0 = phi[0, 0] * x[0] + phi[0, 1] * x[1] + phi[0, 2] * x[2] + gam[0] * a0
+        y1 = phi[1, 0] * x[0] + phi[1, 1] * x[1] + phi[1, 2] * x[2] + gam[1] * a0
+        y2 = phi[2, 0] * x[0] + phi[2, 1] * x[1] + phi[2, 2] * x[2] + gam[2] * a0
+        x[0] = y0
+        x[1] = y1
+        x[2] = y2
+        return
+    n = int(math.ceil(dt / max_step * (1.0 - 1e-12)))
+    if n < 1:
+        n = 1
+    h = dt / n
+    if method == 1:
+        for _ in range(n):
+            euler_substep(x, a0, h, P)
+    else:
+        if n == 1:
+            implicit_substep(x, a1, h, P)
+        else:
+            for j in range(1, n + 1):
+                w = j / n
+                implicit_substep(x, a0 + w * (a1 - a0), h, P)
+
+
+@nb.njit(parallel=True, **_JIT)
+def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N803
+              a: np.ndarray, x0: np.ndarray, method: int, max_step: float,
+              out: np.ndarray) -> None:
+    """Integrate L independent lanes over N samples (parallel over lanes).
+
+    P: (M, 7) parameter table; lane_param: (L,) row of P for each lane; dts: (N,) sample
+    intervals (dts[0] unused); a: (L, N) input; x0: (L, 3); out: (L, N, 3) states, with
+    out[:, 0] = x0 (the state at the first sample).
+    """
+    L = a.shape[0]  # noqa: N806
+    N = a.shape[1]  # noqa: N806
+    for lane in nb.prange(L):
+        p = P[lane_param[lane]]
+        x = x0[lane].copy()
+        phi = np.zeros((3, 3))
+        gam = np.zeros(3)
+        cache = np.zeros(2)
+        out[lane, 0, 0] = x[0]
+        out[lane, 0, 1] = x[1]
+        out[lane, 0, 2] = x[2]
+        for k in range(1, N):
+            advance(x, a[lane, k - 1], a[lane, k], dts[k], p, method, max_step,
+                    phi, gam, cache)
+            out[lane, k, 0] = x[0]
+            out[lane, k, 1] = x[1]
+            out[lane, k, 2] = x[2]
+
+
+@nb.njit(**_JIT)
+def step_axes(x: np.ndarray, P: np.ndarray, a0: np.ndarray, a1: np.ndarray,  # noqa: N803
+              dt: float, method: int, max_step: float, phi: np.ndarray,
+              gam: np.ndarray, cache: np.ndarray) -> None:
+    """Advance every axis (row of x, shape (n, 3)) by one sample interval, in place.
+
+    All axes share the parameter row P and so the exact method's matrices.
+    """
+    for i in range(x.shape[0]):
+        advance(x[i], a0[i], a1[i], dt, P, method, max_step, phi, gam, cache)

@@ -1,0 +1,155 @@
+"""Parameters of the double integrators and their conditions (paper eqs. 3, 4 and 7).
+
+The nonlinear double integrator (eq. 1) is
+
+    dx1/dt = x2,   dx2/dt = x3,
+    eps^4 dx3/dt = -k1 |eps x1|^a1 sgn(x1) - k2 |eps^2 x2|^a2 sgn(x2)
+                   - k3 |x3 - a|^a3 sgn(x3 - a)
+
+with a3 in (0, 1), a2 = a3 / (2 - a3), a1 = a3 / (3 - 2 a3) (eq. 3) and
+k1, k3 > 0, k2 > eps^(3 a3) k1 / k3 (eq. 4).  With a3 = 1 all exponents are 1 and eq. 1
+becomes the linear double integrator of eq. 5, whose condition eq. 7 is eq. 4 at a3 = 1.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigError
+
+#: Discretisations accepted by name (see :mod:`double_integrator_ros.core.integrator`).
+METHODS: tuple[str, ...] = ('implicit', 'euler', 'exact')
+#: Integer codes of :data:`METHODS` used inside the compiled kernels.
+METHOD_CODES: dict[str, int] = {'implicit': 0, 'euler': 1, 'exact': 2}
+
+
+def _finite_float(name: str, value: object) -> float:
+    try:
+        out = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as err:
+        msg = f'{name} must be a real number, got {value!r}'
+        raise ConfigError(msg) from err
+    if not math.isfinite(out):
+        msg = f'{name} must be finite, got {value!r}'
+        raise ConfigError(msg)
+    return out
+
+
+@dataclass(frozen=True)
+class IntegratorParams:
+    """One parameter set of the double integrator (dimensionless gains, ``epsilon``).
+
+    ``alpha3 = 1`` selects the linear integrator of eq. 5.  The defaults are the paper's
+    Section IV choice (R = 1/eps = 5, k = (0.1, 0.1, 1), alpha3 = 0.3).
+    """
+
+    epsilon: float = 0.2
+    k1: float = 0.1
+    k2: float = 0.1
+    k3: float = 1.0
+    alpha3: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name in ('epsilon', 'k1', 'k2', 'k3', 'alpha3'):
+            object.__setattr__(self, name, _finite_float(name, getattr(self, name)))
+        eps, k1, k2, k3, a3 = self.epsilon, self.k1, self.k2, self.k3, self.alpha3
+        if not 0.0 < eps < 1.0:
+            msg = f'epsilon must be in (0, 1) (R = 1/epsilon > 1), got epsilon={eps!r}'
+            raise ConfigError(msg)
+        if not 0.0 < a3 <= 1.0:
+            msg = f'alpha3 must be in (0, 1] (eq. 3; 1 = linear eq. 5), got alpha3={a3!r}'
+            raise ConfigError(msg)
+        if not k1 > 0.0:
+            msg = f'k1 must be > 0 (eq. 4), got k1={k1!r}'
+            raise ConfigError(msg)
+        if not k3 > 0.0:
+            msg = f'k3 must be > 0 (eq. 4), got k3={k3!r}'
+            raise ConfigError(msg)
+        bound = eps ** (3.0 * a3) * k1 / k3
+        if not k2 > bound:
+            eq = 'eq. 7' if a3 == 1.0 else 'eq. 4'
+            msg = (f'k2 must be > epsilon^(3*alpha3)*k1/k3 = {bound:.6g} ({eq}), '
+                   f'got k2={k2!r} (epsilon={eps!r}, alpha3={a3!r}, k1={k1!r}, k3={k3!r})')
+            raise ConfigError(msg)
+
+    @classmethod
+    def from_R(cls, R: float, **kwargs: float) -> IntegratorParams:  # noqa: N802
+        """Build from the paper's R = 1/epsilon (R > 1)."""
+        r = _finite_float('R', R)
+        if not r > 1.0:
+            msg = f'R = 1/epsilon must be > 1, got R={R!r}'
+            raise ConfigError(msg)
+        return cls(epsilon=1.0 / r, **kwargs)
+
+    @property
+    def R(self) -> float:  # noqa: N802
+        """The paper's R = 1/epsilon."""
+        return 1.0 / self.epsilon
+
+    @property
+    def alpha2(self) -> float:
+        """alpha2 = alpha3 / (2 - alpha3) (eq. 3)."""
+        return self.alpha3 / (2.0 - self.alpha3)
+
+    @property
+    def alpha1(self) -> float:
+        """alpha1 = alpha3 / (3 - 2 alpha3) (eq. 3)."""
+        return self.alpha3 / (3.0 - 2.0 * self.alpha3)
+
+    @property
+    def is_linear(self) -> bool:
+        """True for the linear integrator of eq. 5 (alpha3 = 1)."""
+        return self.alpha3 == 1.0
+
+    @property
+    def fast_pole_rad_s(self) -> float:
+        """k3/eps^4: the fast (stiff) pole of the linearised x3 dynamics in rad/s."""
+        return self.k3 / self.epsilon ** 4
+
+    def euler_stability_limit_s(self) -> float:
+        """Step above which explicit Euler is unstable on the fast pole: 2 eps^4 / k3."""
+        return 2.0 * self.epsilon ** 4 / self.k3
+
+    def as_row(self) -> np.ndarray:
+        """The kernel row ``[eps, k1, k2, k3, alpha3, alpha2, alpha1]`` (float64)."""
+        return np.array([self.epsilon, self.k1, self.k2, self.k3,
+                         self.alpha3, self.alpha2, self.alpha1], dtype=np.float64)
+
+
+def params_table(params: IntegratorParams | Iterable[IntegratorParams]) -> np.ndarray:
+    """Stack parameter sets into the ``(L, 7)`` float64 table the kernels take."""
+    if isinstance(params, IntegratorParams):
+        return params.as_row()[None, :]
+    rows = [p.as_row() for p in params]
+    if not rows:
+        msg = 'at least one parameter set is needed, got none'
+        raise ConfigError(msg)
+    return np.ascontiguousarray(np.stack(rows))
+
+
+def check_method(method: str, params: Iterable[IntegratorParams] | IntegratorParams) -> int:
+    """Validate a discretisation name for these parameters and return its kernel code."""
+    if method not in METHOD_CODES:
+        msg = f'method must be one of {", ".join(METHODS)}, got {method!r}'
+        raise ConfigError(msg)
+    plist = [params] if isinstance(params, IntegratorParams) else list(params)
+    if method == 'exact':
+        bad = [p.alpha3 for p in plist if not p.is_linear]
+        if bad:
+            msg = (f"method 'exact' is the zero-order-hold discretisation of the linear "
+                   f'integrator and needs alpha3 = 1, got alpha3={bad[0]!r}')
+            raise ConfigError(msg)
+    return METHOD_CODES[method]
+
+
+def check_max_step(max_step: float) -> float:
+    """Validate the substep bound ``max_step`` in seconds."""
+    h = _finite_float('max_step', max_step)
+    if not h > 0.0:
+        msg = f'max_step must be > 0 s, got max_step={max_step!r}'
+        raise ConfigError(msg)
+    return h

@@ -1,0 +1,36 @@
+"""ament_python build of double_integrator_ros (colcon build, or pip install)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'double_integrator_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='double_integrator_ros maintainers',
+    maintainer_email='maintainers@double-integrator-ros.invalid',
+    description='Nonlinear and linear double integrators for IMU velocity/position estimation',
+    license='Apache-2.0',
+    python_requires='>=3.11',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'integrator_node = double_integrator_ros.ros.integrator_node:main',
+            'sweep_node = double_integrator_ros.ros.sweep_node:main',
+            'replay = double_integrator_ros.cli.replay:main',
+            'sweep = double_integrator_ros.cli.sweep:main',
+            'figures = double_integrator_ros.cli.figures:main',
+            'simulate = double_integrator_ros.cli.simulate:main',
+            'tune = double_integrator_ros.cli.tune:main',
+        ],
+    },
+)
