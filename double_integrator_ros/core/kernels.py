@@ -273,3 +273,41 @@ def step_axes(x: np.ndarray, P: np.ndarray, a0: np.ndarray, a1: np.ndarray,  # n
     """
     for i in range(x.shape[0]):
         advance(x[i], a0[i], a1[i], dt, P, method, max_step, phi, gam, cache)
+
+
+# -- streaming state in one flat buffer (one cheap call per sample from Python) -----------
+# layout: [0] n axes, [1] method code, [2] max_step, [3] t_prev (s), [4] has_prev,
+#         [5:12] parameter row, [12:21] phi, [21:24] gam, [24:26] exact cache,
+#         [26:26+3n] state rows (x1, x2, x3) per axis, then [.. + n] previous input.
+STREAM_HEADER = 26
+
+
+@nb.njit(**_JIT)
+def stream_step(buf: np.ndarray, a: np.ndarray, stamp_s: float) -> int:
+    """Take one sample for every axis; return 0 if taken, 1 non-finite, 2 stamp not increasing.
+
+    On a non-zero return nothing in ``buf`` changes.
+    """
+    n = int(buf[0])
+    if not math.isfinite(stamp_s):
+        return 1
+    for i in range(n):
+        if not math.isfinite(a[i]):
+            return 1
+    xs = buf[STREAM_HEADER:STREAM_HEADER + 3 * n].reshape((n, 3))
+    ap = buf[STREAM_HEADER + 3 * n:STREAM_HEADER + 4 * n]
+    if buf[4] != 0.0:
+        dt = stamp_s - buf[3]
+        if not dt > 0.0:
+            return 2
+        p = buf[5:12]
+        phi = buf[12:21].reshape((3, 3))
+        gam = buf[21:24]
+        cache = buf[24:26]
+        for i in range(n):
+            advance(xs[i], ap[i], a[i], dt, p, int(buf[1]), buf[2], phi, gam, cache)
+    for i in range(n):
+        ap[i] = a[i]
+    buf[3] = stamp_s
+    buf[4] = 1.0
+    return 0
