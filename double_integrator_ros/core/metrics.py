@@ -316,13 +316,13 @@ class Windows:
     v0_mps: FloatArray
 
 
-def window_starts(t_s: npt.ArrayLike, truth: TruthArrays, max_horizon_s: float,
+def window_starts(t_s: npt.ArrayLike, truth: TruthArrays,
                   step_s: float = DEFAULT_WINDOW_STEP_S) -> Windows:
-    """Window start samples every ``step_s`` from which ``max_horizon_s`` fits in both series.
+    """Dead-reckoning window starts every ``step_s`` over the common span of both series.
 
     Starts are estimate sample indices (the first sample at or after each nominal start),
-    with the interpolated truth at that sample.  Windows that cannot reach the longest
-    horizon are kept as long as they reach a shorter one (see :func:`dead_reckoning_errors`).
+    with the interpolated truth at that sample.  :func:`dead_reckoning_errors` uses a
+    window for every horizon it reaches before the end of the data.
     """
     step = float(step_s)
     if not (math.isfinite(step) and step > 0.0):
@@ -336,7 +336,6 @@ def window_starts(t_s: npt.ArrayLike, truth: TruthArrays, max_horizon_s: float,
     idx = idx[idx < t.size - 1]
     starts = t[idx]
     p0, v0 = truth.at(starts)
-    del max_horizon_s  # all starts are kept; horizons that do not fit are skipped per window
     return Windows(idx.astype(np.int64), starts, p0.reshape(-1, 3), v0.reshape(-1, 3))
 
 
@@ -378,8 +377,7 @@ def dead_reckoning_errors(t_s: npt.ArrayLike, accel_mps2: npt.ArrayLike, truth: 
     if not hs or any(not (math.isfinite(h) and h > 0.0) for h in hs):
         msg = f'horizons_s must be finite numbers > 0 s, got {list(horizons_s)!r}'
         raise ConfigError(msg)
-    hmax = max(hs)
-    win = window_starts(t, truth, hmax, step_s)
+    win = window_starts(t, truth, step_s)
     t_last = min(t[-1], truth.t_s[-1])
     # per estimator, per window: errors (B, n_h) of position and velocity
     perr: dict[str, list[FloatArray]] = {name: [] for name in estimators}
