@@ -136,6 +136,92 @@ def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
 
 
 @nb.njit(inline='always', **_JIT)
+def _solve_lin_pow(cl: float, k3: float, a3: float, r: float, u: float) -> float:
+    """u = |e|^a3 of the root e of  cl e + k3 |e|^a3 sgn(e) = r  (cl, k3 > 0, 0 < a3 < 1).
+
+    Halley's method on g(u) = cl u^(1/a3) + k3 u - |r|, convex and increasing in u, one
+    pow per iteration (g', g'' follow from u^(1/a3)).  ``u`` is the start; a negative
+    value asks for the bound min(|r|/k3, (|r|/cl)^a3), which is above the root.
+    """
+    big_r = abs(r)
+    if big_r == 0.0:
+        return 0.0
+    p = 1.0 / a3
+    if u <= 0.0:
+        u = min(big_r / k3, (big_r / cl) ** a3)
+    for _ in range(60):
+        up = u ** p
+        g = cl * up + k3 * u - big_r
+        g1 = cl * p * up / u + k3
+        g2 = cl * p * (p - 1.0) * up / (u * u)
+        du = 2.0 * g * g1 / (2.0 * g1 * g1 - g * g2)
+        un = u - du
+        if not un > 0.0:
+            un = 0.5 * u
+        u = un
+        if abs(du) <= 1e-13 * u:
+            break
+    return u
+
+
+@nb.njit(**_JIT)
+def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
+                P: np.ndarray) -> float:  # noqa: N803
+    """Backward-Euler x3 for the nonlinear case: fast path with a checked fallback.
+
+    The k1, k2 terms enter G(y) only through eps x1' = z1c + eps h^2 y and
+    eps^2 x2' = z2c + eps^2 h y, whose slopes in y are tiny.  Linearised about the current
+    iterate they leave the one-dimensional problem  C e + k3 phi3(e) = r  (e = y - a),
+    solved by :func:`_solve_lin_pow`; the linearisation is refreshed until its Taylor
+    remainder, bounded from values already computed, is below 1e-13 of the equation's
+    scale.  Where that fails (a zero crossing of x1' or x2' within the step, a huge jump)
+    the bracketed solver :func:`_implicit_x3` is used.
+    """
+    eps = P[0]
+    k1 = P[1]
+    k2 = P[2]
+    k3 = P[3]
+    a3 = P[4]
+    a2 = P[5]
+    a1 = P[6]
+    c = eps * eps * eps * eps / h
+    b1 = eps * h * h
+    b2 = eps * eps * h
+    z1c = eps * (x1 + h * x2)
+    z2c = eps * eps * x2
+    y0 = x3
+    u = -1.0
+    for _ in range(4):
+        z1 = z1c + b1 * y0
+        z2 = z2c + b2 * y0
+        if z1 == 0.0 or z2 == 0.0:
+            break
+        f1 = spow(z1, a1)
+        f2 = spow(z2, a2)
+        q1 = a1 * f1 / z1          # phi1'(z1) > 0
+        q2 = a2 * f2 / z2
+        d = k1 * q1 * b1 + k2 * q2 * b2
+        r = c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (y0 - a)
+        u = _solve_lin_pow(c + d, k3, a3, r, u)
+        e = u ** (1.0 / a3)
+        if r < 0.0:
+            e = -e
+        y = a + e
+        dy = y - y0
+        w1 = b1 * dy
+        w2 = b2 * dy
+        # |phi''(z)| = a (1 - a) |phi(z)| / z^2 (x4 for |w| <= |z|/2): Taylor remainder bound
+        if abs(w1) <= 0.5 * abs(z1) and abs(w2) <= 0.5 * abs(z2):
+            rem = 2.0 * (k1 * q1 * (1.0 - a1) * w1 * w1 / abs(z1)
+                         + k2 * q2 * (1.0 - a2) * w2 * w2 / abs(z2))
+            scale = c * abs(y - x3) + k3 * u + abs(k1 * f1) + abs(k2 * f2)
+            if rem <= 1e-13 * scale:
+                return y
+        y0 = y
+    return _implicit_x3(x1, x2, x3, a, h, P)
+
+
+@nb.njit(inline='always', **_JIT)
 def implicit_substep(x: np.ndarray, a: float, h: float, P: np.ndarray) -> None:  # noqa: N803
     """One backward-Euler step of length h with end-point input a, in place on x."""
     if P[4] == 1.0:
@@ -146,7 +232,7 @@ def implicit_substep(x: np.ndarray, a: float, h: float, P: np.ndarray) -> None: 
         y = ((c * x[2] - k1e * (x[0] + h * x[1]) - k2e * x[1] + P[3] * a)
              / (c + k1e * h * h + k2e * h + P[3]))
     else:
-        y = _implicit_x3(x[0], x[1], x[2], a, h, P)
+        y = implicit_x3(x[0], x[1], x[2], a, h, P)
     x[1] = x[1] + h * y
     x[0] = x[0] + h * x[1]
     x[2] = y

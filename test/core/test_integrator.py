@@ -282,3 +282,19 @@ def test_simulate_validates_its_input() -> None:
         simulate(PAPER, t, np.zeros(5), method='rk4')
     with pytest.raises(ConfigError, match='max_step=0'):
         simulate(PAPER, t, np.zeros(5), max_step=0)
+
+
+def test_fast_implicit_solve_agrees_with_the_bracketed_solver() -> None:
+    """The linearised fast path and the safeguarded bracketed Newton give the same root."""
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for a3 in (0.1, 0.3, 0.5, 0.9):
+        for r in (1.2, 3.0, 5.0, 20.0):
+            row = IntegratorParams.from_R(r, alpha3=a3).as_row()
+            for _ in range(500):
+                x1, x2, x3, a = rng.normal(size=4) * 10 ** rng.uniform(-6, 2, 4)
+                h = 10 ** rng.uniform(-5, -1)
+                fast = kernels.implicit_x3(x1, x2, x3, a, h, row)
+                ref = kernels._implicit_x3(x1, x2, x3, a, h, row)
+                worst = max(worst, abs(fast - ref) / (abs(ref) + abs(a) + abs(x3)))
+    assert worst < 1e-9
