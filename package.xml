@@ -25,8 +25,13 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- rosbags and mcap have no rosdep keys: pip install rosbags mcap mcap-ros2-support -->
+  <!-- The bag reader/writer needs rosbags, mcap and mcap-ros2-support, which have no rosdep
+       keys: on a native ROS 2 system install them with pip, at the versions pinned in
+       requirements.txt:  pip install rosbags mcap mcap-ros2-support
+       test/test_package.py checks that every import of the package has an entry here. -->
 
+  <!-- The ament_python template's test dependencies; the suite lints with ruff
+       (test/test_lint.py, flake8 + pep257 equivalent rules in pyproject.toml). -->
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -1,4 +1,10 @@
-"""ament_python build of double_integrator_ros (colcon build, or pip install)."""
+"""ament_python build of double_integrator_ros (``colcon build``, or ``pip install -e .``).
+
+The layout is the ament_python template's: the package marker in the ament resource index,
+``package.xml`` and the configuration files under ``share/double_integrator_ros``, and the
+executables under ``lib/double_integrator_ros`` (``setup.cfg``), where ``ros2 run`` looks.
+"""
+
 from glob import glob
 
 from setuptools import find_packages, setup
@@ -8,12 +14,14 @@ package_name = 'double_integrator_ros'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    packages=find_packages(exclude=['test', 'test.*', 'bench', 'bench.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
     ],
+    # Runtime dependencies come from package.xml (rosdep) or requirements.txt (pip); listing
+    # them here would let pip replace the system's numpy/scipy on a native ROS install.
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='double_integrator_ros maintainers',
@@ -21,7 +29,8 @@ setup(
     description='Nonlinear and linear double integrators for IMU velocity/position estimation',
     license='Apache-2.0',
     python_requires='>=3.11',
-    tests_require=['pytest'],
+    # `tests_require` is deprecated by setuptools; the test extra is the current spelling.
+    extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
             'integrator_node = double_integrator_ros.ros.integrator_node:main',
