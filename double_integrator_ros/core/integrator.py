@@ -163,6 +163,8 @@ class DoubleIntegrator:
         self._buf[0] = n
         self._buf[2] = DEFAULT_MAX_STEP_S
         self._xview = self._buf[hdr:hdr + 3 * n].reshape(n, 3)
+        self._readonly = self._xview.view()
+        self._readonly.flags.writeable = False
         self._x0 = _as_state(x0, (n,))
         self._xview[:] = self._x0
         self.method = method
@@ -227,6 +229,4 @@ class DoubleIntegrator:
             else:
                 msg = f'stamp_s must increase, got {stamp_s!r} after {self._buf[3]!r}'
             raise InputError(msg)
-        out = self._xview.view()
-        out.flags.writeable = False
-        return out
+        return self._readonly

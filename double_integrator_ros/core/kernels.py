@@ -293,7 +293,9 @@ def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # no
     if dt <= 0.0:
         return
     if method == 2:
-        if cache[1] == 0.0 or cache[0] != dt:
+        # reuse the matrices while dt stays within rounding of the cached one (1e-10
+        # relative = 0.1 ps at 1 kHz): float stamps such as k*h jitter in the last bits
+        if cache[1] == 0.0 or abs(dt - cache[0]) > 1e-10 * dt:
             zoh_matrices(P, dt, phi, gam)
             cache[0] = dt
             cache[1] = 1.0
