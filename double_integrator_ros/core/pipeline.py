@@ -1,0 +1,589 @@
+"""The IMU pipeline shared by the live node and the replay tool (ROS-free).
+
+``ImuPipeline`` turns IMU samples (stamp, specific force in the sensor frame, orientation)
+into the integrator state of each world axis: it checks every sample, removes gravity in
+the world frame (REP-145 / REP-103, :mod:`.frames`), restarts on gaps and backward time
+jumps, and advances one double integrator per world axis with the core kernel
+(:func:`double_integrator_ros.core.kernels.advance`).
+
+All per-sample logic is one numba function, ``_sample``, called by a batch kernel
+(``process``: a whole bag per call) and by a scalar kernel (``process_one``: one message
+per call, the live node). The state lives in a few arrays kept between calls, so any split
+of the same samples into calls gives bit-identical results (chunk invariance) - that is
+why the node and the replay tool agree exactly.
+
+Per-sample checks, in this order (the first that fails decides; a rejected sample leaves
+the state untouched):
+
+1. stamp <= 0 (zero/missing)                          -> ``REJECT_STAMP``
+2. NaN/Inf acceleration, or orientation when used     -> ``REJECT_NONFINITE``
+3. frame_id other than ``imu_frame`` (when set)       -> ``REJECT_FRAME``
+4. |specific force| > ``max_accel``                   -> ``REJECT_ABSURD``
+5. orientation norm not within 1e-2 of 1              -> ``REJECT_BAD_ORIENTATION``;
+   no orientation and ``no_orientation = refuse``     -> ``REJECT_NO_ORIENTATION``
+6. same stamp as the last accepted sample             -> ``REJECT_DUPLICATE``;
+   older by at most ``max_gap``                       -> ``REJECT_OUT_OF_ORDER``;
+   older by more than ``max_gap`` (bag loop, sim time) -> restart, ``RESET_TIME_JUMP``;
+   newer by more than ``max_gap``                     -> restart, ``RESET_GAP``
+7. orientation appears/disappears without a restart   -> ``REJECT_ORIENTATION_CHANGED``
+
+A restart (gap, time jump, :meth:`ImuPipeline.reset`, or a non-finite state, which cannot
+happen with valid parameters but is guarded) puts the state back to the initial state at
+the restarting sample and, without orientation, starts a new still period.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Any
+
+import numba as nb
+import numpy as np
+import numpy.typing as npt
+
+from ..settings import PipelineConfig, validate
+from . import kernels
+from .errors import InputError
+from .frames import QUAT_NORM_TOL, gravity_sign, rotate_scalar
+from .params import METHOD_CODES
+
+_JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
+
+
+class SampleStatus(IntEnum):
+    """What the pipeline did with a sample (values < 10: accepted)."""
+
+    OK = 0                          #: integrated
+    START = 1                       #: first sample after start/reset: state = initial state
+    RESET_GAP = 2                   #: gap > max_gap: restarted here
+    RESET_TIME_JUMP = 3             #: stamp jumped back > max_gap: restarted here
+    RESET_NONFINITE = 4             #: the state became non-finite: restarted here
+    STILL = 5                       #: collecting the gravity/bias estimate (not integrated)
+    REJECT_STAMP = 10               #: zero or negative stamp
+    REJECT_NONFINITE = 11           #: NaN/Inf in acceleration or orientation
+    REJECT_FRAME = 12               #: frame_id other than imu_frame
+    REJECT_ABSURD = 13              #: |specific force| > max_accel
+    REJECT_BAD_ORIENTATION = 14     #: orientation quaternion not unit length
+    REJECT_NO_ORIENTATION = 15      #: no orientation and no_orientation = refuse
+    REJECT_DUPLICATE = 16           #: same stamp as the last accepted sample
+    REJECT_OUT_OF_ORDER = 17        #: older than the last accepted sample (by <= max_gap)
+    REJECT_ORIENTATION_CHANGED = 18  #: orientation appeared/disappeared without restart
+
+
+#: Statuses after which the state is an estimate at this sample (publishable).
+ESTIMATE_STATUSES = frozenset({SampleStatus.OK, SampleStatus.START, SampleStatus.RESET_GAP,
+                               SampleStatus.RESET_TIME_JUMP, SampleStatus.RESET_NONFINITE})
+
+# counters: [0, 32) one per SampleStatus value, then events
+_N_COUNTS = 40
+_C_GAP = 32            # restarts because of a gap (also during a still period)
+_C_JUMP = 33           # restarts because of a time jump back
+_C_NONFINITE = 34      # restarts because of a non-finite state
+_C_STILL_RESTART = 35  # still periods discarded as not still
+_C_EXTERNAL = 36       # reset() calls
+_C_STILL_DONE = 37     # gravity/bias estimates completed
+
+# float state layout
+_F_X = 0          # (3, 3) state, axes x rows, [x1, x2, x3] columns
+_F_APREV = 9      # previous world acceleration (3)
+_F_BIAS = 12      # sensor-frame gravity/bias estimate (3)
+_F_SUM = 15       # still sums (3)
+_F_SUMSQ = 18     # still sums of squares (3)
+_F_PHI = 21       # (3, 3) exact-method matrix
+_F_GAM = 30       # (3) exact-method input vector
+_F_CACHE = 33     # (2) exact-method cache [dt, valid]
+_F_AW = 35        # last world acceleration (3)
+_F_VB = 38        # last velocity in the body frame (3)
+_F_Q = 41         # last normalised quaternion (4)
+_N_F = 45
+# int state layout
+_I_HAS_TIME = 0
+_I_LAST = 1
+_I_MODE = 2       # 0 none, 1 world (orientation), 2 sensor frame (estimated gravity)
+_I_INTEG = 3      # integrating (time base set)
+_I_STILL_START = 4
+_I_STILL_N = 5
+_I_STILL_DONE = 6
+_N_I = 8
+# config row
+_C_METHOD = 0
+_C_MAXSTEP = 1
+_C_GZ = 2
+_C_USEQ = 3
+_C_ESTIMATE = 4
+_C_STILL_STD = 5
+_C_MAXACC = 6
+_C_QTOL = 7
+_C_X0 = 8         # (3, 3)
+_N_C = 17
+# int config
+_K_MAXGAP = 0
+_K_STILL = 1
+
+MODES = ('none', 'world', 'sensor')
+
+
+@nb.njit(**_JIT)
+def _full_reset(fs: np.ndarray, ist: np.ndarray) -> None:
+    ist[_I_HAS_TIME] = 0
+    ist[_I_MODE] = 0
+    ist[_I_INTEG] = 0
+    ist[_I_STILL_N] = 0
+    ist[_I_STILL_DONE] = 0
+    fs[_F_CACHE + 1] = 0.0
+
+
+@nb.njit(**_JIT)
+def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz: float,
+            qw: float, hasq: bool, frame_ok: bool, P: np.ndarray, cfg: np.ndarray,  # noqa: N803
+            icfg: np.ndarray, fs: np.ndarray, ist: np.ndarray,
+            counts: np.ndarray) -> tuple[int, bool]:
+    """Process one sample in place on the state arrays; return (status, restarted)."""
+    if stamp <= 0:
+        return 10, False
+    if not (np.isfinite(ax) and np.isfinite(ay) and np.isfinite(az)):
+        return 11, False
+    use_q = hasq and cfg[_C_USEQ] != 0.0
+    if use_q and not (np.isfinite(qx) and np.isfinite(qy) and np.isfinite(qz)
+                      and np.isfinite(qw)):
+        return 11, False
+    if not frame_ok:
+        return 12, False
+    if np.sqrt(ax * ax + ay * ay + az * az) > cfg[_C_MAXACC]:
+        return 13, False
+    qn = 1.0
+    if use_q:
+        qn = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        if not abs(qn - 1.0) <= cfg[_C_QTOL]:
+            return 14, False
+    elif cfg[_C_ESTIMATE] == 0.0:
+        return 15, False
+    restart = 0
+    prev = ist[_I_LAST]
+    if ist[_I_HAS_TIME] != 0:
+        d = stamp - prev
+        if d == 0:
+            return 16, False
+        if d < 0:
+            if -d <= icfg[_K_MAXGAP]:
+                return 17, False
+            restart = 3
+        elif d > icfg[_K_MAXGAP]:
+            restart = 2
+    mode = 1 if use_q else 2
+    if restart == 0 and ist[_I_MODE] != 0 and ist[_I_MODE] != mode:
+        return 18, False
+    # accepted from here on
+    if restart == 2:
+        counts[_C_GAP] += 1
+        _full_reset(fs, ist)
+    elif restart == 3:
+        counts[_C_JUMP] += 1
+        _full_reset(fs, ist)
+    ist[_I_MODE] = mode
+    ist[_I_HAS_TIME] = 1
+    ist[_I_LAST] = stamp
+    aw = fs[_F_AW:_F_AW + 3]
+    q = fs[_F_Q:_F_Q + 4]
+    if use_q:
+        q[0] = qx / qn
+        q[1] = qy / qn
+        q[2] = qz / qn
+        q[3] = qw / qn
+        rotate_scalar(q[0], q[1], q[2], q[3], ax, ay, az, aw)
+        aw[2] = aw[2] + cfg[_C_GZ]
+    else:
+        q[0] = 0.0
+        q[1] = 0.0
+        q[2] = 0.0
+        q[3] = 1.0
+        if ist[_I_STILL_DONE] == 0:
+            if ist[_I_STILL_N] == 0:
+                ist[_I_STILL_START] = stamp
+                for i in range(6):
+                    fs[_F_SUM + i] = 0.0
+            fs[_F_SUM] += ax
+            fs[_F_SUM + 1] += ay
+            fs[_F_SUM + 2] += az
+            fs[_F_SUMSQ] += ax * ax
+            fs[_F_SUMSQ + 1] += ay * ay
+            fs[_F_SUMSQ + 2] += az * az
+            ist[_I_STILL_N] += 1
+            n = ist[_I_STILL_N]
+            if n < 2 or stamp - ist[_I_STILL_START] < icfg[_K_STILL]:
+                for i in range(3):
+                    aw[i] = np.nan
+                return 5, restart != 0
+            worst = 0.0
+            for i in range(3):
+                m = fs[_F_SUM + i] / n
+                var = fs[_F_SUMSQ + i] / n - m * m
+                sd = np.sqrt(var) if var > 0.0 else 0.0
+                worst = max(worst, sd)
+            if not worst <= cfg[_C_STILL_STD]:
+                counts[_C_STILL_RESTART] += 1
+                ist[_I_STILL_START] = stamp
+                ist[_I_STILL_N] = 1
+                fs[_F_SUM] = ax
+                fs[_F_SUM + 1] = ay
+                fs[_F_SUM + 2] = az
+                fs[_F_SUMSQ] = ax * ax
+                fs[_F_SUMSQ + 1] = ay * ay
+                fs[_F_SUMSQ + 2] = az * az
+                for i in range(3):
+                    aw[i] = np.nan
+                return 5, restart != 0
+            for i in range(3):
+                fs[_F_BIAS + i] = fs[_F_SUM + i] / n
+            ist[_I_STILL_DONE] = 1
+            counts[_C_STILL_DONE] += 1
+        aw[0] = ax - fs[_F_BIAS]
+        aw[1] = ay - fs[_F_BIAS + 1]
+        aw[2] = az - fs[_F_BIAS + 2]
+    x = fs[_F_X:_F_X + 9].reshape((3, 3))
+    ap = fs[_F_APREV:_F_APREV + 3]
+    status = restart
+    if ist[_I_INTEG] == 0:
+        for i in range(9):
+            fs[_F_X + i] = cfg[_C_X0 + i]
+        ist[_I_INTEG] = 1
+        if status == 0:
+            status = 1
+    else:
+        dt = (stamp - prev) * 1e-9
+        phi = fs[_F_PHI:_F_PHI + 9].reshape((3, 3))
+        gam = fs[_F_GAM:_F_GAM + 3]
+        cache = fs[_F_CACHE:_F_CACHE + 2]
+        for i in range(3):
+            kernels.advance(x[i], ap[i], aw[i], dt, P, int(cfg[_C_METHOD]), cfg[_C_MAXSTEP],
+                            phi, gam, cache)
+        finite = True
+        for i in range(9):
+            if not np.isfinite(fs[_F_X + i]):
+                finite = False
+        if not finite:
+            counts[_C_NONFINITE] += 1
+            for i in range(9):
+                fs[_F_X + i] = cfg[_C_X0 + i]
+            fs[_F_CACHE + 1] = 0.0
+            status = 4
+    ap[0] = aw[0]
+    ap[1] = aw[1]
+    ap[2] = aw[2]
+    _body_velocity(fs)
+    return status, status != 0
+
+
+@nb.njit(**_JIT)
+def _body_velocity(fs: np.ndarray) -> None:
+    """v_body = R(q)^T x2 (the nav_msgs twist convention) from the current state."""
+    q = fs[_F_Q:_F_Q + 4]
+    rotate_scalar(-q[0], -q[1], -q[2], q[3], fs[_F_X + 1], fs[_F_X + 4], fs[_F_X + 7],
+                  fs[_F_VB:_F_VB + 3])
+
+
+@nb.njit(**_JIT)
+def _process_batch(stamps: np.ndarray, acc: np.ndarray, quat: np.ndarray, hasq: np.ndarray,
+                   frame_ok: np.ndarray, P: np.ndarray, cfg: np.ndarray,  # noqa: N803
+                   icfg: np.ndarray, fs: np.ndarray, ist: np.ndarray, counts: np.ndarray,
+                   out_status: np.ndarray, out_reset: np.ndarray, out_aw: np.ndarray,
+                   out_vb: np.ndarray, out_x: np.ndarray) -> None:
+    """Run :func:`_sample` over a batch, writing every per-sample output."""
+    for k in range(stamps.shape[0]):
+        st, rs = _sample(stamps[k], acc[k, 0], acc[k, 1], acc[k, 2], quat[k, 0], quat[k, 1],
+                         quat[k, 2], quat[k, 3], hasq[k], frame_ok[k], P, cfg, icfg, fs, ist,
+                         counts)
+        counts[st] += 1
+        out_status[k] = st
+        out_reset[k] = rs
+        for i in range(3):
+            out_aw[k, i] = fs[_F_AW + i] if st < 10 else np.nan
+            out_vb[k, i] = fs[_F_VB + i]
+        for i in range(3):
+            for j in range(3):
+                out_x[k, i, j] = fs[_F_X + 3 * i + j]
+
+
+@nb.njit(**_JIT)
+def _process_one(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float,
+                 qz: float, qw: float, hasq: bool, frame_ok: bool,
+                 P: np.ndarray, cfg: np.ndarray, icfg: np.ndarray,  # noqa: N803
+                 fs: np.ndarray, ist: np.ndarray, counts: np.ndarray) -> int:
+    """One sample (the live node): results stay in ``fs``; returns the status code."""
+    st, rs = _sample(stamp, ax, ay, az, qx, qy, qz, qw, hasq, frame_ok, P, cfg, icfg, fs,
+                     ist, counts)
+    counts[st] += 1
+    if st >= 10:
+        for i in range(3):
+            fs[_F_AW + i] = np.nan
+    return st + 100 if rs else st
+
+
+@dataclass(frozen=True)
+class PipelineOutput:
+    """Per-sample result of :meth:`ImuPipeline.process` (N samples).
+
+    ``state[k, axis, j]``: world axis (x, y, z), j = 0 position x1 (m), 1 velocity x2
+    (m/s), 2 tracked acceleration x3 (m/s^2), after sample k (unchanged by a rejected
+    sample). ``accel_world_mps2`` is the input of the integrators (gravity removed; NaN for
+    rejected samples and during a still period). ``velocity_body_mps`` is x2 rotated into
+    the body frame with the sample's orientation (nav_msgs twist convention; equal to x2
+    without orientation).
+    """
+
+    stamp_ns: npt.NDArray[np.int64]
+    status: npt.NDArray[np.int8]
+    reset: npt.NDArray[np.bool_]
+    accel_world_mps2: npt.NDArray[np.float64]
+    velocity_body_mps: npt.NDArray[np.float64]
+    state: npt.NDArray[np.float64]
+
+    @property
+    def position_m(self) -> npt.NDArray[np.float64]:
+        """x1 per world axis, shape (N, 3), m."""
+        return self.state[:, :, 0]
+
+    @property
+    def velocity_mps(self) -> npt.NDArray[np.float64]:
+        """x2 per world axis, shape (N, 3), m/s."""
+        return self.state[:, :, 1]
+
+    @property
+    def accel_tracked_mps2(self) -> npt.NDArray[np.float64]:
+        """x3 per world axis (the tracked acceleration), shape (N, 3), m/s^2."""
+        return self.state[:, :, 2]
+
+    @property
+    def has_estimate(self) -> npt.NDArray[np.bool_]:
+        """True where the state is an estimate at this sample (what the node publishes)."""
+        return self.status <= SampleStatus.RESET_NONFINITE
+
+    @property
+    def accepted(self) -> npt.NDArray[np.bool_]:
+        """True where the sample was accepted (estimate or still-period sample)."""
+        return self.status < 10
+
+
+def _config_arrays(cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    row = cfg.params.as_row()
+    c = np.zeros(_N_C)
+    c[_C_METHOD] = METHOD_CODES[cfg.method]
+    c[_C_MAXSTEP] = cfg.max_step_s
+    c[_C_GZ] = gravity_sign(cfg.world_frame) * cfg.gravity_mps2
+    c[_C_USEQ] = 1.0 if cfg.use_orientation else 0.0
+    c[_C_ESTIMATE] = 1.0 if cfg.no_orientation == 'estimate' else 0.0
+    c[_C_STILL_STD] = cfg.still_max_std_mps2
+    c[_C_MAXACC] = cfg.max_accel_mps2
+    c[_C_QTOL] = QUAT_NORM_TOL
+    c[_C_X0:_C_X0 + 9] = np.asarray(cfg.x0, dtype=np.float64).reshape(9)
+    k = np.zeros(2, dtype=np.int64)
+    k[_K_MAXGAP] = int(round(cfg.max_gap_s * 1e9))
+    k[_K_STILL] = int(round(cfg.still_period_s * 1e9))
+    return row, c, k
+
+
+#: Parameters whose change restarts the estimate (the meaning of the state changes).
+RESTART_PARAMS = ('world_frame', 'use_orientation', 'no_orientation', 'still_period',
+                  'still_max_std')
+
+
+class ImuPipeline:
+    """Validated IMU samples -> gravity-free world acceleration -> one integrator per axis.
+
+    Parameters
+    ----------
+    config
+        A :class:`~double_integrator_ros.settings.PipelineConfig`, or a parameter dict by
+        the table's names (validated), or None for the defaults.
+    """
+
+    def __init__(self, config: PipelineConfig | Mapping[str, Any] | None = None) -> None:
+        self._fs = np.zeros(_N_F)
+        self._ist = np.zeros(_N_I, dtype=np.int64)
+        self._counts = np.zeros(_N_COUNTS, dtype=np.int64)
+        self._cfg = validate({}) if config is None else _as_config(config)
+        self._P, self._c, self._k = _config_arrays(self._cfg)
+        self._fs[_F_Q + 3] = 1.0
+        self._x_view = self._fs[_F_X:_F_X + 9].reshape(3, 3)
+        self._aw_view = self._fs[_F_AW:_F_AW + 3]
+        self._vb_view = self._fs[_F_VB:_F_VB + 3]
+        self._q_view = self._fs[_F_Q:_F_Q + 4]
+        self.reset(count=False)
+
+    # --- configuration -------------------------------------------------------------
+    @property
+    def config(self) -> PipelineConfig:
+        """The current validated configuration."""
+        return self._cfg
+
+    def configure(self, config: PipelineConfig | Mapping[str, Any]) -> bool:
+        """Apply a new configuration; return True if it restarted the estimate.
+
+        Gains, method, max_step, gravity, limits and the initial state apply to the next
+        sample with the state kept (the initial state is used at the next restart); a
+        change of any of :data:`RESTART_PARAMS` restarts the estimate.
+        """
+        new = _as_config(config)
+        restart = any(new[n] != self._cfg[n] for n in RESTART_PARAMS)
+        self._cfg = new
+        self._P, self._c, self._k = _config_arrays(new)
+        self._fs[_F_CACHE + 1] = 0.0
+        if restart:
+            self.reset()
+        return restart
+
+    def reset(self, *, count: bool = True) -> None:
+        """Restart: the next accepted sample starts from the initial state (new time base)."""
+        _full_reset(self._fs, self._ist)
+        self._x_view[:] = np.asarray(self._cfg.x0)
+        self._aw_view[:] = np.nan
+        if count:
+            self._counts[_C_EXTERNAL] += 1
+
+    # --- processing ----------------------------------------------------------------
+    def frame_ok(self, frame_ids: Sequence[str]) -> npt.NDArray[np.bool_]:
+        """Per-sample frame check against ``imu_frame`` (all True when it is empty)."""
+        want = self._cfg.imu_frame
+        if not want:
+            return np.ones(len(frame_ids), dtype=np.bool_)
+        return np.array([f == want for f in frame_ids], dtype=np.bool_)
+
+    def process(self, stamp_ns: npt.ArrayLike, accel_body: npt.ArrayLike,
+                orientation_xyzw: npt.ArrayLike | None = None,
+                has_orientation: npt.ArrayLike | None = None,
+                frame_ok: npt.ArrayLike | None = None) -> PipelineOutput:
+        """Process N samples in order (continuing from the previous call).
+
+        Parameters
+        ----------
+        stamp_ns
+            ``(N,)`` int64 header stamps in ns.
+        accel_body
+            ``(N, 3)`` specific force in the sensor frame, m/s^2 (REP-145, gravity
+            included). NaN/Inf are allowed (those samples are rejected).
+        orientation_xyzw
+            ``(N, 4)`` orientation quaternions (body -> world); None: no orientation.
+        has_orientation
+            ``(N,)`` bool, orientation present (``orientation_covariance[0] != -1``);
+            default: True where ``orientation_xyzw`` is given.
+        frame_ok
+            ``(N,)`` bool from :meth:`frame_ok`; default all True.
+        """
+        stamps = np.asarray(stamp_ns)
+        if stamps.ndim != 1 or not (stamps.dtype.kind in 'iu' or stamps.size == 0):
+            msg = f'stamp_ns must be a 1-D integer array of ns, got {stamps.dtype} {stamps.shape}'
+            raise InputError(msg)
+        n = stamps.shape[0]
+        stamps = np.ascontiguousarray(stamps, dtype=np.int64)
+        acc = np.ascontiguousarray(accel_body, dtype=np.float64)
+        if acc.shape != (n, 3):
+            msg = f'accel_body must have shape ({n}, 3), got {acc.shape}'
+            raise InputError(msg)
+        if orientation_xyzw is None:
+            quat = np.zeros((n, 4))
+            quat[:, 3] = 1.0
+            hq_default = False
+        else:
+            quat = np.ascontiguousarray(orientation_xyzw, dtype=np.float64)
+            hq_default = True
+            if quat.shape != (n, 4):
+                msg = f'orientation_xyzw must have shape ({n}, 4), got {quat.shape}'
+                raise InputError(msg)
+        hasq = _bool_array('has_orientation', has_orientation, n, hq_default)
+        fok = _bool_array('frame_ok', frame_ok, n, True)
+        status = np.empty(n, dtype=np.int8)
+        reset = np.empty(n, dtype=np.bool_)
+        aw = np.empty((n, 3))
+        vb = np.empty((n, 3))
+        x = np.empty((n, 3, 3))
+        _process_batch(stamps, acc, quat, hasq, fok, self._P, self._c, self._k, self._fs,
+                       self._ist, self._counts, status, reset, aw, vb, x)
+        return PipelineOutput(stamp_ns=stamps, status=status, reset=reset,
+                              accel_world_mps2=aw, velocity_body_mps=vb, state=x)
+
+    def process_one(self, stamp_ns: int, ax: float, ay: float, az: float,
+                    qx: float = 0.0, qy: float = 0.0, qz: float = 0.0, qw: float = 1.0,
+                    has_orientation: bool = False, frame_ok: bool = True) -> int:
+        """Process one sample (cheap per call); same numbers as :meth:`process`.
+
+        Returns the status code, plus 100 if the estimate restarted at this sample. The
+        results are then in :attr:`state`, :attr:`accel_world`, :attr:`velocity_body` and
+        :attr:`orientation` (views, overwritten by the next call).
+        """
+        return _process_one(stamp_ns, ax, ay, az, qx, qy, qz, qw, has_orientation, frame_ok,
+                            self._P, self._c, self._k, self._fs, self._ist, self._counts)
+
+    # --- results -------------------------------------------------------------------
+    @property
+    def state(self) -> npt.NDArray[np.float64]:
+        """View of the state, (3 world axes, [x1 m, x2 m/s, x3 m/s^2])."""
+        return self._x_view
+
+    @property
+    def accel_world(self) -> npt.NDArray[np.float64]:
+        """View of the last world acceleration input (m/s^2, gravity removed)."""
+        return self._aw_view
+
+    @property
+    def velocity_body(self) -> npt.NDArray[np.float64]:
+        """View of the last velocity rotated into the body frame (m/s)."""
+        return self._vb_view
+
+    @property
+    def orientation(self) -> npt.NDArray[np.float64]:
+        """View of the last normalised orientation (x, y, z, w); identity without one."""
+        return self._q_view
+
+    @property
+    def mode(self) -> str:
+        """'none' (no sample since the restart), 'world' or 'sensor' (no orientation)."""
+        return MODES[int(self._ist[_I_MODE])]
+
+    @property
+    def last_stamp_ns(self) -> int | None:
+        """Stamp of the last accepted sample, None since the last restart."""
+        return int(self._ist[_I_LAST]) if self._ist[_I_HAS_TIME] else None
+
+    @property
+    def gravity_estimate(self) -> npt.NDArray[np.float64] | None:
+        """Sensor-frame gravity/bias vector of the still period (m/s^2), None if none."""
+        if self._ist[_I_MODE] != 2 or not self._ist[_I_STILL_DONE]:
+            return None
+        return self._fs[_F_BIAS:_F_BIAS + 3].copy()
+
+    @property
+    def integrating(self) -> bool:
+        """True once the integrators run (after the first sample or still period)."""
+        return bool(self._ist[_I_INTEG])
+
+    def counters(self) -> dict[str, int]:
+        """Counts since construction: one per :class:`SampleStatus` name, plus events."""
+        out = {s.name.lower(): int(self._counts[s.value]) for s in SampleStatus}
+        out.update(gap_restarts=int(self._counts[_C_GAP]),
+                   time_jump_restarts=int(self._counts[_C_JUMP]),
+                   nonfinite_restarts=int(self._counts[_C_NONFINITE]),
+                   still_restarts=int(self._counts[_C_STILL_RESTART]),
+                   still_estimates=int(self._counts[_C_STILL_DONE]),
+                   external_resets=int(self._counts[_C_EXTERNAL]))
+        out['accepted'] = sum(int(self._counts[s.value]) for s in SampleStatus if s < 10)
+        out['rejected'] = sum(int(self._counts[s.value]) for s in SampleStatus if s >= 10)
+        return out
+
+
+def _as_config(config: PipelineConfig | Mapping[str, Any]) -> PipelineConfig:
+    if isinstance(config, PipelineConfig):
+        return config
+    return validate(config)
+
+
+def _bool_array(name: str, value: npt.ArrayLike | None, n: int,
+                default: bool) -> npt.NDArray[np.bool_]:
+    if value is None:
+        return np.full(n, default, dtype=np.bool_)
+    arr = np.ascontiguousarray(value, dtype=np.bool_)
+    if arr.shape != (n,):
+        msg = f'{name} must have shape ({n},), got {arr.shape}'
+        raise InputError(msg)
+    return arr

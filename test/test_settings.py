@@ -1,0 +1,129 @@
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from double_integrator_ros import settings
+from double_integrator_ros.core.errors import ConfigError
+from double_integrator_ros.settings import PARAMS, SPECS, load_params_yaml, render_yaml, validate
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'integrator.yaml'
+
+
+def test_defaults_validate_to_paper_parameters():
+    cfg = validate()
+    assert cfg.params.epsilon == 0.2 and cfg.params.alpha3 == 0.3
+    assert cfg.method == 'implicit' and cfg.world_frame == 'enu'
+    assert cfg.gravity_mps2 == 9.80665
+    assert cfg.x0 == ((0.0, 0.0, 0.0),) * 3
+    assert set(cfg.values) == set(SPECS)
+
+
+def test_every_spec_is_complete():
+    for spec in PARAMS:
+        assert spec.type in settings.TYPES
+        assert spec.description
+        validate({spec.name: spec.default})  # the default is valid on its own
+        if spec.low is not None and spec.high is not None:
+            assert spec.low < spec.high
+
+
+def test_partial_dict_and_base():
+    cfg = validate({'epsilon': 0.1})
+    assert cfg.params.epsilon == 0.1
+    cfg2 = validate({'k3': 2.0}, base=cfg.values)
+    assert cfg2.params.epsilon == 0.1 and cfg2.params.k3 == 2.0
+    assert cfg2.replace(k1=0.2).params.k1 == 0.2
+
+
+def test_initial_state_layout():
+    cfg = validate({'initial_position': [1, 2, 3], 'initial_velocity': [4, 5, 6]})
+    assert cfg.x0 == ((1.0, 4.0, 0.0), (2.0, 5.0, 0.0), (3.0, 6.0, 0.0))
+
+
+@pytest.mark.parametrize(('params', 'match'), [
+    ({'epsilon': 1.0}, r'epsilon must be in \(0, 1\).*epsilon=1.0'),
+    ({'epsilon': 0.0}, r'epsilon must be in \(0, 1\).*epsilon=0.0'),
+    ({'epsilon': 'a'}, r"epsilon must be a number.*'a'"),
+    ({'epsilon': math.nan}, r'epsilon must be finite, got nan'),
+    ({'k1': -1.0}, r'k1 must be in \(0, inf\).*k1=-1.0'),
+    ({'alpha3': 1.5}, r'alpha3 must be in \(0, 1\].*alpha3=1.5'),
+    ({'k2': 0.001, 'epsilon': 0.9, 'alpha3': 1.0}, r'k2 must be > .*eq. 7.*k2=0.001'),
+    ({'k2': 0.01, 'epsilon': 0.9}, r'k2 must be > .*eq. 4.*k2=0.01'),
+    ({'method': 'rk4'}, r"method must be one of implicit, euler, exact, got 'rk4'"),
+    ({'method': 'exact'}, r"'exact'.*alpha3 = 1, got alpha3=0.3"),
+    ({'method': 'euler', 'max_step': 0.01}, r"'euler' is unstable.*max_step=0.01"),
+    ({'world_frame': 'nwu'}, r"world_frame must be one of enu, ned, got 'nwu'"),
+    ({'gravity': -9.8}, r'gravity must be in \(0, 100\] m/s\^2, got gravity=-9.8'),
+    ({'use_orientation': 1}, r'use_orientation must be a bool, got 1'),
+    ({'no_orientation': 'ignore'}, r"no_orientation must be one of refuse, estimate"),
+    ({'max_gap': 0.0}, r'max_gap must be in \(0, 3600\] s, got max_gap=0.0'),
+    ({'initial_position': [1.0, 2.0]}, r'initial_position must be a list of 3 numbers'),
+    ({'initial_velocity': [1.0, math.inf, 0.0]}, r'initial_velocity must be finite'),
+    ({'odom_frame': 3}, r'odom_frame must be a string, got 3'),
+    ({'epsilonn': 0.2}, r"unknown parameter 'epsilonn'"),
+])
+def test_invalid_values_are_named(params, match):
+    with pytest.raises(ConfigError, match=match):
+        validate(params)
+
+
+def test_ros_standard_params_are_ignored():
+    assert validate({'use_sim_time': True}).params.epsilon == 0.2
+
+
+def test_shipped_yaml_matches_table():
+    assert CONFIG.read_text(encoding='utf-8') == render_yaml(), (
+        'config/integrator.yaml is out of date: python -m double_integrator_ros.settings '
+        'config/integrator.yaml')
+
+
+def test_shipped_yaml_loads_to_defaults():
+    values = load_params_yaml(CONFIG)
+    assert set(values) == set(SPECS)
+    assert validate(values).values == validate().values
+
+
+def test_yaml_comments_give_unit_and_default():
+    text = render_yaml()
+    assert '# === Integrator' in text
+    comments = ' '.join(line.strip().lstrip('#').strip() for line in text.splitlines())
+    assert '[double; m/s^2; (0, 100]; default 9.80665]' in comments
+    assert 'read-only: set at start' in text
+
+
+def test_load_params_yaml_sections(tmp_path):
+    p = tmp_path / 'p.yaml'
+    p.write_text('/**:\n  ros__parameters:\n    use_sim_time: true\n    epsilon: 0.3\n'
+                 'integrator_node:\n  ros__parameters:\n    epsilon: 0.1\n    k1: 0.2\n'
+                 'other_node:\n  ros__parameters:\n    epsilon: 0.5\n', encoding='utf-8')
+    values = load_params_yaml(p)
+    assert values == {'use_sim_time': True, 'epsilon': 0.1, 'k1': 0.2}
+    assert validate(values).params.epsilon == 0.1
+    assert load_params_yaml(p, node_name='other_node')['epsilon'] == 0.5
+
+
+def test_load_params_yaml_slash_and_nested(tmp_path):
+    p = tmp_path / 'p.yaml'
+    p.write_text('/integrator_node:\n  ros__parameters:\n    a:\n      b: 1\n', encoding='utf-8')
+    assert load_params_yaml(p) == {'a.b': 1}
+
+
+@pytest.mark.parametrize(('text', 'match'), [
+    ('other:\n  ros__parameters:\n    k1: 1\n', r"no ros__parameters for node 'integrator_node'"),
+    ('integrator_node:\n  k1: 1\n', r"section 'integrator_node' must contain ros__parameters"),
+    ('[1, 2', r'is not valid YAML'),
+    ('- 1\n', r'must map node names to ros__parameters'),
+])
+def test_load_params_yaml_errors(tmp_path, text, match):
+    p = tmp_path / 'p.yaml'
+    p.write_text(text, encoding='utf-8')
+    with pytest.raises(ConfigError, match=match):
+        load_params_yaml(p)
+
+
+def test_load_params_yaml_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match=r'cannot read parameter file'):
+        load_params_yaml(tmp_path / 'nope.yaml')
