@@ -189,33 +189,53 @@ def _regressors(r: np.ndarray, th: float, tn: float, ncon: int, ntr: int, nh: in
         s, c = s * c1 + c * s1, c * c1 - s * s1
 
 
+_BLOCK = 2048
+
+
 @nb.njit(parallel=True, **_JIT)
 def _normal_equations(t: np.ndarray, y: np.ndarray, w: np.ndarray, ph: np.ndarray,
-                      i0: np.ndarray, i1: np.ndarray, tmid: np.ndarray, thalf: np.ndarray,
-                      ncon: int, ntr: int, nh: int, gram: np.ndarray,
+                      i0: np.ndarray, imid: np.ndarray, i1: np.ndarray, tmid: np.ndarray,
+                      thalf: np.ndarray, ncon: int, ntr: int, nh: int, gram: np.ndarray,
                       rhs: np.ndarray) -> None:
-    """gram[l] = R^T R and rhs[l] = R^T y[l] over samples i0[l]..i1[l]-1 (y: (L, N, S))."""
+    """Normal equations of each lane's two half windows [i0, imid) and [imid, i1).
+
+    ``gram[l, h] = R^T R`` and ``rhs[l, h] = R^T y`` (y: (L, N, S)); the whole window's
+    equations are their sum.  Regressor rows are built in blocks and multiplied with BLAS.
+    """
     n_lanes = y.shape[0]
     n_sig = y.shape[2]
     m = ncon + ntr + 2 * nh
     for lane in nb.prange(n_lanes):
-        r = np.empty(m)
-        g = np.zeros((m, m))
-        b = np.zeros((m, n_sig))
-        for k in range(i0[lane], i1[lane]):
-            _regressors(r, w[lane] * t[k] + ph[lane], (t[k] - tmid[lane]) / thalf[lane],
-                        ncon, ntr, nh)
-            for i in range(m):
-                ri = r[i]
-                for j in range(i, m):
-                    g[i, j] += ri * r[j]
-                for s in range(n_sig):
-                    b[i, s] += ri * y[lane, k, s]
-        for i in range(m):
-            for j in range(i):
-                g[i, j] = g[j, i]
-        gram[lane] = g
-        rhs[lane] = b
+        rr = np.empty((_BLOCK, m))
+        yy = np.empty((_BLOCK, n_sig))
+        row = np.empty(m)
+        for part in range(2):
+            lo = i0[lane] if part == 0 else imid[lane]
+            hi = imid[lane] if part == 0 else i1[lane]
+            g = np.zeros((m, m))
+            b = np.zeros((m, n_sig))
+            k = lo
+            while k < hi:
+                cnt = min(_BLOCK, hi - k)
+                for q in range(cnt):
+                    kk = k + q
+                    _regressors(row, w[lane] * t[kk] + ph[lane],
+                                (t[kk] - tmid[lane]) / thalf[lane], ncon, ntr, nh)
+                    for i in range(m):
+                        rr[q, i] = row[i]
+                    for s in range(n_sig):
+                        yy[q, s] = y[lane, kk, s]
+                if cnt < _BLOCK:
+                    rb = np.ascontiguousarray(rr[:cnt])
+                    yb = np.ascontiguousarray(yy[:cnt])
+                    g += rb.T @ rb
+                    b += rb.T @ yb
+                else:
+                    g += rr.T @ rr
+                    b += rr.T @ yy
+                k += cnt
+            gram[lane, part] = g
+            rhs[lane, part] = b
 
 
 @nb.njit(parallel=True, **_JIT)
@@ -343,56 +363,91 @@ def _solve(gram: FloatArray, rhs: FloatArray) -> FloatArray:
         return out
 
 
+def _mask_harmonics(gram: FloatArray, rhs: FloatArray, used: npt.NDArray[np.bool_],
+                    first_h: int) -> None:
+    """Replace the regressors of unused harmonics by a dummy unit row (coefficient 0)."""
+    for hk in range(1, used.shape[1]):
+        lanes = ~used[:, hk]
+        if np.any(lanes):
+            for col in (first_h + 2 * hk, first_h + 2 * hk + 1):
+                gram[lanes, ..., col, :] = 0.0
+                gram[lanes, ..., :, col] = 0.0
+                gram[lanes, ..., col, col] = 1.0
+                rhs[lanes, ..., col, :] = 0.0
+
+
+def _fundamental(coef: FloatArray, first_h: int) -> tuple[FloatArray, FloatArray]:
+    """Amplitude and phase (deg, atan2) of the fundamental from coefficients (..., m, S)."""
+    c1 = coef[..., first_h, :]
+    c2 = coef[..., first_h + 1, :]
+    return np.hypot(c1, c2), np.degrees(np.arctan2(c2, c1))
+
+
 def _fit_lanes(t: FloatArray, y: FloatArray, f: FloatArray, amp: FloatArray, ph: FloatArray,
                i0: npt.NDArray[np.int64], estimator: str, harmonics: int, trend: bool,
-               dt_med: float, i1: npt.NDArray[np.int64] | None = None
-               ) -> dict[str, FloatArray]:
-    """Fit lanes y (L, N, S) over samples [i0, i1) (i1 default N); per-(lane, signal)."""
+               dt_med: float) -> dict[str, FloatArray]:
+    """Fit lanes y (L, N, S) over samples [i0, N); per-(lane, signal) arrays.
+
+    For ``steady`` the window's first and second halves (whole periods each when the
+    window has at least two) are also fitted apart: ``tr_db``, ``tr_deg`` are the change
+    of gain and phase from the first to the second half (NaN for ``paper``).
+    """
     n_lanes, n, n_sig = y.shape
     paper = estimator == 'paper'
     ncon = 0 if paper else 1
     ntr = 1 if (trend and not paper) else 0
     nh = 1 if paper else harmonics
     m = ncon + ntr + 2 * nh
-    i1 = (np.full(n_lanes, n, dtype=np.int64) if i1 is None
-          else np.ascontiguousarray(i1, dtype=np.int64))
+    i1 = np.full(n_lanes, n, dtype=np.int64)
     i0 = np.ascontiguousarray(i0, dtype=np.int64)
     w = np.ascontiguousarray(2.0 * np.pi * f, dtype=np.float64)
     phs = np.ascontiguousarray(ph, dtype=np.float64)
     t0 = t[np.minimum(i0, n - 1)]
-    t1 = t[np.maximum(i1 - 1, 0)]
+    t1 = t[n - 1]
     tmid = np.ascontiguousarray(0.5 * (t0 + t1))
     thalf = np.ascontiguousarray(np.maximum(0.5 * (t1 - t0), 1e-300))
-    gram = np.empty((n_lanes, m, m))
-    rhs = np.empty((n_lanes, m, n_sig))
-    _normal_equations(t, y, w, phs, i0, i1, tmid, thalf, ncon, ntr, nh, gram, rhs)
-    # harmonics at or above Nyquist alias onto lower ones: replace them by a dummy unit row
+    if paper:
+        imid = i1.copy()
+        halves = np.zeros(n_lanes, dtype=bool)
+    else:
+        # whole periods of the window, split in two halves of whole periods
+        periods = np.floor((t1 + dt_med - t0) * f * (1.0 + 1e-9))
+        halves = periods >= 2.0
+        mid_t = t0 + np.floor(periods / 2.0) / f
+        imid = np.searchsorted(t, mid_t - 0.5 * dt_med).astype(np.int64)
+        imid = np.ascontiguousarray(np.where(halves, np.clip(imid, i0, i1), i0 + (n - i0) // 2))
+    gram = np.empty((n_lanes, 2, m, m))
+    rhs = np.empty((n_lanes, 2, m, n_sig))
+    _normal_equations(t, y, w, phs, i0, imid, i1, tmid, thalf, ncon, ntr, nh, gram, rhs)
+    # harmonics at or above Nyquist alias onto lower ones: they are not fitted
     nyq = 0.5 / dt_med
     k = np.arange(1, nh + 1)
     used = (k[None, :] * f[:, None]) < nyq * (1.0 - 1e-9)
     used[:, 0] = True
     nused = used.sum(axis=1)
     first_h = ncon + ntr
-    for hk in range(1, nh):
-        lanes = ~used[:, hk]
-        if np.any(lanes):
-            for col in (first_h + 2 * hk, first_h + 2 * hk + 1):
-                gram[lanes, col, :] = 0.0
-                gram[lanes, :, col] = 0.0
-                gram[lanes, col, col] = 1.0
-                rhs[lanes, col, :] = 0.0
-    coef = _solve(gram, rhs)
+    gfull = gram.sum(axis=1)
+    bfull = rhs.sum(axis=1)
+    _mask_harmonics(gfull, bfull, used, first_h)
+    coef = _solve(gfull, bfull)
+    tr_db = np.full((n_lanes, n_sig), np.nan)
+    tr_deg = np.full((n_lanes, n_sig), np.nan)
+    if np.any(halves):
+        _mask_harmonics(gram, rhs, used, first_h)
+        sel = np.flatnonzero(halves)
+        ah, phh = _fundamental(_solve(gram[sel, 0], rhs[sel, 0]), first_h)
+        at, pht = _fundamental(_solve(gram[sel, 1], rhs[sel, 1]), first_h)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            tr_db[sel] = 20.0 * np.log10(at / ah)
+        tr_deg[sel] = wrap_deg(pht - phh)
     ss_res = np.empty((n_lanes, n_sig))
     ss_tot = np.empty((n_lanes, n_sig))
     _residuals(t, y, w, phs, i0, i1, tmid, thalf, ncon, ntr, nh, np.ascontiguousarray(coef),
                ss_res, ss_tot)
     hs = coef[:, first_h::2, :][:, :nh, :]
     hc = coef[:, first_h + 1::2, :][:, :nh, :]
-    hamp = np.sqrt(hs * hs + hc * hc)                    # (L, H, S)
-    hamp = np.where(used[:, :, None], hamp, np.nan)
-    c1 = hs[:, 0, :]
-    c2 = hc[:, 0, :]
-    a_f = hamp[:, 0, :]
+    hamp = np.where(used[:, :, None], np.hypot(hs, hc), np.nan)   # (L, H, S)
+    a_f, phase = _fundamental(coef, first_h)
     n_fit = (i1 - i0)[:, None] * np.ones((1, n_sig), dtype=np.int64)
     with np.errstate(divide='ignore', invalid='ignore'):
         gain = 20.0 * np.log10(a_f / amp[:, None])
@@ -404,7 +459,7 @@ def _fit_lanes(t: FloatArray, y: FloatArray, f: FloatArray, amp: FloatArray, ph:
                       np.where(ss_res > 0.0, 0.0, 1.0))
     return {
         'gain_db': gain,
-        'phase_deg': np.degrees(np.arctan2(c2, c1)),
+        'phase_deg': phase,
         'amp_out': a_f,
         'offset': coef[:, 0, :] if ncon else np.zeros_like(a_f),
         'thd': thd,
@@ -413,6 +468,8 @@ def _fit_lanes(t: FloatArray, y: FloatArray, f: FloatArray, amp: FloatArray, ph:
         'n_fit': n_fit,
         'harmonics_used': nused[:, None] * np.ones((1, n_sig), dtype=np.int64),
         'harmonic_amp': np.moveaxis(hamp, 1, 2),         # (L, S, H)
+        'tr_db': tr_db,
+        'tr_deg': tr_deg,
     }
 
 
@@ -862,20 +919,8 @@ def run_sweep(params_list: IntegratorParams | Sequence[IntegratorParams],
             res[k][sl] = fit[k]
         n_fit[sl] = fit['n_fit']
         hamp[sl] = fit['harmonic_amp']
-        if est == 'steady':
-            # residual transient: fit the first and the second half (whole periods each)
-            # of the window apart; a settled response gives the same gain and phase
-            periods = np.floor((n - i0) * dt * lane_f[sl] * (1.0 + 1e-9))
-            mid_t = t[np.minimum(i0, n - 1)] + np.floor(periods / 2.0) / lane_f[sl]
-            mid = np.searchsorted(t, mid_t - 0.5 * dt).astype(np.int64)
-            ok = periods >= 2.0
-            mid = np.where(ok, mid, i0 + (n - i0) // 2)
-            head = _fit_lanes(t, out, lane_f[sl], lane_a[sl], zeros, i0, est, nh, trend, dt,
-                              i1=mid)
-            tail = _fit_lanes(t, out, lane_f[sl], lane_a[sl], zeros, mid, est, nh, trend, dt)
-            res['tr_db'][sl] = np.where(ok[:, None], tail['gain_db'] - head['gain_db'], np.nan)
-            res['tr_deg'][sl] = np.where(
-                ok[:, None], wrap_deg(tail['phase_deg'] - head['phase_deg']), np.nan)
+        res['tr_db'][sl] = fit['tr_db']
+        res['tr_deg'][sl] = fit['tr_deg']
         del out
         if bar is not None:
             bar.update(c1 - c0)
