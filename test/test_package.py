@@ -178,7 +178,11 @@ class ColconInstall:
 
 
 def _underlay_env() -> dict[str, str]:
-    """The environment of a shell that sourced the underlay (here: the venv) and nothing else."""
+    """The environment of a shell that sourced the underlay (here: the venv) and nothing else.
+
+    ``PYTHON*`` goes too: this machine sets PYTHONDONTWRITEBYTECODE, which a ROS system does
+    not, and with it distutils warns "byte-compiling is disabled" for every build.
+    """
     env = {key: value for key, value in os.environ.items()
            if not key.startswith(('COLCON_', 'AMENT_', 'ROS_', 'PYTHON'))}
     venv_bin = str(Path(sys.executable).parent)
@@ -218,9 +222,12 @@ def test_colcon_build_is_warning_free(colcon_install: ColconInstall) -> None:
     # prefix (share/ament_index) but has no local_setup.* script, unlike /opt/ros/jazzy.
     underlay = (f"The path '{sys.prefix}' in the environment variable AMENT_PREFIX_PATH "
                 "doesn't contain any 'local_setup.*' files.")
+    # file operations name files (a module may be called warnings.py); everything else that
+    # says warning/deprecated is setuptools, distutils or colcon complaining about the package
+    listing = ('copying ', 'creating ', 'byte-compiling ', 'writing ', 'Installing ')
     warnings = [line for line in colcon_install.output.splitlines()
                 if re.search(r'warn|deprecat', line, flags=re.IGNORECASE)
-                and not line.endswith(underlay)]
+                and not line.startswith(listing) and not line.endswith(underlay)]
     assert not warnings, 'colcon build printed warnings:\n' + '\n'.join(warnings)
 
 
@@ -256,21 +263,26 @@ def test_install_env_imports_the_installed_package(colcon_install: ColconInstall
     assert Path(proc.stdout.strip()).is_relative_to(colcon_install.install_base)
 
 
+# ros2pkg's get_executable_paths(): every executable file below <prefix>/lib/<package>,
+# skipping dot-directories; ros2 run then wants exactly one match for the basename.
 _ROS2_RUN_LOOKUP = f"""
 import json, os
 from ament_index_python.packages import get_package_prefix
-prefix = get_package_prefix({PKG!r})
-libdir = os.path.join(prefix, 'lib', {PKG!r})
-names = sorted(os.listdir(libdir)) if os.path.isdir(libdir) else []
-print(json.dumps({{name: os.path.join(libdir, name) for name in names
-                  if os.path.isfile(os.path.join(libdir, name))
-                  and os.access(os.path.join(libdir, name), os.X_OK)}}))
+base = os.path.join(get_package_prefix({PKG!r}), 'lib', {PKG!r})
+found = {{}}
+for dirpath, dirnames, filenames in os.walk(base):
+    dirnames[:] = sorted(d for d in dirnames if not d.startswith('.'))
+    for filename in sorted(filenames):
+        path = os.path.join(dirpath, filename)
+        if os.access(path, os.X_OK):
+            found.setdefault(filename, []).append(path)
+print(json.dumps(found))
 """
 
 
 @pytest.fixture(scope='module')
-def ros2_run_executables(colcon_install: ColconInstall) -> dict[str, str]:
-    """``ros2 run``'s view: executable name -> path, as ros2pkg's get_executable_path finds."""
+def ros2_run_executables(colcon_install: ColconInstall) -> dict[str, list[str]]:
+    """``ros2 run``'s view: executable name -> the paths ros2pkg finds for it."""
     proc = subprocess.run([sys.executable, '-c', _ROS2_RUN_LOOKUP], env=colcon_install.env,
                           cwd=colcon_install.install_base, capture_output=True, text=True,
                           timeout=HELP_TIMEOUT_S)
@@ -278,19 +290,22 @@ def ros2_run_executables(colcon_install: ColconInstall) -> dict[str, str]:
     return json.loads(proc.stdout)
 
 
-def test_ros2_run_finds_every_executable(ros2_run_executables: dict[str, str]) -> None:
+def test_ros2_run_finds_every_executable_once(
+        ros2_run_executables: dict[str, list[str]]) -> None:
     missing = sorted(set(EXECUTABLES) - set(ros2_run_executables))
     assert not missing, f'not executable under lib/{PKG}: {missing}'
+    ambiguous = {name: paths for name, paths in ros2_run_executables.items() if len(paths) > 1}
+    assert not ambiguous, f'ros2 run would refuse (multiple executables): {ambiguous}'
 
 
 @pytest.mark.parametrize('exe', EXECUTABLES)
 def test_executable_answers_help(colcon_install: ColconInstall,
-                                 ros2_run_executables: dict[str, str], exe: str) -> None:
+                                 ros2_run_executables: dict[str, list[str]], exe: str) -> None:
     assert exe in ros2_run_executables, f'ros2 run would not find {exe}'
     env = dict(colcon_install.env, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=str(random.randint(1, 100)))
     # ros2 run executes the file itself (its shebang names the build's interpreter)
-    proc = subprocess.run([ros2_run_executables[exe], '--help'], env=env,
+    proc = subprocess.run([ros2_run_executables[exe][0], '--help'], env=env,
                           cwd=colcon_install.install_base, capture_output=True, text=True,
                           timeout=HELP_TIMEOUT_S)
     assert proc.returncode == 0, (
