@@ -1,0 +1,30 @@
+"""rosbag2 / MCAP / ROS 1 bag reading and writing (rosbags + the package's CDR codec).
+
+Reading decodes whole topics in bulk (:func:`read_imu`, :func:`read_ground_truth`);
+:func:`iter_raw` streams undecoded CDR messages; :func:`write_bag` writes atomically.
+"""
+
+from .reader import (
+    DEFAULT_GT_TOPIC,
+    GT_TYPES,
+    BagInfo,
+    GroundTruth,
+    bag_info,
+    iter_raw,
+    list_topics,
+    read_ground_truth,
+    read_imu,
+    read_raw,
+)
+from .writer import (
+    STORAGES,
+    TopicData,
+    encode_ground_truth,
+    encode_imu_batch,
+    write_bag,
+    write_imu_bag,
+)
+
+__all__ = ['DEFAULT_GT_TOPIC', 'GT_TYPES', 'STORAGES', 'BagInfo', 'GroundTruth', 'TopicData',
+           'bag_info', 'encode_ground_truth', 'encode_imu_batch', 'iter_raw', 'list_topics',
+           'read_ground_truth', 'read_imu', 'read_raw', 'write_bag', 'write_imu_bag']
