@@ -68,7 +68,7 @@ def _linear(params: IntegratorParams) -> IntegratorParams:
 def _freqs(freq_hz: npt.ArrayLike) -> FloatArray:
     f = np.asarray(freq_hz, dtype=np.float64)
     if not np.all(np.isfinite(f)) or np.any(f < 0.0):
-        bad = f[~(np.isfinite(f) & (f >= 0.0))].ravel()[0]
+        bad = float(f[~(np.isfinite(f) & (f >= 0.0))].ravel()[0])
         msg = f'frequencies must be finite and >= 0 Hz, got {bad!r}'
         raise InputError(msg)
     return f
@@ -106,7 +106,8 @@ def ideal_response(freq_hz: npt.ArrayLike) -> ComplexArray:
     """The ideal operators ``1/s^2, 1/s, 1`` at ``s = j 2 pi f`` (f > 0), last axis x1..x3."""
     f = _freqs(freq_hz)
     if np.any(f <= 0.0):
-        msg = f'the ideal integrators 1/s, 1/s^2 need f > 0 Hz, got {f[f <= 0.0].ravel()[0]!r}'
+        bad = float(f[f <= 0.0].ravel()[0])
+        msg = f'the ideal integrators 1/s, 1/s^2 need f > 0 Hz, got {bad!r}'
         raise InputError(msg)
     s = 2j * np.pi * f
     return np.stack([1.0 / (s * s), 1.0 / s, np.ones_like(s)], axis=-1)

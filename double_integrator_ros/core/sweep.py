@@ -157,7 +157,7 @@ def parse_freq_grid(spec: str | float | Iterable[float]) -> FloatArray:
             raise ConfigError(msg)
     bad = ~(np.isfinite(freqs) & (freqs > 0.0))
     if np.any(bad):
-        msg = f'frequencies must be finite and > 0 Hz, got {freqs[bad][0]!r} in {spec!r}'
+        msg = f'frequencies must be finite and > 0 Hz, got {float(freqs[bad][0])!r} in {spec!r}'
         raise ConfigError(msg)
     return np.ascontiguousarray(freqs, dtype=np.float64)
 
@@ -348,7 +348,7 @@ def _window(t: FloatArray, f: FloatArray, i_start: npt.NDArray[np.int64], dt_med
     if np.any(short):
         fs = f[short].ravel()
         msg = (f'fit window ({span.ravel()[0]:.6g} s) is shorter than one period at '
-               f'{fs[0]!r} Hz; fitting the whole window')
+               f'{float(fs[0])!r} Hz; fitting the whole window')
         warnings.warn(msg, RuntimeWarning, stacklevel=3)
     return np.where(short, i_start, np.maximum(i0, i_start))
 
@@ -559,7 +559,7 @@ def fit_sine(t_s: npt.ArrayLike, y: npt.ArrayLike, freq_hz: npt.ArrayLike,
     fl = np.ascontiguousarray(f.reshape(-1))
     nyq = 0.5 / dt_med
     if np.any(fl >= nyq):
-        msg = (f'frequency {fl[fl >= nyq][0]!r} Hz is at or above the Nyquist frequency '
+        msg = (f'frequency {float(fl[fl >= nyq][0])!r} Hz is at or above the Nyquist frequency '
                f'{nyq!r} Hz of the record; the fit sees an alias')
         warnings.warn(msg, RuntimeWarning, stacklevel=2)
     n_sig = yy.shape[-1] if signal_axis else 1
@@ -864,7 +864,7 @@ def run_sweep(params_list: IntegratorParams | Sequence[IntegratorParams],
             raise ConfigError(msg)
     nyq = 0.5 / dt
     if np.any(freqs >= nyq):
-        msg = (f'frequency {freqs[freqs >= nyq][0]!r} Hz is at or above the Nyquist '
+        msg = (f'frequency {float(freqs[freqs >= nyq][0])!r} Hz is at or above the Nyquist '
                f'frequency {nyq!r} Hz of dt_s={dt!r}')
         warnings.warn(msg, RuntimeWarning, stacklevel=2)
 
