@@ -44,13 +44,12 @@ from ..core.metrics import (
     DEFAULT_BAND_HZ,
     DEFAULT_HIGHPASS_HZ,
     DEFAULT_HORIZONS_S,
-    DEFAULT_TUNE_METRIC,
     DEFAULT_WINDOW_STEP_S,
-    RANKED_METRICS,
     Band,
     Estimator,
     Evaluation,
     TruthArrays,
+    default_tune_metric,
     evaluate,
 )
 from ..core.params import IntegratorParams
@@ -125,8 +124,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="k1 values of the grid (default: the node's k1)")
     g.add_argument('--grid-k2', type=_floats, default=None,
                    help="k2 values of the grid (default: the node's k2)")
-    g.add_argument('--tune-metric', default=DEFAULT_TUNE_METRIC, choices=RANKED_METRICS,
-                   help=f'metric that picks the tuned rows (default {DEFAULT_TUNE_METRIC})')
+    g.add_argument('--tune-metric', default=None,
+                   help=f'metric that picks the tuned rows from the grid (default '
+                        f'{default_tune_metric()}, or the middle horizon\'s); any of the '
+                        f'ranked metrics in metrics.json best_per_metric')
     o = p.add_argument_group('output')
     o.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
     o.add_argument('--no-csv', action='store_true', help='skip estimates.csv')
@@ -436,8 +437,9 @@ def _check_paths(bag: Path, out: Path, force: bool) -> None:
     if not bag.exists():
         msg = f'input bag {str(bag)!r} does not exist'
         raise BagError(msg)
-    src_dir = src if src.is_dir() else src.parent
-    if dst == src or dst == src_dir or src_dir in dst.parents or dst in src.parents:
+    # the output may be neither the input, nor inside an input directory, nor contain it
+    inside = src.is_dir() and src in dst.parents
+    if dst == src or inside or dst in src.parents:
         msg = (f'output directory {str(out)!r} would overlap the input {str(bag)!r}; '
                f'choose a directory outside the bag')
         raise ConfigError(msg)

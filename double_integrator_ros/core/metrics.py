@@ -469,8 +469,6 @@ def best_per_metric(rows: Sequence[dict[str, float]],
 # --------------------------------------------------------------------------- evaluation
 
 DEFAULT_BAND_HZ: tuple[float, float] = (0.1, 1.0)
-#: Metric used to pick the tuned linear and nonlinear settings from the grid by default.
-DEFAULT_TUNE_METRIC = 'dr10_position_median_m'
 
 
 @dataclass(frozen=True)
@@ -536,24 +534,55 @@ def _json_float(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
 
 
-#: Metrics where a smaller value is better (the grid's best-per-metric ranking).
-RANKED_METRICS: tuple[str, ...] = (
-    'band_velocity_rms_mps', 'band_position_rms_m',
-    'dr5_position_median_m', 'dr10_position_median_m', 'dr20_position_median_m',
-    'dr5_velocity_median_mps', 'dr10_velocity_median_mps', 'dr20_velocity_median_mps',
-    'full_velocity_rms_mps', 'full_position_rms_m')
+def ranked_metrics(horizons_s: Sequence[float] = DEFAULT_HORIZONS_S) -> tuple[str, ...]:
+    """Metrics where smaller is better (the grid's best-per-metric ranking) for these horizons."""
+    out = ['band_velocity_rms_mps', 'band_position_rms_m']
+    out += [f'dr{float(h):g}_position_median_m' for h in horizons_s]
+    out += [f'dr{float(h):g}_velocity_median_mps' for h in horizons_s]
+    out += ['full_velocity_rms_mps', 'full_position_rms_m']
+    return tuple(out)
+
+
+#: :func:`ranked_metrics` of the default horizons.
+RANKED_METRICS: tuple[str, ...] = ranked_metrics()
+
+
+def default_tune_metric(horizons_s: Sequence[float] = DEFAULT_HORIZONS_S) -> str:
+    """``dr10_position_median_m`` when 10 s is a horizon, else the middle horizon's."""
+    hs = sorted(float(h) for h in horizons_s)
+    h = 10.0 if 10.0 in hs else hs[len(hs) // 2]
+    return f'dr{h:g}_position_median_m'
+
+
+def row_method(method: str, params: IntegratorParams) -> str:
+    """Discretisation of an integrator row.
+
+    The node's method, except that 'exact' (linear only) becomes 'implicit' for the
+    nonlinear rows.
+    """
+    return 'implicit' if method == 'exact' and not params.is_linear else method
 
 
 def _integrator_runner(plist: list[IntegratorParams], method: str,
                        max_step: float) -> WindowEstimator:
+    groups: dict[str, list[int]] = {}
+    for i, p in enumerate(plist):
+        groups.setdefault(row_method(method, p), []).append(i)
+
     def run(ts: FloatArray, a: FloatArray, p0: FloatArray,
             v0: FloatArray) -> tuple[FloatArray, FloatArray]:
         # displacement form: x1 starts at 0 and is offset by the true start position,
         # x2 starts at the true velocity, x3 at the first acceleration sample
         x0 = np.stack([np.zeros(3), v0, a[0]], axis=-1)  # (3 axes, 3)
-        tr = simulate(plist, ts, a.T, method=method, max_step=max_step, x0=x0)
-        pos = np.swapaxes(tr.x1, -1, -2) + p0  # (P, n, 3)
-        vel = np.swapaxes(tr.x2, -1, -2)
+        pos = np.empty((len(plist), ts.size, 3))
+        vel = np.empty((len(plist), ts.size, 3))
+        for m, idx in groups.items():
+            # explicit leading parameter axis: (P, 3 axes, n) is never ambiguous
+            a_p = np.broadcast_to(a.T, (len(idx),) + a.T.shape)
+            tr = simulate([plist[i] for i in idx], ts, a_p, method=m, max_step=max_step,
+                          x0=x0)
+            pos[idx] = np.swapaxes(tr.x1, -1, -2) + p0  # (P, n, 3)
+            vel[idx] = np.swapaxes(tr.x2, -1, -2)
         return pos, vel
     return run
 
@@ -578,7 +607,7 @@ def evaluate(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, truth: TruthAr
              node_params: IntegratorParams | None = None,
              band: Band | None = None, horizons_s: Sequence[float] = DEFAULT_HORIZONS_S,
              step_s: float = DEFAULT_WINDOW_STEP_S,
-             tune_metric: str = DEFAULT_TUNE_METRIC) -> Evaluation:
+             tune_metric: str | None = None) -> Evaluation:
     """Run every estimator on the same world acceleration and compute every metric.
 
     Parameters
@@ -605,7 +634,9 @@ def evaluate(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, truth: TruthAr
         Evaluation band (default :data:`DEFAULT_BAND_HZ` capped below 0.8 x the truth's
         Nyquist frequency), dead-reckoning horizons and window spacing, s.
     tune_metric
-        One of :data:`RANKED_METRICS`; picks the tuned rows.
+        One of :func:`ranked_metrics` (default :func:`default_tune_metric`); picks the
+        tuned rows.  When no grid row has a finite value of it (data shorter than the
+        horizon) ``band_velocity_rms_mps`` is used instead, recorded in ``settings``.
 
     All rows except ``node`` start from the truth at the first sample (displacement form
     for position, see :func:`dead_reckoning_errors`).
@@ -613,8 +644,10 @@ def evaluate(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, truth: TruthAr
     t = np.asarray(t_s, dtype=np.float64)
     a = np.ascontiguousarray(accel_world_mps2, dtype=np.float64)
     _check_series('evaluate', t, a)
-    if tune_metric not in RANKED_METRICS:
-        msg = f'tune_metric must be one of {", ".join(RANKED_METRICS)}, got {tune_metric!r}'
+    ranked = ranked_metrics(horizons_s)
+    tune_metric = default_tune_metric(horizons_s) if tune_metric is None else tune_metric
+    if tune_metric not in ranked:
+        msg = f'tune_metric must be one of {", ".join(ranked)}, got {tune_metric!r}'
         raise ConfigError(msg)
     if band is None:
         nyq = 0.5 / float(np.median(np.diff(truth.t_s)))
@@ -668,7 +701,9 @@ def evaluate(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, truth: TruthAr
         rows.append(RowResult(e, metrics_of(pos, vel, dr[e.name][0]), t, pos, vel))
     rows.extend(set_row(e) for e in integrators)
     grid_rows = [set_row(Estimator(_set_name(p), 'integrator', p)) for p in grid]
-    best = best_per_metric([r.metrics for r in grid_rows], RANKED_METRICS)
+    best = best_per_metric([r.metrics for r in grid_rows], ranked)
+    if grid_rows and tune_metric not in best:
+        tune_metric = 'band_velocity_rms_mps'
     tuned: dict[str, int] = {}
     for label, linear in (('linear', True), ('nonlinear', False)):
         idx = [i for i, r in enumerate(grid_rows)
