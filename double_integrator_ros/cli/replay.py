@@ -278,39 +278,46 @@ def encode_outputs(run: ReplayRun, imu: Any) -> list[tuple[str, str, npt.NDArray
     """The node's four output topics for every sample with an estimate.
 
     Returns :data:`double_integrator_ros.bag.TopicData` tuples
-    ``(topic, msgtype, stamps_ns, messages)``; the messages are encoded by
-    :func:`double_integrator_ros.ros.outputs.encode_output_batch` when the node provides it
-    (same bytes as the node publishes), else by :func:`_encode_outputs_local`.
+    ``(topic, msgtype, stamps_ns, messages)`` with the messages the node publishes for the
+    same samples (``integrator_node._publish``: msgcodec template encoders, frames from
+    ``odom_frame``/``base_frame``, the pipeline's normalised orientation, covariance
+    diagonal -1, ``publish_odometry``/``publish_vectors`` honoured); the identity with the
+    live node over DDS is tested in ``test/cli/test_replay_vs_node.py``.
     """
-    out = run.output
-    keep = np.flatnonzero(np.asarray(out.has_estimate))
-    return _encode_outputs_local(out, imu, keep, run.config)
-
-
-def _encode_outputs_local(out: Any, imu: Any, keep: npt.NDArray[np.intp],
-                          cfg: Any) -> list[tuple[str, str, npt.NDArray, list[bytes]]]:
     from .. import msgcodec as mc
 
+    out = run.output
+    cfg = run.config
+    keep = np.flatnonzero(np.asarray(out.has_estimate))
     stamps = out.stamp_ns[keep]
     x = out.state[keep]
     q = np.zeros((keep.size, 4))
     q[:, 3] = 1.0
     if cfg.use_orientation:
+        # the pipeline's normalised orientation, same formula and order of operations
         hq = np.asarray(imu.has_orientation)[keep]
-        qi = np.asarray(imu.orientation_xyzw, dtype=np.float64)[keep]
-        q[hq] = qi[hq] / np.linalg.norm(qi[hq], axis=1, keepdims=True)
-    unknown = np.zeros(36)
-    unknown[[0, 7, 14, 21, 28, 35]] = -1.0
+        qi = np.asarray(imu.orientation_xyzw, dtype=np.float64)[keep][hq]
+        qn = np.sqrt(qi[:, 0] * qi[:, 0] + qi[:, 1] * qi[:, 1] + qi[:, 2] * qi[:, 2]
+                     + qi[:, 3] * qi[:, 3])
+        q[hq] = qi / qn[:, None]
+    # the node's covariance convention: -1 on the diagonal = unknown (never 0 = certain)
+    unknown = np.where(np.arange(36) % 7 == 0, -1.0, 0.0)
     odom = mc.OdometryEncoder(cfg.odom_frame, cfg.base_frame, unknown, unknown)
     vec = mc.Vector3StampedEncoder(cfg.odom_frame)
     pnt = mc.PointStampedEncoder(cfg.odom_frame)
-    return [
-        (TOPIC_ODOMETRY, mc.ODOMETRY_TYPE, stamps,
-         odom.encode_many(stamps, x[:, :, 0], q, linear=out.velocity_body_mps[keep])),
-        (TOPIC_VELOCITY, mc.VECTOR3_STAMPED_TYPE, stamps, vec.encode_many(stamps, x[:, :, 1])),
-        (TOPIC_POSITION, mc.POINT_STAMPED_TYPE, stamps, pnt.encode_many(stamps, x[:, :, 0])),
-        (TOPIC_ACCELERATION, mc.VECTOR3_STAMPED_TYPE, stamps,
-         vec.encode_many(stamps, x[:, :, 2]))]
+    topics: list[tuple[str, str, npt.NDArray, list[bytes]]] = []
+    if cfg['publish_odometry']:
+        topics.append((TOPIC_ODOMETRY, mc.ODOMETRY_TYPE, stamps,
+                       odom.encode_many(stamps, x[:, :, 0], q,
+                                        linear=out.velocity_body_mps[keep])))
+    if cfg['publish_vectors']:
+        topics += [
+            (TOPIC_VELOCITY, mc.VECTOR3_STAMPED_TYPE, stamps,
+             vec.encode_many(stamps, x[:, :, 1])),
+            (TOPIC_POSITION, mc.POINT_STAMPED_TYPE, stamps, pnt.encode_many(stamps, x[:, :, 0])),
+            (TOPIC_ACCELERATION, mc.VECTOR3_STAMPED_TYPE, stamps,
+             vec.encode_many(stamps, x[:, :, 2]))]
+    return topics
 
 
 def write_csv(path: Path, run: ReplayRun, t0_ns: int) -> None:
