@@ -1,0 +1,162 @@
+"""``python -m double_integrator_ros sweep``: frequency sweep -> CSV + Bode plots.
+
+Every combination of the listed alpha3, epsilon (or R), k1, k2, k3 is one parameter set;
+with the amplitudes and the frequency grid they form the lanes of one batched simulation
+(:func:`double_integrator_ros.core.sweep.run_sweep`).  Lists take commas or spaces:
+``--alpha3 0.3,0.5,1 --R 3 4 5 --freqs 0.1:0.5:100``.
+
+Writes to ``--out DIR``: ``sweep.csv`` (one row per parameter set, amplitude, frequency
+and signal; see :data:`~double_integrator_ros.core.sweep.CSV_COLUMNS`), ``bode.png``
+(absolute gain/phase with the ideal operators), ``bode_relative.png`` (relative to
+1, 1/s, 1/s^2) and ``quality.png`` (THD, R^2, residual transient).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from ..core.errors import IntegratorError
+from ..core.params import METHODS, IntegratorParams
+from ..core.sweep import ESTIMATORS, STARTS, parse_freq_grid, run_sweep
+
+PROGRESS_WORK = 2e7   # lane-samples above which the progress bar is on by default
+
+
+def _floats(values: Sequence[str]) -> list[float]:
+    out: list[float] = []
+    for v in values:
+        for part in v.replace(',', ' ').split():
+            try:
+                out.append(float(part))
+            except ValueError as err:
+                msg = f'not a number: {part!r}'
+                raise argparse.ArgumentTypeError(msg) from err
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the sweep command."""
+    ap = argparse.ArgumentParser(
+        prog='sweep',
+        description='Frequency sweep of the double integrators (paper eqs. 14-21): gain, '
+                    'phase, THD, R^2 per frequency; CSV and Bode plots.')
+    g = ap.add_argument_group('parameter sets (every combination is swept)')
+    g.add_argument('--alpha3', nargs='+', default=['0.3'],
+                   help='alpha3 values in (0, 1]; 1 = linear eq. 5 (default 0.3)')
+    eps = g.add_mutually_exclusive_group()
+    eps.add_argument('--epsilon', nargs='+', help='epsilon values in (0, 1)')
+    eps.add_argument('--R', nargs='+', help='R = 1/epsilon values > 1 (default 5)')
+    g.add_argument('--k1', nargs='+', default=['0.1'], help='k1 values (default 0.1)')
+    g.add_argument('--k2', nargs='+', default=['0.1'], help='k2 values (default 0.1)')
+    g.add_argument('--k3', nargs='+', default=['1'], help='k3 values (default 1)')
+    s = ap.add_argument_group('input and simulation')
+    s.add_argument('--amplitude', nargs='+', default=['1'],
+                   help='input amplitudes A_m (default 1)')
+    s.add_argument('--freqs', default='0.1:0.5:100',
+                   help="frequency grid in Hz: 'start:step:stop' (inclusive) or '1,2,5' "
+                        '(default 0.1:0.5:100, the paper)')
+    s.add_argument('--dt', type=float, default=1e-3, help='sample period in s (default 0.001)')
+    s.add_argument('--samples', type=int, default=50000,
+                   help='samples per frequency (default 50000)')
+    s.add_argument('--method', choices=METHODS, default='implicit',
+                   help='discretisation (default implicit)')
+    s.add_argument('--max-step', type=float, default=1e-3,
+                   help='longest substep in s (default 0.001)')
+    e = ap.add_argument_group('estimator')
+    e.add_argument('--estimator', choices=ESTIMATORS, default='steady',
+                   help="'steady' (default): periodic steady state, constant + harmonics; "
+                        "'paper': eqs. 14-21 exactly (zero state, sin/cos, all samples)")
+    e.add_argument('--harmonics', type=int, default=5, help='harmonics fitted (default 5)')
+    e.add_argument('--trend', action='store_true', help='add a linear trend regressor')
+    e.add_argument('--start', choices=STARTS, default=None,
+                   help='start state (default: zero for paper; periodic for linear, ideal '
+                        'for nonlinear sets with steady)')
+    e.add_argument('--settle-fraction', type=float, default=None,
+                   help='fraction of the record discarded before a steady fit (default 0 '
+                        'from a periodic start, else 0.5)')
+    o = ap.add_argument_group('output')
+    o.add_argument('--out', type=Path, default=None,
+                   help='directory for sweep.csv and the PNGs (default: print a summary only)')
+    o.add_argument('--no-plots', action='store_true', help='write the CSV only')
+    pg = o.add_mutually_exclusive_group()
+    pg.add_argument('--progress', dest='progress', action='store_true', default=None,
+                    help='show a progress bar (default: on long runs)')
+    pg.add_argument('--no-progress', dest='progress', action='store_false')
+    return ap
+
+
+def _param_sets(args: argparse.Namespace) -> list[IntegratorParams]:
+    alphas = _floats(args.alpha3)
+    if args.epsilon is not None:
+        epss = _floats(args.epsilon)
+    else:
+        rs = _floats(args.R) if args.R is not None else [5.0]
+        bad = [r for r in rs if not r > 1.0]
+        if bad:
+            msg = f'R = 1/epsilon must be > 1, got R={bad[0]!r}'
+            raise IntegratorError(msg)
+        epss = [1.0 / r for r in rs]
+    sets = []
+    for a3, ep, k1, k2, k3 in itertools.product(alphas, epss, _floats(args.k1),
+                                                _floats(args.k2), _floats(args.k3)):
+        sets.append(IntegratorParams(epsilon=ep, k1=k1, k2=k2, k3=k3, alpha3=a3))
+    return sets
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the sweep command; returns the process exit code."""
+    ap = build_parser()
+    args = ap.parse_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        plist = _param_sets(args)
+        amps = _floats(args.amplitude)
+        freqs = parse_freq_grid(args.freqs)
+        work = len(plist) * len(amps) * freqs.size * args.samples
+        progress = args.progress if args.progress is not None else work > PROGRESS_WORK
+        t0 = time.perf_counter()
+        res = run_sweep(plist, amps, freqs, dt_s=args.dt, n_samples=args.samples,
+                        method=args.method, max_step=args.max_step,
+                        estimator=args.estimator, harmonics=args.harmonics,
+                        trend=args.trend, start=args.start,
+                        settle_fraction=args.settle_fraction, progress=progress)
+        elapsed = time.perf_counter() - t0
+        lanes = len(plist) * len(amps) * freqs.size
+        print(f'sweep: {len(plist)} parameter set(s) x {len(amps)} amplitude(s) x '
+              f'{freqs.size} frequencies = {lanes} lanes of {args.samples} samples, '
+              f'method={args.method}, estimator={args.estimator}: {elapsed:.1f} s')
+        for ip, p in enumerate(res.params):
+            for ia, amp in enumerate(res.amplitudes):
+                g = res.gain_rel_db[ip, ia]
+                line = (f'  alpha3={p.alpha3:g} R={p.R:g} k=({p.k1:g},{p.k2:g},{p.k3:g}) '
+                        f'A={amp:g}: gain rel. ideal x3/x2/x1 at {freqs[0]:g} Hz '
+                        f'{g[0, 2]:+.3f}/{g[0, 1]:+.3f}/{g[0, 0]:+.3f} dB, at {freqs[-1]:g} Hz '
+                        f'{g[-1, 2]:+.3f}/{g[-1, 1]:+.3f}/{g[-1, 0]:+.3f} dB')
+                if p.is_linear:
+                    dev = abs(res.gain_db[ip, ia] - res.analytic_gain_db[ip, ia]).max()
+                    line += f'; max |fit - discrete eq. 12| {dev:.2g} dB'
+                print(line)
+        if args.out is not None:
+            out: Path = args.out
+            out.mkdir(parents=True, exist_ok=True)
+            res.to_csv(out / 'sweep.csv')
+            written = [out / 'sweep.csv']
+            if not args.no_plots:
+                from ..plots.bode import plot_bode, plot_quality
+                written.append(plot_bode(res, out / 'bode.png'))
+                written.append(plot_bode(res, out / 'bode_relative.png', relative=True))
+                written.append(plot_quality(res, out / 'quality.png'))
+            for w in written:
+                print(f'wrote {w}')
+    except (IntegratorError, argparse.ArgumentTypeError, OSError) as err:
+        print(f'sweep: error: {err}', file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
