@@ -274,6 +274,10 @@ class ImuBatch:
         return len(self.frame_ids) > 1
 
 
+#: Messages for the bulk decoders: bytes-likes, or an (N, size) uint8 array of N messages.
+_Messages = Sequence[bytes | bytearray | memoryview] | np.ndarray
+
+
 class _Bulk(NamedTuple):
     stamp_ns: np.ndarray
     values: dict[str, np.ndarray]
@@ -288,7 +292,7 @@ def _take(col: np.ndarray, loc: np.ndarray | None) -> np.ndarray:
     return np.array(col) if loc is None else col[loc]
 
 
-def _rec(joined: bytes, size: int, spec: dict[str, tuple[str, int]]) -> np.ndarray:
+def _rec(joined: bytes | memoryview, size: int, spec: dict[str, tuple[str, int]]) -> np.ndarray:
     """Zero-copy structured view of ``joined`` (messages of ``size`` bytes) at fixed offsets."""
     names = list(spec)
     dt = np.dtype({'names': names, 'formats': [spec[k][0] for k in names],
@@ -311,7 +315,7 @@ def _strings(rec: np.ndarray, loc: np.ndarray | None, dst: np.ndarray, length: i
     return {int(dst[f]): _decode_text(u, name) for u, f in zip(uniq, first, strict=True)}
 
 
-def _bulk_decode(bufs: Sequence[bytes | bytearray | memoryview], type_name: str,
+def _bulk_decode(bufs: _Messages, type_name: str,
                  n_doubles: int, fields: dict[str, tuple[int, int]], two_strings: bool = False
                  ) -> _Bulk:
     """Vectorised decoder of "Header, [string], float64 * n" messages.
@@ -327,6 +331,18 @@ def _bulk_decode(bufs: Sequence[bytes | bytearray | memoryview], type_name: str,
     childs: dict[int, str] = {}
     if n == 0:
         return _Bulk(stamp, values, (), (), '', '')
+    if isinstance(bufs, np.ndarray):
+        if bufs.ndim != 2 or bufs.dtype != np.uint8:
+            msg = (f'{type_name}: an array of messages must be 2-D uint8 (N, size), got '
+                   f'dtype {bufs.dtype} shape {bufs.shape}')
+            raise InputError(msg)
+        if bufs.shape[1] < 16:
+            msg = f'{type_name} CDR buffer too short: {bufs.shape[1]} bytes (message 0)'
+            raise InputError(msg)
+        flat = memoryview(np.ascontiguousarray(bufs)).cast('B')
+        _bulk_group(flat, bufs.shape[1], np.arange(n), type_name, n_doubles, fields,
+                    two_strings, stamp, values, frames, childs)
+        return _finish(stamp, values, frames, childs)
     sizes = np.fromiter(map(len, bufs), dtype=np.int64, count=n)
     if sizes.min() == sizes.max():
         groups: list[tuple[int, np.ndarray]] = [(int(sizes[0]), np.arange(n))]
@@ -341,15 +357,20 @@ def _bulk_decode(bufs: Sequence[bytes | bytearray | memoryview], type_name: str,
         joined = b''.join(bufs) if len(grp) == n else b''.join([bufs[i] for i in grp])
         _bulk_group(joined, size, grp, type_name, n_doubles, fields, two_strings, stamp,
                     values, frames, childs)
+    return _finish(stamp, values, frames, childs)
+
+
+def _finish(stamp: np.ndarray, values: dict[str, np.ndarray], frames: dict[int, str],
+            childs: dict[int, str]) -> _Bulk:
     f_sorted = tuple(frames[i] for i in sorted(frames))
     c_sorted = tuple(childs[i] for i in sorted(childs))
     return _Bulk(stamp, values, tuple(dict.fromkeys(f_sorted)), tuple(dict.fromkeys(c_sorted)),
                  frames[min(frames)], childs[min(childs)] if childs else '')
 
 
-def _bulk_group(joined: bytes, size: int, grp: np.ndarray, type_name: str, n_doubles: int,
-                fields: dict[str, tuple[int, int]], two_strings: bool, stamp: np.ndarray,
-                values: dict[str, np.ndarray], frames: dict[int, str],
+def _bulk_group(joined: bytes | memoryview, size: int, grp: np.ndarray, type_name: str,
+                n_doubles: int, fields: dict[str, tuple[int, int]], two_strings: bool,
+                stamp: np.ndarray, values: dict[str, np.ndarray], frames: dict[int, str],
                 childs: dict[int, str]) -> None:
     """Decode one group of equal-size messages; ``grp`` are their output indices."""
     enc = _rec(joined, size, {'e0': ('u1', 0), 'e1': ('u1', 1)})
@@ -358,7 +379,8 @@ def _bulk_group(joined: bytes, size: int, grp: np.ndarray, type_name: str, n_dou
     be = (e0 == 0) & (e1 == 0)
     if not (le | be).all():
         bad = int(np.flatnonzero(~(le | be))[0])
-        msg = (f'{type_name}: unsupported CDR encapsulation {joined[bad * size:][:4].hex()!r} '
+        msg = (f'{type_name}: unsupported CDR encapsulation '
+               f'{bytes(joined[bad * size:bad * size + 4]).hex()!r} '
                f'in message {int(grp[bad])} (want 0001 or 0000)')
         raise InputError(msg)
     for end, sel in (('<', le), ('>', be)):
@@ -412,13 +434,15 @@ def _bulk_group(joined: bytes, size: int, grp: np.ndarray, type_name: str, n_dou
                 values[name][dst] = _take(rec[name], loc)
 
 
-def decode_imu_many(bufs: Sequence[bytes | bytearray | memoryview]) -> ImuBatch:
+def decode_imu_many(bufs: _Messages) -> ImuBatch:
     """Decode many CDR ``sensor_msgs/msg/Imu`` messages at once (vectorised; ~1e6 msgs/s).
 
     Parameters
     ----------
-    bufs : sequence of bytes-like
-        Serialised messages in the order wanted for the output rows.
+    bufs : sequence of bytes-like, or 2-D uint8 array
+        Serialised messages in the order wanted for the output rows; an ``(N, size)``
+        uint8 array holds N messages of one size (as the bag reader's MCAP fast path
+        returns them).
 
     Raises
     ------
@@ -468,7 +492,7 @@ class Vector3Batch:
         return int(self.stamp_ns.shape[0])
 
 
-def decode_odometry_many(bufs: Sequence[bytes | bytearray | memoryview]) -> PoseBatch:
+def decode_odometry_many(bufs: _Messages) -> PoseBatch:
     """Decode many CDR ``nav_msgs/msg/Odometry`` (pose in frame_id, twist in child frame)."""
     fields = {'p': (0, 3), 'q': (3, 4), 'v': (43, 3), 'w': (46, 3)}
     b = _bulk_decode(bufs, ODOMETRY_TYPE, _ODOM_DOUBLES, fields, two_strings=True)
@@ -476,21 +500,21 @@ def decode_odometry_many(bufs: Sequence[bytes | bytearray | memoryview]) -> Pose
                      b.values['w'], b.first_frame, b.first_child, b.frame_ids)
 
 
-def decode_pose_stamped_many(bufs: Sequence[bytes | bytearray | memoryview]) -> PoseBatch:
+def decode_pose_stamped_many(bufs: _Messages) -> PoseBatch:
     """Decode many CDR ``geometry_msgs/msg/PoseStamped``."""
     b = _bulk_decode(bufs, POSE_STAMPED_TYPE, 7, {'p': (0, 3), 'q': (3, 4)})
     return PoseBatch(POSE_STAMPED_TYPE, b.stamp_ns, b.values['p'], b.values['q'], None, None,
                      b.first_frame, '', b.frame_ids)
 
 
-def decode_point_stamped_many(bufs: Sequence[bytes | bytearray | memoryview]) -> PoseBatch:
+def decode_point_stamped_many(bufs: _Messages) -> PoseBatch:
     """Decode many CDR ``geometry_msgs/msg/PointStamped``."""
     b = _bulk_decode(bufs, POINT_STAMPED_TYPE, 3, {'p': (0, 3)})
     return PoseBatch(POINT_STAMPED_TYPE, b.stamp_ns, b.values['p'], None, None, None,
                      b.first_frame, '', b.frame_ids)
 
 
-def decode_vector3_stamped_many(bufs: Sequence[bytes | bytearray | memoryview]
+def decode_vector3_stamped_many(bufs: _Messages
                                 ) -> Vector3Batch:
     """Decode many CDR ``geometry_msgs/msg/Vector3Stamped``."""
     b = _bulk_decode(bufs, VECTOR3_STAMPED_TYPE, 3, {'v': (0, 3)})
@@ -523,8 +547,8 @@ class _TemplateEncoder:
             msg = f'cannot encode values {values!r}: {err}'
             raise InputError(msg) from err
 
-    def _many(self, stamp_ns: npt.ArrayLike, blocks: Sequence[tuple[np.ndarray, int]]
-              ) -> list[bytes]:
+    def _many(self, stamp_ns: npt.ArrayLike, blocks: Sequence[tuple[np.ndarray, int]],
+              as_array: bool = False) -> list[bytes] | np.ndarray:
         sec, nsec = _split_stamps(stamp_ns)
         n = sec.shape[0]
         for arr, _ in blocks:
@@ -547,6 +571,8 @@ class _TemplateEncoder:
         rec['mid'] = np.void(self._mid)
         for arr, start in blocks:
             rec[f'b{start}'] = arr
+        if as_array:
+            return rec.view(np.uint8).reshape(n, size)
         # a V<size> view turns into one bytes object per message in C (tolist)
         return rec.view(f'V{size}').tolist()
 
@@ -561,10 +587,15 @@ class Vector3StampedEncoder(_TemplateEncoder):
         x, y, z = xyz
         return self._pack(stamp_ns, (x, y, z))
 
-    def encode_many(self, stamp_ns: npt.ArrayLike, xyz: npt.ArrayLike) -> list[bytes]:
-        """Serialise N messages: ``stamp_ns`` (N,) int ns, ``xyz`` (N, 3)."""
+    def encode_many(self, stamp_ns: npt.ArrayLike, xyz: npt.ArrayLike, *,
+                    as_array: bool = False) -> list[bytes] | np.ndarray:
+        """Serialise N messages: ``stamp_ns`` (N,) int ns, ``xyz`` (N, 3).
+
+        With ``as_array`` the result is one ``(N, size)`` uint8 array (no bytes objects),
+        which :func:`double_integrator_ros.bag.write_bag` accepts as well.
+        """
         n = np.shape(stamp_ns)[0] if np.ndim(stamp_ns) else 0
-        return self._many(stamp_ns, [(_arr(xyz, (n, 3), 'xyz'), 0)])
+        return self._many(stamp_ns, [(_arr(xyz, (n, 3), 'xyz'), 0)], as_array)
 
 
 class PointStampedEncoder(Vector3StampedEncoder):
@@ -594,7 +625,8 @@ class ImuEncoder(_TemplateEncoder):
                     orientation_covariance: npt.ArrayLike, angular_velocity: npt.ArrayLike,
                     angular_velocity_covariance: npt.ArrayLike,
                     linear_acceleration: npt.ArrayLike,
-                    linear_acceleration_covariance: npt.ArrayLike) -> list[bytes]:
+                    linear_acceleration_covariance: npt.ArrayLike, *,
+                    as_array: bool = False) -> list[bytes] | np.ndarray:
         """Serialise N messages; each argument has N rows (covariances (N, 9) or (9,))."""
         n = np.shape(stamp_ns)[0] if np.ndim(stamp_ns) else 0
 
@@ -608,7 +640,8 @@ class ImuEncoder(_TemplateEncoder):
             (_arr(angular_velocity, (n, 3), 'angular_velocity'), 13),
             (cov(angular_velocity_covariance, 'angular_velocity_covariance'), 16),
             (_arr(linear_acceleration, (n, 3), 'linear_acceleration'), 25),
-            (cov(linear_acceleration_covariance, 'linear_acceleration_covariance'), 28)])
+            (cov(linear_acceleration_covariance, 'linear_acceleration_covariance'), 28)],
+            as_array)
 
 
 class OdometryEncoder(_TemplateEncoder):
@@ -664,7 +697,8 @@ class OdometryEncoder(_TemplateEncoder):
                     orientation_xyzw: npt.ArrayLike,
                     pose_covariance36: npt.ArrayLike | None = None,
                     linear: npt.ArrayLike | None = None, angular: npt.ArrayLike | None = None,
-                    twist_covariance36: npt.ArrayLike | None = None) -> list[bytes]:
+                    twist_covariance36: npt.ArrayLike | None = None, *,
+                    as_array: bool = False) -> list[bytes] | np.ndarray:
         """Serialise N messages; arrays with N rows; None = constructor covariance / zeros."""
         n = np.shape(stamp_ns)[0] if np.ndim(stamp_ns) else 0
 
@@ -679,7 +713,8 @@ class OdometryEncoder(_TemplateEncoder):
             (cov(pose_covariance36, self.pose_covariance36, 'pose_covariance36'), 7),
             (zeros if linear is None else _arr(linear, (n, 3), 'linear'), 43),
             (zeros if angular is None else _arr(angular, (n, 3), 'angular'), 46),
-            (cov(twist_covariance36, self.twist_covariance36, 'twist_covariance36'), 49)])
+            (cov(twist_covariance36, self.twist_covariance36, 'twist_covariance36'), 49)],
+            as_array)
 
 
 class PoseStampedEncoder(_TemplateEncoder):
@@ -694,11 +729,13 @@ class PoseStampedEncoder(_TemplateEncoder):
                           + _vec(orientation_xyzw, 4, 'orientation_xyzw'))
 
     def encode_many(self, stamp_ns: npt.ArrayLike, position: npt.ArrayLike,
-                    orientation_xyzw: npt.ArrayLike) -> list[bytes]:
+                    orientation_xyzw: npt.ArrayLike, *, as_array: bool = False
+                    ) -> list[bytes] | np.ndarray:
         """Serialise N messages: ``position`` (N, 3), ``orientation_xyzw`` (N, 4)."""
         n = np.shape(stamp_ns)[0] if np.ndim(stamp_ns) else 0
         return self._many(stamp_ns, [(_arr(position, (n, 3), 'position'), 0),
-                                     (_arr(orientation_xyzw, (n, 4), 'orientation_xyzw'), 3)])
+                                     (_arr(orientation_xyzw, (n, 4), 'orientation_xyzw'), 3)],
+                          as_array)
 
 
 # Function forms (one message, or N with a fixed frame) -------------------------------------

@@ -13,7 +13,7 @@ from collections.abc import Callable, Collection, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -32,6 +32,7 @@ from ..msgcodec import (
     decode_point_stamped_many,
     decode_pose_stamped_many,
 )
+from ._mcap import FastPathUnavailable, read_topic
 
 if TYPE_CHECKING:
     from rosbags.interfaces import Connection
@@ -272,6 +273,57 @@ def read_raw(path: str | os.PathLike[str], topic: str, msgtypes: Collection[str]
     return np.array(stamps, dtype=np.int64), data
 
 
+def _mcap_files(p: Path) -> list[Path] | None:
+    """The MCAP file(s) of a bag when the vectorised reader applies, else None."""
+    if p.is_file():
+        return [p] if p.suffix.lower() == '.mcap' else None
+    try:
+        from ruamel.yaml import YAML
+
+        info = YAML(typ='safe').load((p / 'metadata.yaml').read_text())
+        info = info['rosbag2_bagfile_information']
+        if info.get('storage_identifier') != 'mcap' or info.get('compression_mode'):
+            return None
+        files = [p / PurePath(str(x)).name for x in info['relative_file_paths']]
+    except Exception:  # noqa: BLE001 - any doubt: rosbags reads the bag instead
+        return None
+    return files if files and all(f.is_file() for f in files) else None
+
+
+def _topic_messages(p: Path, types: dict[str, str], topic: str, msgtypes: Collection[str],
+                    progress: ProgressFn | None
+                    ) -> tuple[np.ndarray, Sequence[bytes] | np.ndarray]:
+    """``(log_time_ns, payloads)`` of one topic: vectorised MCAP path, else rosbags.
+
+    The payloads are a 2-D uint8 array when every message has the same size (the MCAP
+    path), else a list of bytes.
+    """
+    _select(p, types, topic, msgtypes)
+    files = _mcap_files(p)
+    if files is not None:
+        try:
+            parts = [read_topic(f, topic) for f in files]
+        except (FastPathUnavailable, OSError):
+            parts = None
+        if parts is not None:
+            t = np.concatenate([x.log_time_ns for x in parts])
+            if len(parts) == 1:
+                data = parts[0].payload
+            else:
+                order = np.argsort(t, kind='stable')
+                t = t[order]
+                flat: list[bytes] = []
+                for x in parts:
+                    pl = x.payload
+                    flat.extend(pl.view(f'V{pl.shape[1]}').ravel().tolist()
+                                if isinstance(pl, np.ndarray) else pl)
+                data = [flat[i] for i in order.tolist()]
+            if progress is not None:
+                progress(len(t), len(t))
+            return t, data
+    return read_raw(p, topic, msgtypes, progress)
+
+
 def _first_of_type(types: dict[str, str], msgtype: str) -> str | None:
     return next((t for t, m in types.items() if m == msgtype), None)
 
@@ -306,8 +358,8 @@ def read_imu(path: str | os.PathLike[str], topic: str | None = None,
             avail = ', '.join(f'{t} ({m})' for t, m in sorted(types.items())) or 'none'
             msg = f'no {IMU_TYPE} topic in bag {str(p)!r}; available topics: {avail}'
             raise BagError(msg)
-    _, bufs = read_raw(p, topic, (IMU_TYPE,), progress)
-    if not bufs:
+    _, bufs = _topic_messages(p, types, topic, (IMU_TYPE,), progress)
+    if not len(bufs):
         msg = f'topic {topic!r} in bag {str(p)!r} has no messages'
         raise BagError(msg)
     try:
@@ -380,9 +432,8 @@ def read_ground_truth(path: str | os.PathLike[str], topic: str | None = None
             topic = next((t for m in GT_TYPES if (t := _first_of_type(types, m))), None)
         if topic is None:
             return None
-    _select(p, types, topic, GT_TYPES)
-    _, bufs = read_raw(p, topic, GT_TYPES)
-    if not bufs:
+    _, bufs = _topic_messages(p, types, topic, GT_TYPES, None)
+    if not len(bufs):
         msg = f'ground-truth topic {topic!r} in bag {str(p)!r} has no messages'
         raise BagError(msg)
     try:

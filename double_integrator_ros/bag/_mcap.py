@@ -1,0 +1,386 @@
+"""Vectorised MCAP writing and reading for rosbag2 bags (https://mcap.dev/spec).
+
+rosbags writes and reads MCAP one record at a time in Python (a few microseconds per
+message).  The replay tool writes millions of messages, so this module builds whole chunks
+with numpy: the 31-byte message-record headers of a chunk are one structured array, the
+chunk body one ``b''.join`` of headers and payloads, the message indexes one array per
+channel.  Reading uses the chunk indexes and message indexes of the summary section to
+gather the records of the wanted channels without parsing the others.
+
+Files written here are ordinary rosbag2 MCAP files (profile ``ros2``, schemas
+``ros2msg``, message encoding ``cdr``, the ``rosbag2`` metadata record), readable by
+rosbags, the ``mcap`` library, ``ros2 bag`` and Foxglove; every CRC is filled in.
+The reader handles any indexed MCAP (chunks compressed with zstd or lz4 too) and reports
+anything it cannot handle by :class:`FastPathUnavailable`, so the caller falls back to
+rosbags.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+MAGIC = b'\x89MCAP0\r\n'
+CHUNK_BYTES = 1 << 20          # uncompressed chunk size target, as rosbags and ros2 bag
+_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
+_OP_CHUNK, _OP_MSG_INDEX, _OP_CHUNK_INDEX, _OP_STATS = 0x06, 0x07, 0x08, 0x0B
+_OP_METADATA, _OP_METADATA_INDEX, _OP_SUMMARY_OFFSET, _OP_DATA_END = 0x0C, 0x0D, 0x0E, 0x0F
+_MSG_HDR = np.dtype({'names': ['op', 'len', 'cid', 'seq', 'log', 'pub'],
+                     'formats': ['u1', '<u8', '<u2', '<u4', '<u8', '<u8'],
+                     'offsets': [0, 1, 9, 11, 15, 23], 'itemsize': 31})
+_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
+
+
+class FastPathUnavailable(Exception):
+    """The file is valid for rosbags perhaps, but not for the vectorised path here."""
+
+
+# --------------------------------------------------------------------------- writing
+def _s(text: str) -> bytes:
+    raw = text.encode('utf-8')
+    return _U32.pack(len(raw)) + raw
+
+
+def _b(raw: bytes) -> bytes:
+    return _U32.pack(len(raw)) + raw
+
+
+def _map(pairs: dict[str, str]) -> bytes:
+    return _b(b''.join(_s(k) + _s(v) for k, v in pairs.items()))
+
+
+def _record(op: int, body: bytes) -> bytes:
+    return bytes((op,)) + _U64.pack(len(body)) + body
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """One channel (topic) of an MCAP file written by :func:`write_mcap`."""
+
+    topic: str
+    msgtype: str
+    msgdef: str                 # ros2msg text (typestore.generate_msgdef(..., ros_version=2))
+    offered_qos_profiles: str   # rosbag2 channel metadata string
+
+
+def _as_list(data: Sequence[bytes] | np.ndarray, rows: np.ndarray) -> list[bytes]:
+    """Payloads of ``rows`` as bytes objects (2-D uint8 arrays: fixed-size messages)."""
+    if isinstance(data, np.ndarray):
+        sub = np.ascontiguousarray(data[rows])
+        return sub.view(f'V{data.shape[1]}').ravel().tolist()
+    return [data[i] for i in rows.tolist()]
+
+
+def message_sizes(data: Sequence[bytes] | np.ndarray) -> np.ndarray:
+    """Byte length of every message (int64)."""
+    if isinstance(data, np.ndarray):
+        return np.full(data.shape[0], data.shape[1], np.int64)
+    return np.fromiter(map(len, data), dtype=np.int64, count=len(data))
+
+
+def write_mcap(path: Path, channels: Sequence[ChannelSpec],
+               datas: Sequence[Sequence[bytes] | np.ndarray], which: np.ndarray,
+               local: np.ndarray, stamps: np.ndarray, rosbag2_metadata: str) -> None:
+    """Write a chunked, indexed MCAP file.
+
+    Parameters
+    ----------
+    path
+        New file (opened with mode 'xb').
+    channels
+        Channel ``k`` gets id ``k + 1``; schemas are shared per message type.
+    datas
+        Payloads per channel: a sequence of bytes or a 2-D uint8 array (N, size).
+    which, local, stamps
+        Message order: channel index, row in ``datas[which]``, log time (ns, >= 0), already
+        sorted by time.
+    rosbag2_metadata
+        YAML text stored in the ``rosbag2`` metadata record (``serialized_metadata``).
+    """
+    n = int(stamps.shape[0])
+    sizes_per = [message_sizes(d) for d in datas]
+    sizes = np.empty(n, np.int64)
+    for k, sz in enumerate(sizes_per):
+        sel = which == k
+        sizes[sel] = sz[local[sel]]
+    rec_sizes = sizes + 31
+    ends = np.cumsum(rec_sizes)
+    # chunk boundaries: close a chunk once it holds >= CHUNK_BYTES
+    bounds = [0]
+    while bounds[-1] < n:
+        base = ends[bounds[-1] - 1] if bounds[-1] else 0
+        nxt = int(np.searchsorted(ends, base + CHUNK_BYTES, side='left')) + 1
+        bounds.append(min(max(nxt, bounds[-1] + 1), n))
+
+    schema_ids: dict[str, int] = {}
+    schema_recs: list[bytes] = []
+    for ch in channels:
+        if ch.msgtype not in schema_ids:
+            sid = len(schema_ids) + 1
+            schema_ids[ch.msgtype] = sid
+            schema_recs.append(_record(_OP_SCHEMA, _U16.pack(sid) + _s(ch.msgtype)
+                                       + _s('ros2msg') + _b(ch.msgdef.encode('utf-8'))))
+    channel_recs = [
+        _record(_OP_CHANNEL, _U16.pack(k + 1) + _U16.pack(schema_ids[ch.msgtype])
+                + _s(ch.topic) + _s('cdr')
+                + _map({'offered_qos_profiles': ch.offered_qos_profiles}))
+        for k, ch in enumerate(channels)]
+
+    with path.open('xb') as f:
+        pos = 0
+
+        def put(data: bytes) -> None:
+            nonlocal pos
+            f.write(data)
+            pos += len(data)
+
+        put(MAGIC)
+        put(_record(_OP_HEADER, _s('ros2') + _s('double_integrator_ros')))
+        for rec in schema_recs + channel_recs:
+            put(rec)
+        chunk_index: list[bytes] = []
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+            w, loc, st = which[a:b], local[a:b], stamps[a:b]
+            m = b - a
+            hdr = np.zeros(m, _MSG_HDR)
+            hdr['op'] = _OP_MESSAGE
+            hdr['len'] = sizes[a:b] + 22
+            hdr['cid'] = w + 1
+            hdr['log'] = st
+            hdr['pub'] = st
+            parts: list[bytes | None] = [None] * (2 * m)
+            parts[0::2] = hdr.view('V31').tolist()
+            payload: list[bytes | None] = [None] * m
+            for k in np.unique(w).tolist():
+                sel = np.flatnonzero(w == k)
+                vals = _as_list(datas[k], loc[sel])
+                for i, v in zip(sel.tolist(), vals, strict=True):
+                    payload[i] = v
+            parts[1::2] = payload
+            body = b''.join(parts)  # type: ignore[arg-type]
+            offsets = np.concatenate(([0], np.cumsum(rec_sizes[a:b])[:-1]))
+            t_lo, t_hi = int(st.min()), int(st.max())
+            chunk_start = pos
+            put(_record(_OP_CHUNK, _U64.pack(t_lo) + _U64.pack(t_hi) + _U64.pack(len(body))
+                        + _U32.pack(zlib.crc32(body)) + _s('') + _U64.pack(len(body)) + body))
+            chunk_len = pos - chunk_start
+            idx_offsets = b''
+            for k in np.unique(w).tolist():
+                sel = w == k
+                pairs = np.empty((int(sel.sum()), 2), '<u8')
+                pairs[:, 0] = st[sel]
+                pairs[:, 1] = offsets[sel]
+                idx_offsets += _U16.pack(k + 1) + _U64.pack(pos)
+                put(_record(_OP_MSG_INDEX, _U16.pack(k + 1) + _b(pairs.tobytes())))
+            chunk_index.append(_record(
+                _OP_CHUNK_INDEX, _U64.pack(t_lo) + _U64.pack(t_hi) + _U64.pack(chunk_start)
+                + _U64.pack(chunk_len) + _b(idx_offsets)
+                + _U64.pack(pos - chunk_start - chunk_len) + _s('') + _U64.pack(len(body))
+                + _U64.pack(len(body))))
+        meta_start = pos
+        put(_record(_OP_METADATA, _s('rosbag2') + _map({'serialized_metadata':
+                                                        rosbag2_metadata})))
+        meta_len = pos - meta_start
+        put(_record(_OP_DATA_END, _U32.pack(0)))
+
+        summary_start = pos
+        groups: list[tuple[int, int, int]] = []
+
+        def group(op: int, recs: list[bytes]) -> bytes:
+            start = summary_start + sum(len(x) for x in summary)
+            data = b''.join(recs)
+            if recs:
+                groups.append((op, start, len(data)))
+            return data
+
+        summary: list[bytes] = []
+        summary.append(group(_OP_SCHEMA, schema_recs))
+        summary.append(group(_OP_CHANNEL, channel_recs))
+        counts = np.bincount(which, minlength=len(channels)) if n else np.zeros(len(channels),
+                                                                                 np.int64)
+        stats = (_U64.pack(n) + _U16.pack(len(schema_recs)) + _U32.pack(len(channel_recs))
+                 + _U32.pack(0) + _U32.pack(1) + _U32.pack(len(chunk_index))
+                 + _U64.pack(int(stamps.min()) if n else 0)
+                 + _U64.pack(int(stamps.max()) if n else 0)
+                 + _b(b''.join(_U16.pack(k + 1) + _U64.pack(int(c))
+                               for k, c in enumerate(counts.tolist()))))
+        summary.append(group(_OP_STATS, [_record(_OP_STATS, stats)]))
+        summary.append(group(_OP_CHUNK_INDEX, chunk_index))
+        summary.append(group(_OP_METADATA_INDEX, [_record(
+            _OP_METADATA_INDEX, _U64.pack(meta_start) + _U64.pack(meta_len) + _s('rosbag2'))]))
+        summary_offset_start = summary_start + sum(len(x) for x in summary)
+        summary.append(b''.join(_record(_OP_SUMMARY_OFFSET, bytes((op,)) + _U64.pack(s)
+                                        + _U64.pack(ln)) for op, s, ln in groups))
+        summary_data = b''.join(summary)
+        footer_head = (bytes((_OP_FOOTER,)) + _U64.pack(20) + _U64.pack(summary_start)
+                       + _U64.pack(summary_offset_start))
+        crc = zlib.crc32(footer_head, zlib.crc32(summary_data))
+        put(summary_data)
+        put(footer_head + _U32.pack(crc))
+        put(MAGIC)
+
+
+# --------------------------------------------------------------------------- reading
+@dataclass(frozen=True)
+class _Chunk:
+    start: int
+    length: int
+    index_offsets: dict[int, int]
+    compression: str
+    compressed_size: int
+    uncompressed_size: int
+
+
+def _read_str(buf: bytes, pos: int) -> tuple[str, int]:
+    (ln,) = _U32.unpack_from(buf, pos)
+    return buf[pos + 4:pos + 4 + ln].decode('utf-8'), pos + 4 + ln
+
+
+def _summary(data: bytes) -> tuple[dict[int, tuple[str, int]], dict[int, str], list[_Chunk]]:
+    """Channels {id: (topic, schema_id)}, schemas {id: name}, chunk indexes of an MCAP."""
+    if len(data) < 2 * len(MAGIC) + 29 or data[:8] != MAGIC or data[-8:] != MAGIC:
+        raise FastPathUnavailable('no MCAP magic at both ends')
+    foot = len(data) - 8 - 29
+    if data[foot] != _OP_FOOTER:
+        raise FastPathUnavailable('no footer record')
+    summary_start, _ = struct.unpack_from('<QQ', data, foot + 9)
+    if summary_start == 0:
+        raise FastPathUnavailable('no summary section')
+    channels: dict[int, tuple[str, int]] = {}
+    schemas: dict[int, str] = {}
+    chunks: list[_Chunk] = []
+    pos = summary_start
+    while pos < foot:
+        op = data[pos]
+        (ln,) = _U64.unpack_from(data, pos + 1)
+        body = pos + 9
+        if op == _OP_SCHEMA:
+            (sid,) = _U16.unpack_from(data, body)
+            schemas[sid], _ = _read_str(data, body + 2)
+        elif op == _OP_CHANNEL:
+            cid, sid = struct.unpack_from('<HH', data, body)
+            topic, _ = _read_str(data, body + 4)
+            channels[cid] = (topic, sid)
+        elif op == _OP_CHUNK_INDEX:
+            _, _, start, length = struct.unpack_from('<QQQQ', data, body)
+            (mlen,) = _U32.unpack_from(data, body + 32)
+            offs = dict(struct.iter_unpack('<HQ', data[body + 36:body + 36 + mlen]))
+            p = body + 36 + mlen + 8
+            comp, p = _read_str(data, p)
+            csize, usize = struct.unpack_from('<QQ', data, p)
+            chunks.append(_Chunk(start, length, offs, comp, csize, usize))
+        pos = body + ln
+    if pos != foot:
+        raise FastPathUnavailable('summary section overruns the footer')
+    return channels, schemas, chunks
+
+
+def _decompress(raw: bytes, compression: str, size: int) -> bytes:
+    if compression == '':
+        return raw
+    if compression == 'zstd':
+        import zstandard
+        return zstandard.ZstdDecompressor().decompress(raw, max_output_size=size)
+    if compression == 'lz4':
+        import lz4.frame
+        return lz4.frame.decompress(raw)
+    raise FastPathUnavailable(f'chunk compression {compression!r}')
+
+
+@dataclass(frozen=True)
+class ChannelMessages:
+    """Messages of one channel: log times and payloads (a 2-D array when sizes agree)."""
+
+    log_time_ns: np.ndarray               # (N,) int64
+    payload: np.ndarray | list[bytes]     # (N, size) uint8, or N bytes objects
+
+
+def read_topic(path: Path, topic: str) -> ChannelMessages:
+    """All messages of ``topic`` in an indexed MCAP file, in log-time order.
+
+    Raises
+    ------
+    FastPathUnavailable
+        Unindexed file, unknown compression, a chunk without message index, or anything
+        inconsistent (the caller then reads the file with rosbags, which reports errors).
+    """
+    data = path.read_bytes()
+    try:
+        return _read_topic(data, topic)
+    except (struct.error, IndexError, ValueError, KeyError, UnicodeDecodeError) as err:
+        raise FastPathUnavailable(f'{type(err).__name__}: {err}') from err
+
+
+def _rows(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """``buf[s:s + width]`` for every start, as one (N, width) copy (row-wise memcpy)."""
+    return np.lib.stride_tricks.sliding_window_view(buf, width)[starts]
+
+
+def _read_topic(data: bytes, topic: str) -> ChannelMessages:
+    channels, _, chunks = _summary(data)
+    cids = {cid for cid, (t, _) in channels.items() if t == topic}
+    times: list[np.ndarray] = []
+    parts: list[np.ndarray | list[bytes]] = []   # per chunk: (m, size) array or bytes
+    for ch in chunks:
+        want = [(cid, off) for cid, off in ch.index_offsets.items() if cid in cids]
+        if not want:
+            continue
+        body_at = ch.start + 9 + 8 * 3 + 4
+        (clen,) = _U32.unpack_from(data, body_at)
+        comp = data[body_at + 4:body_at + 4 + clen].decode('ascii')
+        (csize,) = _U64.unpack_from(data, body_at + 4 + clen)
+        raw_start = body_at + 4 + clen + 8
+        (crc,) = _U32.unpack_from(data, ch.start + 9 + 24)
+        raw = data[raw_start:raw_start + csize]
+        if data[ch.start] != _OP_CHUNK or len(raw) != csize:
+            raise FastPathUnavailable('chunk index does not point at a complete chunk')
+        body = _decompress(raw, comp, ch.uncompressed_size)
+        if len(body) != ch.uncompressed_size or (crc and zlib.crc32(body) != crc):
+            raise FastPathUnavailable('chunk size or CRC mismatch')
+        ents = []
+        for cid, off in want:
+            if data[off] != _OP_MSG_INDEX or _U16.unpack_from(data, off + 9)[0] != cid:
+                raise FastPathUnavailable('bad message index record')
+            (elen,) = _U32.unpack_from(data, off + 11)
+            ents.append(np.frombuffer(data, '<u8', elen // 8, off + 15).reshape(-1, 2))
+        ent = np.concatenate(ents) if len(ents) > 1 else ents[0]
+        if not ent.size:
+            continue
+        ent = ent[np.lexsort((ent[:, 1], ent[:, 0]))]
+        off = ent[:, 1].astype(np.int64)
+        buf = np.frombuffer(body, np.uint8)
+        if off.max() + 31 > buf.size:
+            raise FastPathUnavailable('message index points outside the chunk')
+        hdr = _rows(buf, off, 31).view(_MSG_HDR).ravel()
+        if (np.any(hdr['op'] != _OP_MESSAGE) or not np.isin(hdr['cid'], list(cids)).all()
+                or not np.array_equal(hdr['log'], ent[:, 0])):
+            raise FastPathUnavailable('message index disagrees with the records')
+        sizes = hdr['len'].astype(np.int64) - 22
+        if np.any(sizes < 0) or np.any(off + 31 + sizes > buf.size):
+            raise FastPathUnavailable('message record overruns the chunk')
+        times.append(ent[:, 0].astype(np.int64))
+        if sizes.min() == sizes.max():
+            parts.append(_rows(buf, off + 31, int(sizes[0])))
+        else:
+            parts.append([body[o + 31:o + 31 + n] for o, n in zip(off.tolist(), sizes.tolist(),
+                                                                 strict=True)])
+    if not times:
+        return ChannelMessages(np.empty(0, np.int64), [])
+    t = np.concatenate(times)
+    order = np.argsort(t, kind='stable')
+    in_order = bool(np.all(order[1:] > order[:-1]))
+    widths = {p.shape[1] for p in parts if isinstance(p, np.ndarray)}
+    if all(isinstance(p, np.ndarray) for p in parts) and len(widths) == 1:
+        arr = parts[0] if len(parts) == 1 else np.concatenate(parts)  # type: ignore[arg-type]
+        return ChannelMessages(t[order] if not in_order else t, arr if in_order else arr[order])
+    payload: list[bytes] = []
+    for p in parts:
+        payload.extend(p.view(f'V{p.shape[1]}').ravel().tolist() if isinstance(p, np.ndarray)
+                       else p)
+    return ChannelMessages(t[order], payload if in_order else [payload[i] for i in
+                                                               order.tolist()])

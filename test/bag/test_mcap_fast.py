@@ -1,0 +1,161 @@
+"""The vectorised MCAP reader/writer agree with rosbags and the mcap library."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, IndexType, Writer
+
+from double_integrator_ros.bag import read_imu, read_raw, write_bag
+from double_integrator_ros.bag import reader as bag_reader
+from double_integrator_ros.bag._mcap import FastPathUnavailable, read_topic
+from double_integrator_ros.core.errors import BagError
+from double_integrator_ros.msgcodec import (
+    IMU_TYPE,
+    VECTOR3_STAMPED_TYPE,
+    ImuEncoder,
+    Vector3StampedEncoder,
+)
+
+SHARED = Path('/work/shared/bags')
+REAL_BAGS = sorted(p.parent for p in SHARED.glob('*/*/metadata.yaml'))
+
+
+def _fast_and_rosbags(path: Path, topic: str) -> tuple[tuple, tuple]:
+    types = bag_reader.list_topics(path)
+    t_fast, d_fast = bag_reader._topic_messages(path, types, topic, (types[topic],), None)
+    t_rb, d_rb = read_raw(path, topic)
+    if isinstance(d_fast, np.ndarray):
+        d_fast = [r.tobytes() for r in d_fast]
+    return (t_fast.tolist(), list(d_fast)), (t_rb.tolist(), d_rb)
+
+
+def _no_rosbags_messages(monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(*args: object, **kw: object) -> None:
+        raise AssertionError('the rosbags per-message path was used')
+    monkeypatch.setattr(bag_reader, 'read_raw', refuse)
+
+
+def _interleaved(rng: np.random.Generator, n: int = 3000):
+    """Two topics, unequal rates, an IMU with two frame ids (two message sizes)."""
+    st_i = np.cumsum(rng.integers(1, 3_000_000, n)).astype(np.int64)
+    st_v = np.sort(rng.integers(0, int(st_i[-1]), n // 3)).astype(np.int64)
+    q = rng.normal(size=(n, 4))
+    a = ImuEncoder('imu').encode_many(st_i, q, np.zeros(9), q[:, :3], np.zeros(9), q[:, 1:],
+                                      np.zeros(9))
+    b = ImuEncoder('imu_long_frame').encode_many(st_i, q, np.zeros(9), q[:, :3], np.zeros(9),
+                                                 q[:, 1:], np.zeros(9))
+    imu = [a[i] if i % 7 else b[i] for i in range(n)]
+    vec = Vector3StampedEncoder('odom').encode_many(st_v, rng.normal(size=(len(st_v), 3)))
+    return st_i, imu, st_v, vec
+
+
+def test_own_writer_fast_read_equals_rosbags(tmp_path: Path, monkeypatch) -> None:
+    st_i, imu, st_v, vec = _interleaved(np.random.default_rng(0))
+    out = write_bag(tmp_path / 'b', [('/imu', IMU_TYPE, st_i, imu),
+                                     ('/v', VECTOR3_STAMPED_TYPE, st_v, vec)])
+    for topic in ('/imu', '/v'):
+        fast, rb = _fast_and_rosbags(out, topic)
+        assert fast == rb
+    assert _fast_and_rosbags(out, '/imu')[0][1] == imu
+    # the mcap library validates every CRC of our file and sees the same messages
+    with (out / 'b_0.mcap').open('rb') as f:
+        got = [(c.topic, m.log_time, m.data)
+               for _, c, m in make_reader(f, validate_crcs=True).iter_messages()]
+    assert [g for g in got if g[0] == '/v'] == [('/v', int(t), d) for t, d in zip(st_v, vec,
+                                                                                   strict=True)]
+    _no_rosbags_messages(monkeypatch)
+    assert len(read_imu(out, '/imu')) == len(imu)
+
+
+def test_array_messages_are_written_like_bytes(tmp_path: Path) -> None:
+    rng = np.random.default_rng(1)
+    st = np.arange(500, dtype=np.int64) * 1000
+    enc = Vector3StampedEncoder('odom')
+    xyz = rng.normal(size=(500, 3))
+    arr = enc.encode_many(st, xyz, as_array=True)
+    assert arr.dtype == np.uint8 and arr.shape == (500, enc.size)
+    for storage, name in (('mcap', 'a'), ('sqlite3', 'b'), ('ros1', 'c.bag'), ('mcapfile',
+                                                                               'd.mcap')):
+        out = write_bag(tmp_path / name, [('/v', VECTOR3_STAMPED_TYPE, st, arr)], storage)
+        assert read_raw(out, '/v')[1] == enc.encode_many(st, xyz)
+
+
+def _mcap_lib_bag(path: Path, compression: CompressionType, st_i, imu, st_v, vec) -> None:
+    ts = bag_reader._typestore()
+    with path.open('wb') as f:
+        w = Writer(f, chunk_size=20_000, compression=compression)
+        w.start(profile='ros2', library='test')
+        ids = {}
+        for topic, msgtype in (('/imu', IMU_TYPE), ('/v', VECTOR3_STAMPED_TYPE)):
+            sid = w.register_schema(msgtype, 'ros2msg',
+                                    ts.generate_msgdef(msgtype, ros_version=2)[0].encode())
+            ids[topic] = w.register_channel(topic, 'cdr', sid)
+        order = sorted([(int(t), '/imu', d) for t, d in zip(st_i, imu, strict=True)]
+                       + [(int(t), '/v', d) for t, d in zip(st_v, vec, strict=True)],
+                       key=lambda x: x[0])
+        for t, topic, d in order:
+            w.add_message(ids[topic], t, d, t)
+        w.finish()
+
+
+@pytest.mark.parametrize('compression', [CompressionType.NONE, CompressionType.ZSTD,
+                                         CompressionType.LZ4])
+def test_mcap_library_files(tmp_path: Path, compression, monkeypatch) -> None:
+    st_i, imu, st_v, vec = _interleaved(np.random.default_rng(2))
+    p = tmp_path / 'lib.mcap'
+    _mcap_lib_bag(p, compression, st_i, imu, st_v, vec)
+    for topic in ('/imu', '/v'):
+        fast, rb = _fast_and_rosbags(p, topic)
+        assert fast == rb
+    assert read_topic(p, '/v').payload.shape == (len(vec), len(vec[0]))
+    _no_rosbags_messages(monkeypatch)
+    assert np.array_equal(read_imu(p, '/imu').stamp_ns, st_i)
+
+
+@pytest.mark.skipif(not REAL_BAGS, reason='shared real bags not present')
+@pytest.mark.parametrize('bagdir', REAL_BAGS, ids=lambda p: p.name)
+def test_real_bags_fast_path(bagdir: Path, monkeypatch) -> None:
+    for topic in ('/imu/data', '/ground_truth/odom'):
+        fast, rb = _fast_and_rosbags(bagdir, topic)
+        assert fast == rb
+    _no_rosbags_messages(monkeypatch)
+    read_imu(bagdir)
+    bag_reader.read_ground_truth(bagdir)
+
+
+def test_corrupt_payload_detected_by_crc(tmp_path: Path) -> None:
+    st_i, imu, _, _ = _interleaved(np.random.default_rng(3), 600)
+    out = write_bag(tmp_path / 'b', [('/imu', IMU_TYPE, st_i, imu)])
+    f = out / 'b_0.mcap'
+    data = bytearray(f.read_bytes())
+    at = data.find(imu[300][40:60])      # inside a message payload, inside a chunk
+    assert at > 0
+    data[at] ^= 0xFF
+    f.write_bytes(bytes(data))
+    with pytest.raises(FastPathUnavailable, match='CRC mismatch'):
+        read_topic(f, '/imu')
+    with pytest.raises(BagError, match='corrupt or truncated .ReaderError: Chunk checksum'):
+        read_imu(out)
+
+
+def test_unindexed_file_falls_back(tmp_path: Path) -> None:
+    st_i, imu, _, _ = _interleaved(np.random.default_rng(4), 300)
+    p = tmp_path / 'u.mcap'
+    ts = bag_reader._typestore()
+    with p.open('wb') as f:
+        w = Writer(f, use_chunking=False, use_summary_offsets=False, index_types=IndexType.NONE,
+                   use_statistics=False, repeat_channels=False, repeat_schemas=False)
+        w.start(profile='ros2', library='test')
+        sid = w.register_schema(IMU_TYPE, 'ros2msg',
+                                ts.generate_msgdef(IMU_TYPE, ros_version=2)[0].encode())
+        cid = w.register_channel('/imu', 'cdr', sid)
+        for t, d in zip(st_i.tolist(), imu, strict=True):
+            w.add_message(cid, t, d, t)
+        w.finish()
+    with pytest.raises(FastPathUnavailable):
+        read_topic(p, '/imu')
+    assert np.array_equal(read_imu(p).stamp_ns, st_i)
