@@ -316,6 +316,17 @@ class ScenarioRun:
         return {'x1': self.x1 - self.true_x1, 'x2': self.x2 - self.true_x2,
                 'x3': self.x3 - self.true_x3}
 
+    def until(self, t_stop_s: float) -> ScenarioRun:
+        """The same run truncated to ``t <= t_stop_s`` (e.g. the paper's first 20 s)."""
+        n = int(np.searchsorted(self.t_s, t_stop_s, side='right'))
+        if n < 1:
+            msg = f't_stop_s={t_stop_s!r} is before the first sample {self.t_s[0]!r} s'
+            raise InputError(msg)
+        cut = {k: getattr(self, k)[:n] for k in ('t_s', 'a', 'x1', 'x2', 'x3', 'true_x1',
+                                                 'true_x2', 'true_x3')}
+        sc = replace(self.scenario, duration_s=float(self.t_s[n - 1] - self.t_s[0]))
+        return replace(self, scenario=sc, **cut)
+
     def rms(self, windows: Sequence[tuple[float, float]]) -> dict[str, list[float]]:
         """RMS error of each state over each ``[start, stop]`` window (s)."""
         return {k: rms_windows(self.t_s, e, windows) for k, e in self.errors().items()}

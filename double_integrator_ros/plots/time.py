@@ -104,4 +104,34 @@ def plot_errors(runs: Sequence[ScenarioRun], labels: Sequence[str], path: str | 
     return out
 
 
-__all__ = ['plot_errors', 'plot_pair', 'plot_run']
+
+def plot_halving(runs: Sequence[ScenarioRun], path: str | Path, title: str) -> Path:
+    """Step-halving check: ``x(h) - x(h_finest)`` of each run against the finest, PNG.
+
+    ``runs`` are ordered from the coarsest to the finest step; the curves show how much the
+    answer moves when the step is halved (invisible at the plots' scale once converged).
+    """
+    ref = runs[-1]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+    s = _thin(ref.t_s.size)
+    for run in runs[:-1]:
+        for ax, key in zip(axes, ('x3', 'x2', 'x1'), strict=True):
+            d = getattr(run, key) - getattr(ref, key)
+            ax.plot(ref.t_s[s], d[s], lw=0.7,
+                    label=f'h={run.max_step_s:g} minus h={ref.max_step_s:g}')
+    for ax, key in zip(axes, ('x3', 'x2', 'x1'), strict=True):
+        span = float(getattr(ref, key).max() - getattr(ref, key).min())
+        ax.set_ylabel(f'{key} difference')
+        ax.set_title(f'{key}: plotted range of the converged curve {span:.3g}', fontsize=8)
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=7)
+    axes[-1].set_xlabel('t [s]')
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+__all__ = ['plot_errors', 'plot_halving', 'plot_pair', 'plot_run']

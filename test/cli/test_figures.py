@@ -1,0 +1,99 @@
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from double_integrator_ros.cli import figures as cli
+from double_integrator_ros.core import IntegratorParams
+from double_integrator_ros.core.signals import chatter_prediction
+from double_integrator_ros.core.sweep import CSV_COLUMNS
+
+EXPECTED = ['fig1.png', 'fig1_paper.csv', 'fig1_converged.csv', 'fig1_convergence.png',
+            'fig2.png', 'fig2_paper.csv', 'fig2_converged.csv', 'fig2_convergence.png',
+            'fig3.png', 'fig4.png', 'fig4_halving.png', 'fig5.png', 'fig6.png',
+            'fig6_halving.png', 'summary.md', 'summary.json']
+
+
+@pytest.fixture(scope='module')
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('figs')
+    assert cli.main(['--out', str(out), '--quick']) == 0
+    return out
+
+
+def test_quick_produces_all_files(quick_run):
+    for name in EXPECTED:
+        assert (quick_run / name).stat().st_size > 0, name
+    for name in EXPECTED:
+        if name.endswith('.png'):
+            assert (quick_run / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_paper_csv_is_a_sweep_csv(quick_run):
+    with open(quick_run / 'fig1_paper.csv') as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0].keys()) == CSV_COLUMNS
+    # 9 parameter sets x 1 amplitude x 4 frequencies x 3 signals
+    assert len(rows) == 9 * 4 * 3
+    assert {r['method'] for r in rows} == {'euler'}
+    assert {r['estimator'] for r in rows} == {'paper'}
+    with open(quick_run / 'fig2_paper.csv') as fh:
+        amps = {float(r['amplitude']) for r in csv.DictReader(fh)}
+    assert amps == {5.0, 1.0, 0.5}
+
+
+def test_summary_numbers_are_consistent(quick_run):
+    s = json.loads((quick_run / 'summary.json').read_text())
+    assert s['quick'] is True
+    f1 = s['frequency']['fig1']
+    # the converged linear curves agree with the analytic eq. 12 (independent check);
+    # the quick grid's coarse steps leave ~0.07 dB, the full run is checked in docs
+    assert f1['converged_vs_eq12']['gain_db'] < 0.2
+    assert f1['converged_vs_eq12']['phase_deg'] < 0.5
+    for c in f1['chatter']:
+        p = IntegratorParams.from_R(c['R'], alpha3=c['alpha3'])
+        assert c['predicted'] == pytest.approx(chatter_prediction(p, 1e-3))
+    # where the 2-cycle dominates the input's own change per step, it is the predicted one
+    big = [c for c in f1['chatter'] if c['predicted'] > 0.05]
+    assert big
+    for c in big:
+        assert c['measured'] == pytest.approx(c['predicted'], rel=0.1)
+    t = s['time']
+    nl, lin = t['alpha3=0.3'], t['alpha3=1']
+    assert nl['converged'] and lin['converged']
+    # Euler chatters, the converged run does not
+    assert nl['chatter_converged'] < 1e-3 * nl['chatter_predicted']
+    # the linear case: Euler at h = 1 ms and the converged run agree closely
+    for k in ('x1', 'x2', 'x3'):
+        a = lin['rms_late']['paper'][k]
+        b = lin['rms_late']['converged'][k]
+        assert abs(a - b) < 0.01 * b
+    md = (quick_run / 'summary.md').read_text()
+    assert 'QUICK' in md
+    for head in ('Figs. 1-2', 'Figs. 3-6', 'Euler chattering', 'Fit window',
+                 'Sampling near 100 Hz'):
+        assert head in md
+    assert f"{nl['chatter_predicted']:.3g}" in md
+
+
+def test_converged_csv_columns(quick_run):
+    with open(quick_run / 'fig1_converged.csv') as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 9 * 4 * 3
+    lin = [r for r in rows if float(r['alpha3']) == 1.0]
+    g = np.array([float(r['gain_db']) for r in lin])
+    e = np.array([float(r['eq12_gain_db']) for r in lin])
+    assert np.all(np.isfinite(e))
+    assert np.max(np.abs(g - e)) < 0.2
+    nl = [r for r in rows if float(r['alpha3']) != 1.0]
+    assert all(r['eq12_gain_db'] == 'nan' for r in nl)
+
+
+def test_unwritable_out_is_an_error(tmp_path, capsys):
+    f = tmp_path / 'file'
+    f.write_text('x')
+    assert cli.main(['--out', str(f / 'sub')]) == 2
+    assert 'cannot create' in capsys.readouterr().err
