@@ -274,11 +274,12 @@ def _progress(total: int, desc: str, enabled: bool) -> Any:
 
 # --------------------------------------------------------------------------- outputs
 
-def encode_outputs(run: ReplayRun, imu: Any) -> list[tuple[str, str, npt.NDArray, list[bytes]]]:
+def encode_outputs(run: ReplayRun, imu: Any) -> list[tuple[str, str, npt.NDArray, Any]]:
     """The node's four output topics for every sample with an estimate.
 
     Returns :data:`double_integrator_ros.bag.TopicData` tuples
-    ``(topic, msgtype, stamps_ns, messages)`` with the messages the node publishes for the
+    ``(topic, msgtype, stamps_ns, messages)``, messages as one ``(N, size)`` uint8 array
+    per topic, with the messages the node publishes for the
     same samples (``integrator_node._publish``: msgcodec template encoders, frames from
     ``odom_frame``/``base_frame``, the pipeline's normalised orientation, covariance
     diagonal -1, ``publish_odometry``/``publish_vectors`` honoured); the identity with the
@@ -305,18 +306,20 @@ def encode_outputs(run: ReplayRun, imu: Any) -> list[tuple[str, str, npt.NDArray
     odom = mc.OdometryEncoder(cfg.odom_frame, cfg.base_frame, unknown, unknown)
     vec = mc.Vector3StampedEncoder(cfg.odom_frame)
     pnt = mc.PointStampedEncoder(cfg.odom_frame)
-    topics: list[tuple[str, str, npt.NDArray, list[bytes]]] = []
+    topics: list[tuple[str, str, npt.NDArray, Any]] = []
+    # (N, size) uint8 arrays: no per-message bytes objects (write_bag takes them as is)
     if cfg['publish_odometry']:
         topics.append((TOPIC_ODOMETRY, mc.ODOMETRY_TYPE, stamps,
                        odom.encode_many(stamps, x[:, :, 0], q,
-                                        linear=out.velocity_body_mps[keep])))
+                                        linear=out.velocity_body_mps[keep], as_array=True)))
     if cfg['publish_vectors']:
         topics += [
             (TOPIC_VELOCITY, mc.VECTOR3_STAMPED_TYPE, stamps,
-             vec.encode_many(stamps, x[:, :, 1])),
-            (TOPIC_POSITION, mc.POINT_STAMPED_TYPE, stamps, pnt.encode_many(stamps, x[:, :, 0])),
+             vec.encode_many(stamps, x[:, :, 1], as_array=True)),
+            (TOPIC_POSITION, mc.POINT_STAMPED_TYPE, stamps,
+             pnt.encode_many(stamps, x[:, :, 0], as_array=True)),
             (TOPIC_ACCELERATION, mc.VECTOR3_STAMPED_TYPE, stamps,
-             vec.encode_many(stamps, x[:, :, 2]))]
+             vec.encode_many(stamps, x[:, :, 2], as_array=True))]
     return topics
 
 
