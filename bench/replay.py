@@ -73,12 +73,13 @@ def raw_read(bag: Path) -> tuple[int, float]:
     return count, time.perf_counter() - t0
 
 
-def replay_cli(bag: Path, out: Path) -> float:
-    """The whole replay tool (no ground truth, no plots, no CSV)."""
+def replay_cli(bag: Path, out: Path, *extra: str) -> float:
+    """The whole replay tool (no ground truth, no plots, no CSV) into a new directory."""
     t0 = time.perf_counter()
-    rc = R.main([str(bag), '--out', str(out), '--force', '--gt-topic', 'none', '--no-plots',
-                 '--no-csv', '--no-progress'])
+    rc = R.main([str(bag), '--out', str(out), '--gt-topic', 'none', '--no-plots',
+                 '--no-csv', '--no-progress', *extra])
     dt = time.perf_counter() - t0
+    shutil.rmtree(out, ignore_errors=True)  # outside the timed part, keeps the disk free
     if rc != 0:
         msg = f'replay failed with exit code {rc}'
         raise SystemExit(msg)
@@ -116,12 +117,15 @@ def main() -> int:
         # warm-up: numba caches, imports, page cache of the bag file
         R.main([str(bag), '--out', str(work / 'warm'), '--gt-topic', 'none', '--no-plots',
                 '--no-csv', '--no-progress'])
+        shutil.rmtree(work / 'warm', ignore_errors=True)
         raw = []
         rep = []
-        for _ in range(args.repeat):
+        vec = []
+        for i in range(args.repeat):
             n, dt = raw_read(bag)
             raw.append(dt)
-            rep.append(replay_cli(bag, work / 'out'))
+            rep.append(replay_cli(bag, work / f'out{i}'))
+            vec.append(replay_cli(bag, work / f'vec{i}', '--param', 'publish_odometry=false'))
         st = stages(bag, work / 'stage_bag')
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -134,6 +138,9 @@ def main() -> int:
     print(f'replay (read, decode, pipeline, 4 output topics, write MCAP): {rep_rate:12,.0f} '
           f'msg/s  (best of {args.repeat}: {min(rep):.2f} s)')
     print(f'ratio replay / raw read: {rep_rate / raw_rate:.2f}  (goal >= 0.5)')
+    vec_rate = n / min(vec)
+    print(f'same without integrator/odometry (publish_odometry=false; 3 small topics): '
+          f'{vec_rate:,.0f} msg/s, ratio {vec_rate / raw_rate:.2f}')
     total = sum(st.values())
     print('stages (one run): ' + ', '.join(f'{k} {v:.2f} s ({100 * v / total:.0f}%)'
                                            for k, v in st.items()))
