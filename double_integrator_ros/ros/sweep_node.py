@@ -1,0 +1,656 @@
+"""``sweep_node``: the frequency response of a running ``integrator_node``, end to end.
+
+For each frequency of a grid the node publishes ``n_samples`` synthetic ``sensor_msgs/Imu``
+messages on ``imu/data`` - a sine of ``amplitude`` along world ``axis``, identity
+orientation (``orientation_covariance[0] = 0``: present), specific force = sine + gravity
+reaction in the node's ``world_frame`` (read from the node) - records the node's
+``integrator/position``, ``integrator/velocity`` and ``integrator/acceleration`` for every
+sample, and fits gain and phase with the estimators of the offline sweep
+(:mod:`double_integrator_ros.core.sweep`).  The schedule, the bookkeeping and the fits are
+ROS-free (:mod:`double_integrator_ros.core.sweep_plan`); this module is the rclpy adapter.
+
+Pacing
+------
+``lockstep`` (default): synthetic stamps ``start + k * sample_period_ns``; at most ``window``
+samples are in flight (sent, outputs not all back); the next one goes out when the outputs
+of the oldest arrive - as fast as the node can go, independent of wall-clock.  A frequency
+with a lost sample is never fitted: it is run again (``retries``) or marked (NaN in the CSV,
+counts in ``samples.csv`` / ``summary.json``).
+``realtime``: the same stamps, published at the wall-clock rate of the sample period;
+latencies, lost and late outputs are counted.
+
+Between frequencies the node is reset through ``integrator/reset`` (``between: reset``),
+or the stamps run on and the state carries over (``between: settle``; the ``steady``
+estimator then discards ``settle_fraction`` of each record).
+
+Parameters of the node under test (gains, ``method``, ``max_step``, ``world_frame``,
+``gravity``, ``initial_*``) are read from it through its parameter services
+(``target_node``); with ``start: ideal|periodic|auto`` its ``initial_*`` parameters are set
+to the offline sweep's start state before each reset (and restored at the end).
+
+Outputs in ``output_dir``: ``sweep.csv`` (the offline sweep's columns, via
+:meth:`SweepResult.to_csv`), ``bode.png`` (the offline Bode plot), ``samples.csv`` (per
+frequency: attempts, sent, complete, lost, out of order, duplicates, stray, latency),
+``summary.json`` (settings, node parameters, counts, wall time, message rate).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import struct
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.task import Future
+from std_srvs.srv import Trigger
+
+from .. import msgcodec
+from ..core.errors import ConfigError, IntegratorError
+from ..core.params import IntegratorParams, check_max_step, check_method
+from ..core.sweep import ESTIMATORS
+from ..core.sweep_plan import (
+    AXES,
+    BETWEEN,
+    SampleTracker,
+    SweepPlan,
+    fit_records,
+    resolve_start,
+    start_states,
+)
+
+NODE_NAME = 'sweep_node'
+PACINGS: tuple[str, ...] = ('lockstep', 'realtime')
+START_CHOICES: tuple[str, ...] = ('zero', 'ideal', 'periodic', 'auto')
+#: Output topics, in the order of the state columns x1, x2, x3.
+OUTPUT_TOPICS: tuple[str, ...] = ('integrator/position', 'integrator/velocity',
+                                  'integrator/acceleration')
+#: Parameters read from the node under test.
+TARGET_PARAMS: tuple[str, ...] = ('epsilon', 'k1', 'k2', 'k3', 'alpha3', 'method', 'max_step',
+                                  'world_frame', 'gravity', 'use_orientation', 'max_gap',
+                                  'initial_position', 'initial_velocity',
+                                  'initial_acceleration')
+_INITIAL = ('initial_position', 'initial_velocity', 'initial_acceleration')
+_STAMP = struct.Struct('<iI')
+
+
+@dataclass(frozen=True)
+class _Spec:
+    name: str
+    default: Any
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] = ()
+
+
+#: The sweep node's parameters (all read-only: a sweep is configured once, at start).
+SPECS: tuple[_Spec, ...] = (
+    _Spec('target_node', 'integrator_node',
+          'name of the node under test (its parameter services; topics and the reset '
+          'service are the relative names imu/data, integrator/*, remappable)'),
+    _Spec('freqs', '0.5,1,2,5,10',
+          "frequency grid in Hz: 'start:step:stop' (inclusive) or a comma list"),
+    _Spec('amplitude', 1.0, 'sine amplitude A_m in m/s^2', 1e-9, 1e4),
+    _Spec('axis', 'x', 'world axis of the sine (x and y are bit-exact; z adds and removes '
+          'gravity, exact to float rounding)', choices=AXES),
+    _Spec('sample_period_ns', 1_000_000,
+          'sample period in integer ns; the node sees dt = sample_period_ns * 1e-9 s',
+          1_000, 1_000_000_000),
+    _Spec('n_samples', 5000, 'samples per frequency (the offline sweep\'s n_samples)',
+          16, 100_000_000),
+    _Spec('pacing', 'lockstep', 'lockstep (next sample when outputs are back, bounded '
+          'window) or realtime (wall-clock rate)', choices=PACINGS),
+    _Spec('window', 1, 'lockstep: largest number of samples in flight; keep it at or below '
+          'the depth of the node\'s sensor-data subscription (5) to avoid drops', 1, 1000),
+    _Spec('between', 'reset', 'between frequencies: reset (integrator/reset service) or '
+          'settle (no reset; the steady estimator discards settle_fraction)',
+          choices=BETWEEN),
+    _Spec('estimator', 'steady', 'steady or paper (eqs. 14-21), as the offline sweep',
+          choices=ESTIMATORS),
+    _Spec('start', 'zero', "start state of each frequency: zero (the node's reset state, "
+          "which must then be zero on the axis), ideal, periodic (linear only) or auto "
+          "(the offline sweep's default for the estimator); non-zero starts set the node's "
+          'initial_* parameters before each reset', choices=START_CHOICES),
+    _Spec('harmonics', 5, 'steady: harmonics fitted', 1, 50),
+    _Spec('settle_fraction', -1.0, 'steady: fraction of each record discarded before the '
+          'fit; negative selects the offline default (0 for a periodic start, else 0.5)',
+          -1.0, 0.999),
+    _Spec('timeout', 2.0, 'a frequency without progress for this long (s, wall clock) '
+          'ends; its missing outputs count as lost', 0.05, 600.0),
+    _Spec('retries', 2, 'lockstep + reset: runs of a frequency with losses repeated',
+          0, 100),
+    _Spec('wait_for_node', 30.0, 'how long to wait for the node under test (s)', 0.0,
+          3600.0),
+    _Spec('frame_id', 'imu_link', 'header.frame_id of the published Imu messages'),
+    _Spec('output_dir', 'sweep_out', 'folder for sweep.csv, bode.png, samples.csv, '
+          'summary.json (created)'),
+    _Spec('plot', True, 'write bode.png'),
+)
+
+
+def _descriptor(spec: _Spec) -> ParameterDescriptor:
+    text = spec.description
+    if spec.choices:
+        text += f' (one of {", ".join(spec.choices)})'
+    d = ParameterDescriptor(description=text, read_only=True)
+    if isinstance(spec.default, bool):
+        return d
+    if isinstance(spec.default, int) and spec.low is not None:
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                        step=1)]
+    elif isinstance(spec.default, float) and spec.low is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                     to_value=float(spec.high), step=0.0)]
+    return d
+
+
+def validate_settings(values: dict[str, Any]) -> dict[str, Any]:
+    """Check the sweep node's parameter values; raise ConfigError naming the bad one."""
+    out = dict(values)
+    for spec in SPECS:
+        v = out[spec.name]
+        if spec.choices and v not in spec.choices:
+            msg = f'{spec.name} must be one of {", ".join(spec.choices)}, got {v!r}'
+            raise ConfigError(msg)
+        if spec.low is not None and not (spec.low <= v <= spec.high):
+            msg = f'{spec.name} must be in [{spec.low:g}, {spec.high:g}], got {v!r}'
+            raise ConfigError(msg)
+    if not str(out['target_node']).strip():
+        msg = f"target_node must name the node under test, got {out['target_node']!r}"
+        raise ConfigError(msg)
+    if not str(out['output_dir']).strip():
+        msg = f"output_dir must be a folder path, got {out['output_dir']!r}"
+        raise ConfigError(msg)
+    if out['between'] == 'settle' and out['start'] != 'zero':
+        msg = (f"start={out['start']!r} sets the state at a reset, but between='settle' "
+               f'never resets; use start=zero')
+        raise ConfigError(msg)
+    return out
+
+
+@dataclass
+class _Run:
+    """One attempt at one frequency."""
+
+    freq_index: int
+    attempt: int
+    block: int
+    tracker: SampleTracker
+    msgs: list[bytes]
+    bufs: tuple[list[bytes], ...] = field(default_factory=lambda: ([], [], []))
+    sent_ns: np.ndarray | None = None
+    done_ns: np.ndarray | None = None
+    t_start: float = 0.0
+    t_progress: float = 0.0
+    late_sends: int = 0
+    closed: bool = False
+
+
+class SweepNode(Node):
+    """Publishes the sweep, records the node under test, fits and writes the results."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        for spec in SPECS:
+            self.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        self.add_on_set_parameters_callback(self._on_set)
+        self.cfg = validate_settings({s.name: self.get_parameter(s.name).value for s in SPECS})
+        self.finished: Future = Future()
+        self.exit_code = 1
+        self._encoder = msgcodec.ImuEncoder(str(self.cfg['frame_id']))
+        self._pub = self.create_publisher(msgcodec_type('imu'), 'imu/data',
+                                          qos_profile_sensor_data)
+        depth = max(100, 4 * int(self.cfg['window']))
+        out_qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+        self._subs = []
+        for j, topic in enumerate(OUTPUT_TOPICS):
+            mtype = msgcodec_type('point' if j == 0 else 'vector3')
+            self._subs.append(self.create_subscription(
+                mtype, topic, lambda buf, j=j: self._on_output(j, buf), out_qos, raw=True))
+        self._reset_cli = self.create_client(Trigger, 'integrator/reset')
+        self._param_cli = AsyncParameterClient(self, str(self.cfg['target_node']))
+        self._t_wait0 = time.monotonic()
+        self._phase = 'discover'
+        self._run: _Run | None = None
+        self._freq = 0
+        self._block = 0
+        self._records: np.ndarray | None = None
+        self._valid: np.ndarray | None = None
+        self._stats: list[dict[str, Any]] = []
+        self._target: dict[str, Any] = {}
+        self._t_sweep0 = 0.0
+        self._n_sent_total = 0
+        self._n_recv_total = 0
+        self._rt_timer = None
+        self._watchdog = self.create_timer(0.05, self._tick)
+        self.get_logger().info(
+            f"sweep of {self.cfg['target_node']!r}: freqs {self.cfg['freqs']!r} Hz, "
+            f"A={self.cfg['amplitude']!r} m/s^2 on {self.cfg['axis']}, "
+            f"dt={self.cfg['sample_period_ns']} ns, {self.cfg['n_samples']} samples, "
+            f"{self.cfg['pacing']} (window {self.cfg['window']}), {self.cfg['between']}, "
+            f"{self.cfg['estimator']}")
+
+    # --- parameters ------------------------------------------------------------------
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name in {s.name for s in SPECS}:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'{p.name} is fixed for the run (got {p.value!r}); restart the '
+                           f'sweep to change it')
+        return SetParametersResult(successful=True)
+
+    # --- state machine ---------------------------------------------------------------
+    def _fail(self, text: str, code: int = 1) -> None:
+        self.get_logger().error(text)
+        self.exit_code = code
+        self._phase = 'failed'
+        if not self.finished.done():
+            self.finished.set_result(code)
+
+    def _tick(self) -> None:
+        """Discovery, and the stall watchdog of the running frequency."""
+        now = time.monotonic()
+        if self._phase == 'discover':
+            ready = (self._pub.get_subscription_count() > 0
+                     and all(s.get_publisher_count() > 0 for s in self._subs)
+                     and self._reset_cli.service_is_ready()
+                     and self._param_cli.services_are_ready())
+            if ready:
+                self._phase = 'params'
+                fut = self._param_cli.get_parameters(list(TARGET_PARAMS))
+                fut.add_done_callback(self._on_target_params)
+            elif now - self._t_wait0 > float(self.cfg['wait_for_node']):
+                self._fail(f"node under test {self.cfg['target_node']!r} not found within "
+                           f"wait_for_node={self.cfg['wait_for_node']!r} s (needs a "
+                           'subscriber on imu/data, publishers on ' + ', '.join(OUTPUT_TOPICS)
+                           + ', the integrator/reset service and its parameter services)')
+            return
+        run = self._run
+        if self._phase == 'running' and run is not None and not run.closed:
+            if now - run.t_progress > float(self.cfg['timeout']):
+                self.get_logger().warning(
+                    f'{self.plan.freq_hz[run.freq_index]:g} Hz: no progress for '
+                    f"{self.cfg['timeout']:g} s, {run.tracker.lost} samples lost "
+                    f'({run.tracker.sent}/{run.tracker.n} sent)')
+                self._close_run()
+
+    def _on_target_params(self, fut: Future) -> None:
+        try:
+            res = fut.result()
+            vals = {n: parameter_value_to_python(v) for n, v in zip(TARGET_PARAMS,
+                                                                      res.values, strict=False)}
+            self._target = vals
+            self._configure(vals)
+        except IntegratorError as err:
+            self._fail(f'cannot sweep this node: {err}', 2)
+            return
+        except Exception as err:  # noqa: BLE001 - a failed service call, reported
+            self._fail(f"cannot read the parameters of {self.cfg['target_node']!r}: {err!r}")
+            return
+        self._t_sweep0 = time.monotonic()
+        self._phase = 'running'
+        self._start_frequency()
+
+    def _configure(self, vals: dict[str, Any]) -> None:
+        missing = [n for n in TARGET_PARAMS if vals.get(n) is None]
+        if missing:
+            msg = f"node {self.cfg['target_node']!r} lacks parameters {missing!r}"
+            raise ConfigError(msg)
+        self.params = IntegratorParams(epsilon=vals['epsilon'], k1=vals['k1'], k2=vals['k2'],
+                                       k3=vals['k3'], alpha3=vals['alpha3'])
+        self.method = str(vals['method'])
+        check_method(self.method, self.params)
+        self.max_step = check_max_step(vals['max_step'])
+        if not vals['use_orientation']:
+            msg = ('the node under test has use_orientation=false; the sweep sends an '
+                   'identity orientation and needs use_orientation=true')
+            raise ConfigError(msg)
+        self.plan = SweepPlan(self.cfg['freqs'], self.cfg['amplitude'],
+                              int(self.cfg['sample_period_ns']), int(self.cfg['n_samples']),
+                              axis=self.cfg['axis'], world_frame=str(vals['world_frame']),
+                              gravity_mps2=float(vals['gravity']),
+                              between=self.cfg['between'])
+        if self.plan.dt_s >= float(vals['max_gap']):
+            msg = (f"sample_period_ns={self.cfg['sample_period_ns']} is not shorter than the "
+                   f"node's max_gap={vals['max_gap']!r} s: it would restart on every sample")
+            raise ConfigError(msg)
+        start = self.cfg['start']
+        self.start = resolve_start(self.params, self.cfg['estimator'],
+                                   None if start == 'auto' else start)
+        self.x0 = start_states(self.params, self.plan, self.start, self.method, self.max_step)
+        ax = self.plan.axis_index
+        self._initial = {n: [float(v) for v in vals[n]] for n in _INITIAL}
+        if self.start == 'zero':
+            node_x0 = [self._initial[n][ax] for n in _INITIAL]
+            if any(v != 0.0 for v in node_x0):
+                msg = (f"start=zero, but the node's initial state on axis {self.plan.axis} is "
+                       f'{node_x0!r}; set its initial_* parameters to 0 or use another start')
+                raise ConfigError(msg)
+        self._records = np.full((self.plan.n_freqs, self.plan.n_samples, 3), np.nan)
+        self._valid = np.zeros(self.plan.n_freqs, dtype=np.bool_)
+        self.get_logger().info(
+            f'node under test: {self.params!r}, method={self.method}, '
+            f'max_step={self.max_step!r} s, world_frame={self.plan.world_frame}, '
+            f'gravity={self.plan.gravity_mps2!r}; start={self.start}, '
+            f'dt={self.plan.dt_s!r} s')
+
+    def _start_frequency(self, attempt: int = 0) -> None:
+        i = self._freq
+        plan = self.plan
+        msgs = self._encoder.encode_many(
+            plan.stamps_ns(self._block), np.tile([0.0, 0.0, 0.0, 1.0], (plan.n_samples, 1)),
+            np.zeros(9), np.zeros((plan.n_samples, 3)), np.zeros(9), plan.specific_force(i),
+            np.zeros(9))
+        n = plan.n_samples
+        self._run = _Run(freq_index=i, attempt=attempt, block=self._block,
+                         tracker=SampleTracker(n, len(OUTPUT_TOPICS), int(self.cfg['window'])
+                                               if self.cfg['pacing'] == 'lockstep' else n),
+                         msgs=msgs, sent_ns=np.zeros(n, dtype=np.int64),
+                         done_ns=np.zeros(n, dtype=np.int64))
+        # the stall timeout also covers the reset call; t_start is set when sending starts
+        self._run.t_start = self._run.t_progress = time.monotonic()
+        self._block += 1
+        need_reset = self.cfg['between'] == 'reset' or (i == 0 and attempt == 0)
+        if not need_reset:
+            self._begin_sending()
+            return
+        if self.start != 'zero':
+            ax = plan.axis_index
+            ps = []
+            for j, name in enumerate(_INITIAL):
+                v = list(self._initial[name])
+                v[ax] = float(self.x0[i, j])
+                ps.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY, v))
+            fut = self._param_cli.set_parameters(ps)
+            fut.add_done_callback(self._on_initial_set)
+        else:
+            self._call_reset()
+
+    def _on_initial_set(self, fut: Future) -> None:
+        try:
+            results = fut.result().results
+        except Exception as err:  # noqa: BLE001 - a failed service call, reported
+            self._fail(f'setting the initial state of the node under test failed: {err!r}')
+            return
+        bad = [r.reason for r in results if not r.successful]
+        if bad:
+            self._fail(f'the node under test refused its initial state: {bad!r}', 2)
+            return
+        self._call_reset()
+
+    def _call_reset(self) -> None:
+        fut = self._reset_cli.call_async(Trigger.Request())
+        fut.add_done_callback(self._on_reset)
+
+    def _on_reset(self, fut: Future) -> None:
+        try:
+            resp = fut.result()
+        except Exception as err:  # noqa: BLE001 - a failed service call, reported
+            self._fail(f'integrator/reset failed: {err!r}')
+            return
+        if not resp.success:
+            self._fail(f'integrator/reset refused: {resp.message!r}')
+            return
+        self._begin_sending()
+
+    def _begin_sending(self) -> None:
+        run = self._run
+        assert run is not None
+        run.t_start = run.t_progress = time.monotonic()
+        if self.cfg['pacing'] == 'lockstep':
+            self._send_lockstep(run)
+        else:
+            period = max(self.plan.dt_s, 1e-3)
+            self._rt_timer = self.create_timer(period, self._send_realtime)
+            self._send_realtime()
+
+    def _send_one(self, run: _Run) -> None:
+        k = run.tracker.mark_sent()
+        run.sent_ns[k] = time.monotonic_ns()
+        self._pub.publish(run.msgs[k])
+        self._n_sent_total += 1
+
+    def _send_lockstep(self, run: _Run) -> None:
+        while run.tracker.can_send():
+            self._send_one(run)
+
+    def _send_realtime(self) -> None:
+        run = self._run
+        if run is None or run.closed:
+            return
+        due = min(run.tracker.n,
+                  int((time.monotonic() - run.t_start) / self.plan.dt_s) + 1)
+        if due - run.tracker.sent > 1:
+            run.late_sends += due - run.tracker.sent - 1
+        while run.tracker.sent < due:
+            self._send_one(run)
+        if run.tracker.sent >= run.tracker.n and self._rt_timer is not None:
+            self._rt_timer.cancel()
+            self.destroy_timer(self._rt_timer)
+            self._rt_timer = None
+
+    def _on_output(self, topic: int, buf: bytes) -> None:
+        run = self._run
+        if run is None:
+            return
+        if run.closed:
+            run.tracker.stray += 1          # an output after its frequency ended
+            return
+        sec, nsec = _STAMP.unpack_from(buf, 4)
+        idx = self.plan.index_of(run.block, sec * 1_000_000_000 + nsec)
+        fresh = 0 <= idx < run.tracker.sent and not run.tracker.got[idx, topic]
+        completed = run.tracker.receive(topic, idx)
+        if fresh:
+            run.bufs[topic].append(buf)
+        if completed:
+            self._n_recv_total += 1
+            run.done_ns[idx] = time.monotonic_ns()
+            run.t_progress = time.monotonic()
+            if run.tracker.finished:
+                self._close_run()
+            elif self.cfg['pacing'] == 'lockstep':
+                self._send_lockstep(run)
+
+    # --- end of a frequency / of the sweep -------------------------------------------
+    def _close_run(self) -> None:
+        run = self._run
+        assert run is not None
+        run.closed = True
+        if self._rt_timer is not None:
+            self._rt_timer.cancel()
+            self.destroy_timer(self._rt_timer)
+            self._rt_timer = None
+        i = run.freq_index
+        tr = run.tracker
+        wall = time.monotonic() - run.t_start
+        rec = np.full((self.plan.n_samples, 3), np.nan)
+        ax = self.plan.axis_index
+        for j, bufs in enumerate(run.bufs):
+            if not bufs:
+                continue
+            if j == 0:
+                b = msgcodec.decode_point_stamped_many(bufs)
+                stamps, vals = b.stamp_ns, b.position_m
+            else:
+                b = msgcodec.decode_vector3_stamped_many(bufs)
+                stamps, vals = b.stamp_ns, b.xyz
+            idx = (np.asarray(stamps, dtype=np.int64) - self.plan.start_ns(run.block)
+                   ) // self.plan.dt_ns
+            rec[idx, j] = vals[:, ax]
+        ok = tr.finished
+        done = run.done_ns > 0
+        lat = (run.done_ns[done] - run.sent_ns[done]) * 1e-6
+        stat = {'freq_hz': float(self.plan.freq_hz[i]), 'attempt': run.attempt,
+                **tr.summary(), 'late_sends': run.late_sends, 'fitted': False,
+                'wall_s': wall, 'rate_hz': tr.complete / wall if wall > 0 else math.nan,
+                'latency_median_ms': float(np.median(lat)) if lat.size else math.nan,
+                'latency_p99_ms': float(np.percentile(lat, 99)) if lat.size else math.nan,
+                'latency_max_ms': float(lat.max()) if lat.size else math.nan}
+        self._stats.append(stat)
+        retry = (not ok and self.cfg['pacing'] == 'lockstep' and self.cfg['between'] == 'reset'
+                 and run.attempt < int(self.cfg['retries']))
+        self.get_logger().info(
+            f'[{i + 1}/{self.plan.n_freqs}] {stat["freq_hz"]:g} Hz: {tr.complete}/{tr.n} '
+            f'samples in {wall:.2f} s ({stat["rate_hz"]:.0f}/s), lost {tr.lost}, '
+            f'out of order {tr.out_of_order}, duplicates {tr.duplicates}'
+            + (f'; retrying ({run.attempt + 1}/{self.cfg["retries"]})' if retry else ''))
+        if retry:
+            self._start_frequency(run.attempt + 1)
+            return
+        if ok or self.cfg['pacing'] == 'realtime':
+            # realtime: a sample whose outputs are missing is never fitted either
+            ok = ok and bool(np.all(np.isfinite(rec)))
+        if ok:
+            self._records[i] = rec
+            self._valid[i] = True
+            stat['fitted'] = True
+        else:
+            self.get_logger().warning(f'{stat["freq_hz"]:g} Hz has {tr.lost} lost samples: '
+                                      'not fitted (NaN in sweep.csv)')
+        self._freq += 1
+        if self._freq < self.plan.n_freqs:
+            self._start_frequency()
+        else:
+            self._finish()
+
+    def _finish(self) -> None:
+        self._phase = 'writing'
+        total = time.monotonic() - self._t_sweep0
+        try:
+            if self.start != 'zero':
+                ps = [Parameter(n, Parameter.Type.DOUBLE_ARRAY, self._initial[n])
+                      for n in _INITIAL]
+                self._param_cli.set_parameters(ps)
+            sf = float(self.cfg['settle_fraction'])
+            result = fit_records(self.params, self.plan, self._records, method=self.method,
+                                 max_step=self.max_step, estimator=self.cfg['estimator'],
+                                 harmonics=int(self.cfg['harmonics']), start=self.start,
+                                 settle_fraction=None if sf < 0.0 else sf, valid=self._valid)
+            out = str(self.cfg['output_dir'])
+            os.makedirs(out, exist_ok=True)
+            result.to_csv(os.path.join(out, 'sweep.csv'))
+            np.save(os.path.join(out, 'records.npy'), self._records)
+            self._write_samples(os.path.join(out, 'samples.csv'))
+            if self.cfg['plot']:
+                self._plot(result, out)
+            summary = {
+                'settings': self.cfg, 'node_params': self._target, 'start': self.start,
+                'dt_s': self.plan.dt_s, 'freq_hz': self.plan.freq_hz.tolist(),
+                'fitted': self._valid.tolist(), 'wall_s': total,
+                'samples_sent': self._n_sent_total, 'samples_complete': self._n_recv_total,
+                'sample_rate_hz': self._n_recv_total / total if total > 0 else math.nan,
+                'messages_per_s': (self._n_sent_total + 3 * self._n_recv_total) / total
+                if total > 0 else math.nan,
+                'lost': int(sum(s['lost'] for s in self._stats)),
+                'per_frequency': self._stats}
+            with open(os.path.join(out, 'summary.json'), 'w', encoding='utf-8') as fh:
+                json.dump(summary, fh, indent=2, default=str)
+        except (IntegratorError, OSError) as err:
+            self._fail(f'writing the results failed: {err}')
+            return
+        n_bad = int((~self._valid).sum())
+        self.get_logger().info(
+            f'sweep done in {total:.1f} s: {self._n_recv_total} samples '
+            f'({summary["sample_rate_hz"]:.0f}/s), {n_bad} of {self.plan.n_freqs} '
+            f'frequencies not fitted; results in {out!r}')
+        self.exit_code = 0
+        self._phase = 'done'
+        if not self.finished.done():
+            self.finished.set_result(0)
+
+    def _plot(self, result: Any, out: str) -> None:
+        """The offline sweep's PNGs: bode.png, bode_relative.png, quality.png."""
+        from ..plots.bode import plot_bode, plot_quality
+        plot_bode(result, os.path.join(out, 'bode.png'))
+        plot_bode(result, os.path.join(out, 'bode_relative.png'), relative=True)
+        plot_quality(result, os.path.join(out, 'quality.png'))
+
+    def _write_samples(self, path: str) -> None:
+        cols = list(self._stats[0]) if self._stats else ['freq_hz']
+        with open(path, 'w', newline='', encoding='utf-8') as fh:
+            wr = csv.DictWriter(fh, fieldnames=cols)
+            wr.writeheader()
+            for s in self._stats:
+                wr.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in s.items()})
+
+
+def msgcodec_type(kind: str) -> Any:
+    """The rclpy message class of a kind ('imu', 'point', 'vector3')."""
+    if kind == 'imu':
+        from sensor_msgs.msg import Imu
+        return Imu
+    if kind == 'point':
+        from geometry_msgs.msg import PointStamped
+        return PointStamped
+    from geometry_msgs.msg import Vector3Stamped
+    return Vector3Stamped
+
+
+def usage() -> str:
+    """Help text: the command line and every parameter with its default."""
+    lines = ['usage: sweep_node [--ros-args -p NAME:=VALUE ...]', '',
+             __doc__.split('\n\n')[0], '', 'parameters (all read-only):']
+    for spec in SPECS:
+        lines.append(f'  {spec.name} (default {spec.default!r}): {_descriptor(spec).description}')
+    return '\n'.join(lines)
+
+
+def _executor() -> Any:
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    except ImportError:     # older rclpy: the plain executor
+        return SingleThreadedExecutor()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point: ``ros2 run double_integrator_ros sweep_node --ros-args -p ...``."""
+    argv = sys.argv if args is None else args
+    user = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+    if '-h' in user or '--help' in user:
+        print(usage())
+        return 0
+    rclpy.init(args=args)
+    node = None
+    code = 1
+    try:
+        node = SweepNode()
+        executor = _executor()
+        executor.add_node(node)
+        # short slices: the events executor does not return on a signal by itself
+        while rclpy.ok() and not node.finished.done():
+            executor.spin_until_future_complete(node.finished, timeout_sec=0.2)
+        code = node.exit_code if node.finished.done() else 130
+    except ConfigError as err:
+        rclpy.logging.get_logger(NODE_NAME).error(f'bad parameters: {err}')
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
