@@ -111,3 +111,36 @@ def plot_richardson_check(freq_hz: FloatArray, labels: Sequence[str], d_gain_db:
     fig.savefig(out, dpi=100)
     plt.close(fig)
     return out
+
+
+def plot_tune_bode(freq_hz: FloatArray, curves: Sequence[tuple[str, FloatArray, FloatArray]],
+                   band_hz: tuple[float, float], noise_hz: float, tol: tuple[float, float],
+                   path: str | Path, title: str) -> Path:
+    """Relative Bode plot of tuning candidates: x2 vs 1/s and x1 vs 1/s^2, PNG at ``path``.
+
+    ``curves``: (label, gain_rel_db (F, 3), phase_rel_deg (F, 3)); the band is shaded, the
+    noise frequency marked, the tolerances drawn.
+    """
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
+    for lab, g, ph in curves:
+        for col, js in ((0, 1), (1, 0)):
+            axes[0, col].semilogx(freq_hz, g[:, js], lw=1.0, label=lab)
+            axes[1, col].semilogx(freq_hz, ph[:, js], lw=1.0, label=lab)
+    for col, name in ((0, 'x2 relative to 1/s'), (1, 'x1 relative to 1/s$^2$')):
+        for row, (unit, t) in enumerate((('gain [dB]', tol[0]), ('phase [deg]', tol[1]))):
+            ax = axes[row, col]
+            ax.axvspan(band_hz[0], band_hz[1], color='C2', alpha=0.12, label='band')
+            ax.axvline(noise_hz, color='C3', ls='--', lw=0.9, label='noise')
+            ax.axhline(t, color='k', ls=':', lw=0.8)
+            ax.axhline(-t, color='k', ls=':', lw=0.8)
+            ax.set_ylabel(unit)
+            ax.grid(True, which='both', lw=0.3)
+        axes[0, col].set_title(name, fontsize=9)
+        axes[1, col].set_xlabel('f [Hz]')
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
