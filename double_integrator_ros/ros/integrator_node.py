@@ -1,0 +1,410 @@
+"""``integrator_node``: IMU in, velocity and position out (rclpy; the maths is in the core).
+
+Interfaces (relative names, remappable)
+
+* subscribes ``imu/data`` (``sensor_msgs/Imu``, ``qos_profile_sensor_data``);
+* publishes, stamped with the IMU message's stamp, frame ``odom_frame`` (reliable, depth 10):
+  ``integrator/odometry`` (``nav_msgs/Odometry``), ``integrator/velocity``
+  (``geometry_msgs/Vector3Stamped``, x2), ``integrator/position``
+  (``geometry_msgs/PointStamped``, x1), ``integrator/acceleration``
+  (``geometry_msgs/Vector3Stamped``, x3, gravity removed);
+* publishes ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every
+  ``diagnostics_period``;
+* serves ``integrator/reset`` (``std_srvs/Trigger``).
+
+Each callback does message -> :class:`~double_integrator_ros.core.pipeline.ImuPipeline`
+call -> messages; the replay tool calls the same pipeline with the same parameter table,
+so both give the same numbers for the same messages.
+
+Fast path (``fast_path``, default true): raw subscription decoded by
+:func:`double_integrator_ros.msgcodec.decode_imu`, outputs encoded by the msgcodec
+template encoders and published as serialized bytes, ``EventsExecutor``. With
+``fast_path:=false``: deserialised messages and the default single-threaded executor.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from .. import msgcodec
+from ..core.errors import ConfigError, InputError
+from ..core.pipeline import ImuPipeline, SampleStatus
+from ..settings import NODE_NAME, SPECS, PipelineConfig, validate
+from .parameters import current_values, declare_table
+
+#: Odometry covariance convention: the integrator provides no uncertainty, so every
+#: diagonal entry is -1 ("unknown", as REP-145 marks a missing orientation) and the
+#: off-diagonal entries are 0. Never 0 on the diagonal, which would claim certainty.
+UNKNOWN_COVARIANCE36 = tuple(-1.0 if i % 7 == 0 else 0.0 for i in range(36))
+
+OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                        reliability=ReliabilityPolicy.RELIABLE)
+
+_NS = 1_000_000_000
+_REASONS = {
+    SampleStatus.REJECT_STAMP: 'zero or missing header stamp',
+    SampleStatus.REJECT_NONFINITE: 'NaN or Inf in linear_acceleration or orientation',
+    SampleStatus.REJECT_FRAME: 'header.frame_id differs from imu_frame',
+    SampleStatus.REJECT_ABSURD: '|linear_acceleration| above max_accel',
+    SampleStatus.REJECT_BAD_ORIENTATION: 'orientation quaternion not unit length',
+    SampleStatus.REJECT_NO_ORIENTATION: (
+        'no orientation (orientation_covariance[0] == -1) and no_orientation=refuse: not '
+        'integrating raw gravity; use an orientation filter or no_orientation:=estimate'),
+    SampleStatus.REJECT_DUPLICATE: 'duplicate stamp',
+    SampleStatus.REJECT_OUT_OF_ORDER: 'stamp older than the last accepted one (out of order)',
+    SampleStatus.REJECT_ORIENTATION_CHANGED: (
+        'orientation appeared or disappeared since the last restart'),
+}
+
+
+class IntegratorNode(Node):
+    """The live node: one :class:`ImuPipeline`, thin message adapters around it."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare_table(self)
+        self._cfg: PipelineConfig = validate(values)    # ConfigError: bad --ros-args values
+        self._pipeline = ImuPipeline(self._cfg)
+        self._pending: PipelineConfig | None = None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._post_set_parameters)
+        self.fast_path: bool = bool(self._cfg['fast_path'])
+
+        self._pub_odom = self.create_publisher(Odometry, 'integrator/odometry', OUTPUT_QOS)
+        self._pub_vel = self.create_publisher(Vector3Stamped, 'integrator/velocity', OUTPUT_QOS)
+        self._pub_pos = self.create_publisher(PointStamped, 'integrator/position', OUTPUT_QOS)
+        self._pub_acc = self.create_publisher(Vector3Stamped, 'integrator/acceleration',
+                                              OUTPUT_QOS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
+        self._build_encoders()
+        if self.fast_path:
+            self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu_raw,
+                                                 qos_profile_sensor_data, raw=True)
+        else:
+            self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu,
+                                                 qos_profile_sensor_data)
+        self._srv = self.create_service(Trigger, 'integrator/reset', self._on_reset)
+
+        # diagnostics bookkeeping (cheap integer updates in the hot path)
+        self._received = 0
+        self._published = 0
+        self._decode_errors = 0
+        self._internal_errors = 0
+        self._period_received = 0
+        self._period_max_gap_ns = 0
+        self._last_rx_stamp = 0
+        self._period_start = time.monotonic()
+        self._counts_at_period = self._pipeline.counters()
+        self._log_last: dict[str, float] = {}
+        self._log_suppressed: dict[str, int] = {}
+        self._diag_timer = self.create_timer(self._cfg['diagnostics_period'], self._on_diag)
+        self.get_logger().info(
+            f'integrating imu/data ({"raw + msgcodec" if self.fast_path else "deserialised"}),'
+            f' world_frame={self._cfg.world_frame}, epsilon={self._cfg.params.epsilon}, '
+            f'alpha3={self._cfg.params.alpha3}, method={self._cfg.method}')
+
+    # ------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
+        """Validate a change of table parameters as a whole (combinations included)."""
+        changes = {p.name: (list(p.value) if isinstance(p.value, (list, tuple)) or
+                            type(p.value).__name__ == 'array' else p.value)
+                   for p in params if p.name in SPECS}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            cfg = validate(changes, base=current_values(self))
+        except ConfigError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        self._pending = cfg
+        return SetParametersResult(successful=True)
+
+    def _post_set_parameters(self, params: Sequence[Parameter]) -> None:
+        cfg, self._pending = self._pending, None
+        if cfg is None:
+            return
+        restarted = self._pipeline.configure(cfg)
+        old, self._cfg = self._cfg, cfg
+        if (old.odom_frame, old.base_frame) != (cfg.odom_frame, cfg.base_frame):
+            self._build_encoders()
+        if old['diagnostics_period'] != cfg['diagnostics_period']:
+            self._diag_timer.cancel()
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = self.create_timer(cfg['diagnostics_period'], self._on_diag)
+        names = ', '.join(f'{p.name}={p.value!r}' for p in params)
+        self.get_logger().info(f'parameters set: {names}'
+                               + ('; estimate restarted' if restarted else '; state kept'))
+
+    def _build_encoders(self) -> None:
+        odom, base = self._cfg.odom_frame, self._cfg.base_frame
+        self._enc_odom = msgcodec.OdometryEncoder(odom, base, UNKNOWN_COVARIANCE36,
+                                                  UNKNOWN_COVARIANCE36)
+        self._enc_vec = msgcodec.Vector3StampedEncoder(odom)
+        self._enc_point = msgcodec.PointStampedEncoder(odom)
+
+    # ------------------------------------------------------------------ input
+    def _on_imu_raw(self, buf: bytes) -> None:
+        try:
+            m = msgcodec.decode_imu(buf)
+        except InputError as err:
+            self._decode_errors += 1
+            self._log_throttled('decode', f'undecodable Imu message dropped: {err}')
+            return
+        q = m.orientation_xyzw
+        a = m.linear_acceleration
+        try:
+            self._handle(m.stamp_ns, m.frame_id, a[0], a[1], a[2], q[0], q[1], q[2], q[3],
+                         m.orientation_covariance[0] != -1.0)
+        except Exception:  # noqa: BLE001 - a live node must survive; counted and logged
+            self._internal_error()
+
+    def _on_imu(self, msg: Imu) -> None:
+        st = msg.header.stamp
+        q = msg.orientation
+        a = msg.linear_acceleration
+        try:
+            self._handle(st.sec * _NS + st.nanosec, msg.header.frame_id, a.x, a.y, a.z,
+                         q.x, q.y, q.z, q.w, msg.orientation_covariance[0] != -1.0)
+        except Exception:  # noqa: BLE001 - a live node must survive; counted and logged
+            self._internal_error()
+
+    def _internal_error(self) -> None:
+        import traceback
+
+        self._internal_errors += 1
+        self._log_throttled('internal', 'internal error while handling an Imu message '
+                            f'(please report):\n{traceback.format_exc()}', 'error')
+
+    def _handle(self, stamp_ns: int, frame_id: str, ax: float, ay: float, az: float,
+                qx: float, qy: float, qz: float, qw: float, has_q: bool) -> None:
+        self._received += 1
+        self._period_received += 1
+        if self._last_rx_stamp:
+            gap = stamp_ns - self._last_rx_stamp
+            if gap > self._period_max_gap_ns:
+                self._period_max_gap_ns = gap
+        self._last_rx_stamp = stamp_ns
+        want = self._cfg.imu_frame
+        code = self._pipeline.process_one(stamp_ns, ax, ay, az, qx, qy, qz, qw, has_q,
+                                          not want or frame_id == want)
+        status = code % 100
+        if status <= 4:
+            self._publish(stamp_ns)
+            if status >= 2:
+                self._log_restart(SampleStatus(status), stamp_ns)
+        elif status >= 10:
+            self._log_rejected(SampleStatus(status), stamp_ns, frame_id)
+
+    # ------------------------------------------------------------------ output
+    def _publish(self, stamp_ns: int) -> None:
+        p = self._pipeline
+        x = p.state.tolist()
+        pos = (x[0][0], x[1][0], x[2][0])
+        vel = (x[0][1], x[1][1], x[2][1])
+        acc = (x[0][2], x[1][2], x[2][2])
+        cfg = self._cfg
+        if self.fast_path:
+            if cfg.values['publish_odometry']:
+                self._pub_odom.publish(self._enc_odom.encode(
+                    stamp_ns, pos, p.orientation.tolist(), linear=p.velocity_body.tolist()))
+            if cfg.values['publish_vectors']:
+                self._pub_vel.publish(self._enc_vec.encode(stamp_ns, vel))
+                self._pub_pos.publish(self._enc_point.encode(stamp_ns, pos))
+                self._pub_acc.publish(self._enc_vec.encode(stamp_ns, acc))
+        else:
+            sec, nsec = divmod(stamp_ns, _NS)
+            if cfg.values['publish_odometry']:
+                m = Odometry()
+                m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+                m.header.frame_id = cfg.odom_frame
+                m.child_frame_id = cfg.base_frame
+                pp = m.pose.pose.position
+                pp.x, pp.y, pp.z = pos
+                qq = m.pose.pose.orientation
+                qq.x, qq.y, qq.z, qq.w = p.orientation.tolist()
+                m.pose.covariance = UNKNOWN_COVARIANCE36
+                tl = m.twist.twist.linear
+                tl.x, tl.y, tl.z = p.velocity_body.tolist()
+                m.twist.covariance = UNKNOWN_COVARIANCE36
+                self._pub_odom.publish(m)
+            if cfg.values['publish_vectors']:
+                for pub, cls, val in ((self._pub_vel, Vector3Stamped, vel),
+                                      (self._pub_pos, PointStamped, pos),
+                                      (self._pub_acc, Vector3Stamped, acc)):
+                    m = cls()
+                    m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+                    m.header.frame_id = cfg.odom_frame
+                    v = m.vector if cls is Vector3Stamped else m.point
+                    v.x, v.y, v.z = val
+                    pub.publish(m)
+        self._published += 1
+
+    # ------------------------------------------------------------------ reset service
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        self._pipeline.reset()
+        self._last_rx_stamp = 0
+        self.get_logger().info('reset requested (integrator/reset): estimate restarted')
+        response.success = True
+        response.message = ('estimate restarted: the next accepted sample starts from the '
+                            'initial state')
+        return response
+
+    # ------------------------------------------------------------------ logging
+    def _log_throttled(self, key: str, text: str, level: str = 'warn') -> None:
+        now = time.monotonic()
+        last = self._log_last.get(key)
+        if last is not None and now - last < self._cfg['log_throttle']:
+            self._log_suppressed[key] = self._log_suppressed.get(key, 0) + 1
+            return
+        more = self._log_suppressed.pop(key, 0)
+        self._log_last[key] = now
+        if more:
+            text += f' ({more} more since the last report)'
+        # rclpy binds one severity to each call site: one call per level
+        if level == 'error':
+            self.get_logger().error(text)
+        elif level == 'info':
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
+
+    def _log_rejected(self, status: SampleStatus, stamp_ns: int, frame_id: str) -> None:
+        extra = f', frame_id {frame_id!r}' if status == SampleStatus.REJECT_FRAME else ''
+        level = 'error' if status == SampleStatus.REJECT_NO_ORIENTATION else 'warn'
+        self._log_throttled(status.name, f'Imu message rejected ({_REASONS[status]}): '
+                            f'stamp {stamp_ns} ns{extra}', level)
+
+    def _log_restart(self, status: SampleStatus, stamp_ns: int) -> None:
+        why = {SampleStatus.RESET_GAP: f'stamp gap longer than max_gap={self._cfg.max_gap_s} s',
+               SampleStatus.RESET_TIME_JUMP: 'time jumped backwards (bag loop or sim time)',
+               SampleStatus.RESET_NONFINITE: 'the state became non-finite'}[status]
+        self._log_throttled(status.name, f'estimate restarted at stamp {stamp_ns} ns: {why}')
+
+    # ------------------------------------------------------------------ diagnostics
+    def diagnostic_status(self) -> DiagnosticStatus:
+        """The node's current ``DiagnosticStatus`` (input rate, rejections, gaps, state)."""
+        now = time.monotonic()
+        elapsed = max(now - self._period_start, 1e-9)
+        counts = self._pipeline.counters()
+        delta = {k: v - self._counts_at_period.get(k, 0) for k, v in counts.items()}
+        rate = self._period_received / elapsed
+        cfg = self._cfg
+        level, text = DiagnosticStatus.OK, 'integrating'
+        rejected_now = delta['rejected']
+        if self._period_received == 0:
+            level, text = DiagnosticStatus.WARN, 'no IMU messages'
+        elif delta['accepted'] == 0:
+            level = DiagnosticStatus.ERROR
+            text = 'every IMU message rejected'
+            if delta['reject_no_orientation']:
+                text += ' (no orientation and no_orientation=refuse)'
+        elif delta['still'] and not self._pipeline.integrating:
+            level, text = DiagnosticStatus.OK, 'collecting the still-period gravity estimate'
+        elif rejected_now or self._decode_errors:
+            level, text = DiagnosticStatus.WARN, f'{rejected_now} messages rejected'
+        if self._internal_errors:
+            level = DiagnosticStatus.ERROR
+            text = f'{self._internal_errors} internal errors (see the log)'
+        restarts = delta['gap_restarts'] + delta['time_jump_restarts']
+        if restarts and level == DiagnosticStatus.OK:
+            level, text = DiagnosticStatus.WARN, f'{restarts} automatic restarts'
+        values: list[tuple[str, str]] = [
+            ('input rate [Hz]', f'{rate:.3f}'),
+            ('messages received', str(self._received)),
+            ('messages published', str(self._published)),
+            ('undecodable messages', str(self._decode_errors)),
+            ('internal errors', str(self._internal_errors)),
+            ('max stamp gap in period [s]', f'{self._period_max_gap_ns * 1e-9:.6f}'),
+            ('mode', self._pipeline.mode),
+            ('integrating', str(self._pipeline.integrating)),
+            ('world_frame', cfg.world_frame),
+        ]
+        values += [(f'rejected: {s.name.lower()[7:]}', str(counts[s.name.lower()]))
+                   for s in SampleStatus if s >= 10]
+        values += [(k.replace('_', ' '), str(counts[k])) for k in (
+            'gap_restarts', 'time_jump_restarts', 'nonfinite_restarts', 'external_resets',
+            'still_estimates', 'still_restarts')]
+        x = self._pipeline.state
+        for i, axis in enumerate('xyz'):
+            values.append((f'position {axis} [m]', f'{x[i, 0]:.6g}'))
+            values.append((f'velocity {axis} [m/s]', f'{x[i, 1]:.6g}'))
+        g = self._pipeline.gravity_estimate
+        if g is not None:
+            values.append(('gravity estimate (sensor frame) [m/s^2]',
+                           ', '.join(f'{v:.5g}' for v in g)))
+        self._period_start = now
+        self._period_received = 0
+        self._period_max_gap_ns = 0
+        self._counts_at_period = counts
+        return DiagnosticStatus(level=level, name=f'{self.get_name()}: IMU integrator',
+                                message=text, hardware_id=cfg.imu_frame or 'imu',
+                                values=[KeyValue(key=k, value=v) for k, v in values])
+
+    def _on_diag(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [self.diagnostic_status()]
+        self._pub_diag.publish(msg)
+
+
+def spin(node: Node, fast: bool | None = None) -> None:
+    """Spin ``node`` on the EventsExecutor (fast path) or the default executor.
+
+    rclpy 7.1.6's EventsExecutor never returns from a blocking ``spin()`` on SIGINT or
+    SIGTERM (the signal is not delivered to Python and the context shutdown does not wake
+    it: checked with a bare node), so it is spun in ``spin_once`` calls bounded by 0.25 s,
+    between which Python sees the signal. The default executor uses ``rclpy.spin``.
+    """
+    fast = getattr(node, 'fast_path', False) if fast is None else fast
+    if not fast:
+        rclpy.spin(node, executor=SingleThreadedExecutor(context=node.context))
+        return
+    from rclpy.experimental import EventsExecutor
+
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while node.context.ok():
+            executor.spin_once(timeout_sec=0.25)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node (Jazzy idiom; Ctrl-C and external shutdown exit cleanly)."""
+    rclpy.init(args=args)
+    node: IntegratorNode | None = None
+    code = 0
+    try:
+        node = IntegratorNode()
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as err:
+        print(f'integrator_node: invalid parameters: {err}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,320 @@
+"""integrator_node as its installed executable, driven over DDS by a test client.
+
+Every test checks the node's outputs against ImuPipeline's batch result for the same
+samples (bit-identical), then stops the node with SIGINT (exit status 0, via ``launch``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from geometry_msgs.msg import PointStamped, Vector3Stamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from double_integrator_ros import msgcodec  # noqa: E402
+from double_integrator_ros.core import frames  # noqa: E402
+from double_integrator_ros.core.pipeline import ImuPipeline, SampleStatus  # noqa: E402
+from double_integrator_ros.settings import validate  # noqa: E402
+
+S = SampleStatus
+T0 = 1_685_620_800_000_000_000
+DT_NS = 5_000_000
+NODE = 'integrator_node'
+
+
+class Samples:
+    """IMU samples as arrays (what both the node and the batch pipeline get)."""
+
+    def __init__(self, stamps, f, q, hasq, frame_ids):
+        self.stamps = np.asarray(stamps, dtype=np.int64)
+        self.f = np.asarray(f, dtype=float)
+        self.q = np.asarray(q, dtype=float)
+        self.hasq = np.asarray(hasq, dtype=bool)
+        self.frame_ids = list(frame_ids)
+
+    def __len__(self):
+        return len(self.stamps)
+
+    def msg(self, k: int) -> Imu:
+        m = Imu()
+        sec, nsec = divmod(int(self.stamps[k]), 1_000_000_000)
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+        m.header.frame_id = self.frame_ids[k]
+        o = m.orientation
+        o.x, o.y, o.z, o.w = (float(v) for v in self.q[k])
+        if not self.hasq[k]:
+            m.orientation_covariance[0] = -1.0
+        a = m.linear_acceleration
+        a.x, a.y, a.z = (float(v) for v in self.f[k])
+        return m
+
+    def expected(self, pipeline: ImuPipeline, sl=slice(None)):
+        return pipeline.process(self.stamps[sl], self.f[sl], self.q[sl], self.hasq[sl],
+                                pipeline.frame_ok(self.frame_ids[sl]))
+
+
+def profile(n, world='enu', orientation=True, seed=0, t0=T0, frame='imu_link'):
+    rng = np.random.default_rng(seed)
+    stamps = t0 + np.arange(n, dtype=np.int64) * DT_NS + rng.integers(-50_000, 50_000, n)
+    t = (stamps - T0) * 1e-9
+    a_world = np.stack([np.sin(2 * np.pi * 0.7 * t), 0.5 * np.cos(2 * np.pi * 1.1 * t),
+                        0.3 * np.sin(2 * np.pi * 1.9 * t)], axis=1)
+    if orientation:
+        q = np.stack([frames.quat_from_axis_angle([1.0, -0.4, 0.3], 0.5 * np.sin(tt))
+                      for tt in t])
+        f = frames.rotate(q, a_world - frames.gravity_vector(world), inverse=True)
+    else:   # a sensor that does not rotate, mounted tilted: fixed gravity in its axes
+        q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+        g_body = frames.rotate(frames.quat_from_axis_angle([0, 1, 0], 0.3),
+                               -frames.gravity_vector(world), inverse=True)
+        f = a_world + g_body
+        f[:40] = g_body + 0.001 * rng.normal(size=(40, 3))   # still period first
+    return Samples(stamps, f, q, np.full(n, orientation), [frame] * n)
+
+
+class Outputs:
+    def __init__(self, ros):
+        self.odom = ros.collect(Odometry, 'integrator/odometry')
+        self.vel = ros.collect(Vector3Stamped, 'integrator/velocity')
+        self.pos = ros.collect(PointStamped, 'integrator/position')
+        self.acc = ros.collect(Vector3Stamped, 'integrator/acceleration')
+        self.diag = ros.collect(DiagnosticArray, '/diagnostics')
+
+    def wait_discovered(self, ros):
+        for topic in ('integrator/odometry', 'integrator/velocity', 'integrator/position',
+                      'integrator/acceleration'):
+            ros.wait_publishers(topic)
+
+
+def connect(ros):
+    out = Outputs(ros)
+    pub = ros.node.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
+    ros.wait_matched(pub)
+    out.wait_discovered(ros)
+    ros.spin_for(0.3)   # let the node's publishers match our subscriptions too
+    return pub, out
+
+
+def drive(ros, pub, out, samples, expected, start=0):
+    """Lockstep: send each sample, wait for its outputs when the pipeline publishes one."""
+    n_out = len(out.odom)
+    for k in range(len(samples)):
+        pub.publish(samples.msg(k))
+        if expected.has_estimate[k]:
+            n_out += 1
+            ros.wait_for(lambda n=n_out: min(len(out.odom), len(out.vel), len(out.pos),
+                                             len(out.acc)) >= n, 10.0,
+                         f'outputs of sample {start + k}')
+        else:
+            ros.spin_for(0.02)
+
+
+def stamp_ns(header):
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+def check_outputs(out, samples_list, expected_list, cfg, first=0):
+    """Every published message equals the batch pipeline, bit for bit."""
+    stamps = np.concatenate([s.stamps for s in samples_list])
+    q = np.concatenate([s.q for s in samples_list])
+    has = np.concatenate([e.has_estimate for e in expected_list])
+    state = np.concatenate([e.state for e in expected_list])[has]
+    vbody = np.concatenate([e.velocity_body_mps for e in expected_list])[has]
+    hasq = np.concatenate([s.hasq for s in samples_list])[has]
+    stamps, q = stamps[has], q[has]
+    odom, vel, pos, acc = (x[first:] for x in (out.odom, out.vel, out.pos, out.acc))
+    assert len(odom) == len(vel) == len(pos) == len(acc) == int(has.sum())
+    for k, m in enumerate(odom):
+        assert stamp_ns(m.header) == stamps[k]
+        assert m.header.frame_id == cfg.odom_frame and m.child_frame_id == cfg.base_frame
+        p = m.pose.pose.position
+        assert [p.x, p.y, p.z] == state[k, :, 0].tolist()
+        t = m.twist.twist.linear
+        assert [t.x, t.y, t.z] == vbody[k].tolist()
+        o = m.pose.pose.orientation
+        if hasq[k]:
+            qx, qy, qz, qw = (float(v) for v in q[k])
+            n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+            assert [o.x, o.y, o.z, o.w] == [qx / n, qy / n, qz / n, qw / n]
+        else:
+            assert [o.x, o.y, o.z, o.w] == [0.0, 0.0, 0.0, 1.0]
+        cov = np.asarray(m.pose.covariance).reshape(6, 6)
+        assert np.all(np.diag(cov) == -1.0)   # unknown, never falsely certain
+        assert np.all(np.diag(np.asarray(m.twist.covariance).reshape(6, 6)) == -1.0)
+        assert [vel[k].vector.x, vel[k].vector.y, vel[k].vector.z] == state[k, :, 1].tolist()
+        assert [pos[k].point.x, pos[k].point.y, pos[k].point.z] == state[k, :, 0].tolist()
+        assert [acc[k].vector.x, acc[k].vector.y, acc[k].vector.z] == state[k, :, 2].tolist()
+        for msg in (vel[k], pos[k], acc[k]):
+            assert stamp_ns(msg.header) == stamps[k] and msg.header.frame_id == cfg.odom_frame
+
+
+def diag_values(msg: DiagnosticArray) -> dict[str, str]:
+    (status,) = msg.status
+    return {kv.key: kv.value for kv in status.values}
+
+
+def wait_diag(ros, out, predicate, timeout=10.0, what='diagnostics'):
+    def ok():
+        return any(predicate(m) for m in out.diag)
+    ros.wait_for(ok, timeout, what)
+    return next(m for m in out.diag if predicate(m))
+
+
+@pytest.mark.parametrize(('world', 'fast', 'orientation'), [
+    ('enu', True, True), ('ned', False, True), ('enu', True, False)])
+def test_known_profile_equals_batch_pipeline(launch, ros, world, fast, orientation):
+    params = {'world_frame': world, 'fast_path': fast, 'diagnostics_period': 0.2,
+              'initial_velocity': [0.1, -0.2, 0.3]}
+    if not orientation:
+        params.update(no_orientation='estimate', still_period=0.15)
+    launch('integrator_node', params)
+    pub, out = connect(ros)
+    samples = profile(120, world, orientation)
+    cfg = validate(params)
+    expected = samples.expected(ImuPipeline(cfg))
+    if not orientation:
+        assert (expected.status == S.STILL).sum() > 20   # a real still period first
+    assert expected.has_estimate.sum() > 60
+    drive(ros, pub, out, samples, expected)
+    check_outputs(out, [samples], [expected], cfg)
+    n = len(samples)
+    d = wait_diag(ros, out, lambda m: diag_values(m)['messages received'] == str(n))
+    values = diag_values(d)
+    assert values['messages published'] == str(int(expected.has_estimate.sum()))
+    assert values['mode'] == ('world' if orientation else 'sensor')
+    assert d.status[0].name == 'integrator_node: IMU integrator'
+
+
+def _messy_samples():
+    """Every bad-input class once, between good samples (orientation present)."""
+    s = profile(60, 'enu', seed=4)
+    stamps, f, q, hasq, fids = (s.stamps.copy(), s.f.copy(), s.q.copy(), s.hasq.copy(),
+                                list(s.frame_ids))
+    f[10] = [np.nan, 0.0, 9.8]                 # NaN
+    f[12] = [np.inf, 0.0, 9.8]                 # Inf
+    stamps[14] = 0                             # zero / missing stamp
+    stamps[16] = stamps[15]                    # duplicate
+    stamps[18] = stamps[17] - 1_000_000        # out of order
+    f[20] = [0.0, 0.0, 5000.0]                 # absurd
+    fids[22] = 'other_frame'                   # wrong frame
+    q[24] = [0.0, 0.0, 0.0, 0.0]               # invalid quaternion
+    hasq[26] = False                           # no orientation (refuse)
+    stamps[30:] += 2_000_000_000               # a 2 s gap -> restart
+    stamps[40:] -= 10_000_000_000              # a 10 s jump back (bag loop) -> restart
+    return Samples(stamps, f, q, hasq, fids)
+
+
+def test_bad_inputs_time_jump_and_diagnostics(launch, ros):
+    params = {'imu_frame': 'imu_link', 'diagnostics_period': 0.2, 'log_throttle': 0.0}
+    node = launch('integrator_node', params)
+    pub, out = connect(ros)
+    samples = _messy_samples()
+    pipeline = ImuPipeline(validate(params))
+    expected = samples.expected(pipeline)
+    statuses = set(expected.status.tolist())
+    assert {S.REJECT_NONFINITE, S.REJECT_STAMP, S.REJECT_DUPLICATE, S.REJECT_OUT_OF_ORDER,
+            S.REJECT_ABSURD, S.REJECT_FRAME, S.REJECT_BAD_ORIENTATION,
+            S.REJECT_NO_ORIENTATION, S.RESET_GAP, S.RESET_TIME_JUMP} <= statuses
+    drive(ros, pub, out, samples, expected)
+    # an undecodable message (truncated CDR) on the raw fast path
+    whole = msgcodec.encode_imu(T0, 'imu_link', (0, 0, 0, 1), [0.0] * 9, (0, 0, 0), [0.0] * 9,
+                                (0, 0, 9.8), [0.0] * 9)
+    pub.publish(whole[:60])
+    check_outputs(out, [samples], [expected], validate(params))
+    assert np.isfinite(expected.state).all()
+    counts = pipeline.counters()
+    d = wait_diag(ros, out, lambda m: diag_values(m)['undecodable messages'] == '1')
+    values = diag_values(d)
+    assert values['messages received'] == str(len(samples))
+    for s in SampleStatus:
+        if s >= 10:
+            assert values[f'rejected: {s.name.lower()[7:]}'] == str(counts[s.name.lower()])
+    assert values['gap restarts'] == '1' and values['time jump restarts'] == '1'
+    # only messages without orientation: refused, ERROR diagnostic naming the cause
+    refuse = profile(300, 'enu', orientation=False, t0=T0 + 100 * 10**9)
+    start = time.monotonic()
+    k = 0
+    while time.monotonic() - start < 3.0 and k < len(refuse):
+        pub.publish(refuse.msg(k))
+        k += 1
+        ros.spin_for(0.01)
+        if any(m.status[0].level == DiagnosticStatus.ERROR for m in out.diag):
+            break
+    err = wait_diag(ros, out, lambda m: m.status[0].level == DiagnosticStatus.ERROR)
+    assert 'no orientation' in err.status[0].message
+    text = node.output()
+    assert 'time jumped backwards' in text and 'stamp gap longer than max_gap' in text
+    assert 'no_orientation=refuse' in text and 'undecodable Imu message' in text
+
+
+def test_parameters_and_reset_service(launch, ros):
+    params = {'diagnostics_period': 0.5}
+    launch('integrator_node', params)
+    pub, out = connect(ros)
+    cfg_a = validate(params)
+    pipeline = ImuPipeline(cfg_a)
+    s1 = profile(30, seed=1)
+    e1 = s1.expected(pipeline)
+    drive(ros, pub, out, s1, e1)
+
+    # refused changes name the value; the node keeps its parameters
+    bad = [({'k2': 0.001, 'epsilon': 0.9, 'alpha3': 1.0}, r'k2=0.001'),   # eq. 7, atomic
+           ({'method': 'exact'}, r'alpha3=0.3'),
+           ({'method': 'euler', 'max_step': 0.01}, r'max_step=0.01'),
+           ({'epsilon': 1.0}, r'epsilon=1.0'),
+           ({'epsilon': 1.5}, r'1.5'),
+           ({'method': 'rk4'}, r"'rk4'"),
+           ({'world_frame': 'ned'}, r'read-only'),
+           ({'initial_position': [1.0, 2.0]}, r'initial_position')]
+    for change, needle in bad:
+        result = ros.set_parameters_atomically(NODE, **change)
+        assert not result.successful, change
+        assert needle in result.reason, (change, result.reason)
+    # one by one (the SetParameters service), each value is checked against the others
+    (res,) = ros.set_parameters(NODE, k2=0.001)
+    assert not res.successful and 'k2=0.001' in res.reason and 'eq. 4' in res.reason
+    assert ros.get_parameters(NODE, 'epsilon', 'method', 'k2') == [0.2, 'implicit', 0.1]
+
+    # a valid change applies at once, state kept
+    results = ros.set_parameters(NODE, epsilon=0.1, k2=0.2)
+    assert all(r.successful for r in results), [r.reason for r in results]
+    assert ros.get_parameters(NODE, 'epsilon', 'k2') == [0.1, 0.2]
+    pipeline.configure(cfg_a.replace(epsilon=0.1))
+    pipeline.configure(pipeline.config.replace(k2=0.2))
+    s2 = profile(30, seed=2, t0=int(s1.stamps[-1]) + DT_NS)
+    e2 = s2.expected(pipeline)
+    drive(ros, pub, out, s2, e2, start=30)
+
+    # reset service: the next sample starts from the initial state
+    res = ros.call(Trigger, 'integrator/reset', Trigger.Request())
+    assert res.success and 'restarted' in res.message
+    pipeline.reset()
+    s3 = profile(20, seed=3, t0=int(s2.stamps[-1]) + DT_NS)
+    e3 = s3.expected(pipeline)
+    assert e3.status[0] == S.START
+    drive(ros, pub, out, s3, e3, start=60)
+    check_outputs(out, [s1, s2, s3], [e1, e2, e3], validate(params))
+    assert out.odom[-20].pose.pose.position.x == 0.0
+
+
+def test_invalid_startup_parameters_exit_with_reason(ros_env, tmp_path):
+    from conftest import RosProcess
+
+    p = RosProcess('integrator_node', ['-p', 'epsilon:=0.9', '-p', 'k2:=0.001'], ros_env,
+                   tmp_path)
+    try:
+        p.proc.wait(timeout=30)
+    finally:
+        p.stop()
+    assert p.proc.returncode == 2
+    assert 'k2 must be >' in p.output() and 'k2=0.001' in p.output()
