@@ -17,6 +17,8 @@ rosbags.
 
 from __future__ import annotations
 
+import mmap
+import os
 import struct
 import zlib
 from collections.abc import Sequence
@@ -76,6 +78,30 @@ def _as_list(data: Sequence[bytes] | np.ndarray, rows: np.ndarray) -> list[bytes
     return [data[i] for i in rows.tolist()]
 
 
+def _chunk_from_arrays(hdr: np.ndarray, offsets: np.ndarray, size: int, w: np.ndarray,
+                       loc: np.ndarray, datas: Sequence[np.ndarray], present: np.ndarray
+                       ) -> np.ndarray:
+    """Chunk body from fixed-size payload arrays: row copies into one buffer, no objects."""
+    body = np.empty(size, np.uint8)
+
+    def rows(width: int) -> np.ndarray:
+        # writable overlapping windows as one void item each (a row copy is one memcpy);
+        # every row written here is a disjoint byte range of the body
+        return np.ndarray((size - width + 1,), f'V{width}', body, 0, (1,))
+
+    rows(31)[offsets] = hdr.view('V31')
+    for k in present.tolist():
+        sel = np.flatnonzero(w == k)
+        arr = datas[k]
+        idx = loc[sel]
+        lo, hi = int(idx[0]), int(idx[-1]) + 1
+        # a topic's messages are usually a consecutive run of its rows: no gather copy
+        src = arr[lo:hi] if hi - lo == idx.size and np.all(np.diff(idx) == 1) else arr[idx]
+        rows(arr.shape[1])[offsets[sel] + 31] = np.ascontiguousarray(src).view(
+            f'V{arr.shape[1]}').ravel()
+    return body
+
+
 def message_sizes(data: Sequence[bytes] | np.ndarray) -> np.ndarray:
     """Byte length of every message (int64)."""
     if isinstance(data, np.ndarray):
@@ -104,6 +130,12 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
     """
     n = int(stamps.shape[0])
     sizes_per = [message_sizes(d) for d in datas]
+    # equal-size bytes payloads become one (N, size) array: chunks are then built by row
+    # copies instead of a per-message Python step
+    datas = [np.frombuffer(b''.join(d), np.uint8).reshape(len(d), int(sz[0]))
+             if not isinstance(d, np.ndarray) and len(d) and sz.min() == sz.max() > 0
+             and all(isinstance(x, bytes) for x in d[:1]) else d
+             for d, sz in zip(datas, sizes_per, strict=True)]
     sizes = np.empty(n, np.int64)
     for k, sz in enumerate(sizes_per):
         sel = which == k
@@ -134,16 +166,19 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
     with path.open('xb') as f:
         pos = 0
 
-        def put(data: bytes) -> None:
+        def put(data: bytes | np.ndarray) -> None:
             nonlocal pos
             f.write(data)
-            pos += len(data)
+            pos += data.nbytes if isinstance(data, np.ndarray) else len(data)
 
         put(MAGIC)
         put(_record(_OP_HEADER, _s('ros2') + _s('double_integrator_ros')))
         for rec in schema_recs + channel_recs:
             put(rec)
         chunk_index: list[bytes] = []
+        all_arrays = all(isinstance(d, np.ndarray) for d in datas)
+        # bytes payloads: one list per channel (arrays converted once), picked per message
+        lists = None if all_arrays else [_as_list(d, np.arange(len(d))) for d in datas]
         for a, b in zip(bounds[:-1], bounds[1:], strict=True):
             w, loc, st = which[a:b], local[a:b], stamps[a:b]
             m = b - a
@@ -153,24 +188,27 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
             hdr['cid'] = w + 1
             hdr['log'] = st
             hdr['pub'] = st
-            parts: list[bytes | None] = [None] * (2 * m)
-            parts[0::2] = hdr.view('V31').tolist()
-            payload: list[bytes | None] = [None] * m
-            for k in np.unique(w).tolist():
-                sel = np.flatnonzero(w == k)
-                vals = _as_list(datas[k], loc[sel])
-                for i, v in zip(sel.tolist(), vals, strict=True):
-                    payload[i] = v
-            parts[1::2] = payload
-            body = b''.join(parts)  # type: ignore[arg-type]
             offsets = np.concatenate(([0], np.cumsum(rec_sizes[a:b])[:-1]))
+            present = np.flatnonzero(np.bincount(w, minlength=len(datas)))
+            if lists is None:
+                body = _chunk_from_arrays(hdr, offsets, int(rec_sizes[a:b].sum()), w, loc,
+                                          datas, present)  # type: ignore[arg-type]
+            else:
+                parts: list[bytes] = [b''] * (2 * m)
+                parts[0::2] = hdr.view('V31').tolist()
+                parts[1::2] = [lists[k][i] for k, i in zip(w.tolist(), loc.tolist(),
+                                                           strict=True)]
+                body = b''.join(parts)
             t_lo, t_hi = int(st.min()), int(st.max())
             chunk_start = pos
-            put(_record(_OP_CHUNK, _U64.pack(t_lo) + _U64.pack(t_hi) + _U64.pack(len(body))
-                        + _U32.pack(zlib.crc32(body)) + _s('') + _U64.pack(len(body)) + body))
+            nbody = body.nbytes if isinstance(body, np.ndarray) else len(body)
+            head = (_U64.pack(t_lo) + _U64.pack(t_hi) + _U64.pack(nbody)
+                    + _U32.pack(zlib.crc32(body)) + _s('') + _U64.pack(nbody))
+            put(bytes((_OP_CHUNK,)) + _U64.pack(len(head) + nbody) + head)
+            put(body)
             chunk_len = pos - chunk_start
             idx_offsets = b''
-            for k in np.unique(w).tolist():
+            for k in present.tolist():
                 sel = w == k
                 pairs = np.empty((int(sel.sum()), 2), '<u8')
                 pairs[:, 0] = st[sel]
@@ -180,8 +218,8 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
             chunk_index.append(_record(
                 _OP_CHUNK_INDEX, _U64.pack(t_lo) + _U64.pack(t_hi) + _U64.pack(chunk_start)
                 + _U64.pack(chunk_len) + _b(idx_offsets)
-                + _U64.pack(pos - chunk_start - chunk_len) + _s('') + _U64.pack(len(body))
-                + _U64.pack(len(body))))
+                + _U64.pack(pos - chunk_start - chunk_len) + _s('') + _U64.pack(nbody)
+                + _U64.pack(nbody)))
         meta_start = pos
         put(_record(_OP_METADATA, _s('rosbag2') + _map({'serialized_metadata':
                                                         rosbag2_metadata})))
@@ -236,12 +274,12 @@ class _Chunk:
     uncompressed_size: int
 
 
-def _read_str(buf: bytes, pos: int) -> tuple[str, int]:
+def _read_str(buf: memoryview, pos: int) -> tuple[str, int]:
     (ln,) = _U32.unpack_from(buf, pos)
-    return buf[pos + 4:pos + 4 + ln].decode('utf-8'), pos + 4 + ln
+    return bytes(buf[pos + 4:pos + 4 + ln]).decode('utf-8'), pos + 4 + ln
 
 
-def _summary(data: bytes) -> tuple[dict[int, tuple[str, int]], dict[int, str], list[_Chunk]]:
+def _summary(data: memoryview) -> tuple[dict[int, tuple[str, int]], dict[int, str], list[_Chunk]]:
     """Channels {id: (topic, schema_id)}, schemas {id: name}, chunk indexes of an MCAP."""
     if len(data) < 2 * len(MAGIC) + 29 or data[:8] != MAGIC or data[-8:] != MAGIC:
         raise FastPathUnavailable('no MCAP magic at both ends')
@@ -269,7 +307,7 @@ def _summary(data: bytes) -> tuple[dict[int, tuple[str, int]], dict[int, str], l
         elif op == _OP_CHUNK_INDEX:
             _, _, start, length = struct.unpack_from('<QQQQ', data, body)
             (mlen,) = _U32.unpack_from(data, body + 32)
-            offs = dict(struct.iter_unpack('<HQ', data[body + 36:body + 36 + mlen]))
+            offs = dict(struct.iter_unpack('<HQ', bytes(data[body + 36:body + 36 + mlen])))
             p = body + 36 + mlen + 8
             comp, p = _read_str(data, p)
             csize, usize = struct.unpack_from('<QQ', data, p)
@@ -280,7 +318,7 @@ def _summary(data: bytes) -> tuple[dict[int, tuple[str, int]], dict[int, str], l
     return channels, schemas, chunks
 
 
-def _decompress(raw: bytes, compression: str, size: int) -> bytes:
+def _decompress(raw: memoryview, compression: str, size: int) -> bytes | memoryview:
     if compression == '':
         return raw
     if compression == 'zstd':
@@ -309,7 +347,12 @@ def read_topic(path: Path, topic: str) -> ChannelMessages:
         Unindexed file, unknown compression, a chunk without message index, or anything
         inconsistent (the caller then reads the file with rosbags, which reports errors).
     """
-    data = path.read_bytes()
+    with path.open('rb') as f:
+        if os.fstat(f.fileno()).st_size == 0:
+            raise FastPathUnavailable('empty file')
+        # mapped, not read: chunks are checked and gathered straight from the page cache.
+        # Every array returned is a copy, so the mapping is released with the last view.
+        data = memoryview(mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ))
     try:
         return _read_topic(data, topic)
     except (struct.error, IndexError, ValueError, KeyError, UnicodeDecodeError) as err:
@@ -318,10 +361,11 @@ def read_topic(path: Path, topic: str) -> ChannelMessages:
 
 def _rows(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
     """``buf[s:s + width]`` for every start, as one (N, width) copy (row-wise memcpy)."""
-    return np.lib.stride_tricks.sliding_window_view(buf, width)[starts]
+    win = np.ndarray((buf.size - width + 1,), f'V{width}', buf, 0, (1,))
+    return win[starts].view(np.uint8).reshape(-1, width)
 
 
-def _read_topic(data: bytes, topic: str) -> ChannelMessages:
+def _read_topic(data: memoryview, topic: str) -> ChannelMessages:
     channels, _, chunks = _summary(data)
     cids = {cid for cid, (t, _) in channels.items() if t == topic}
     times: list[np.ndarray] = []
@@ -332,7 +376,7 @@ def _read_topic(data: bytes, topic: str) -> ChannelMessages:
             continue
         body_at = ch.start + 9 + 8 * 3 + 4
         (clen,) = _U32.unpack_from(data, body_at)
-        comp = data[body_at + 4:body_at + 4 + clen].decode('ascii')
+        comp = bytes(data[body_at + 4:body_at + 4 + clen]).decode('ascii')
         (csize,) = _U64.unpack_from(data, body_at + 4 + clen)
         raw_start = body_at + 4 + clen + 8
         (crc,) = _U32.unpack_from(data, ch.start + 9 + 24)
@@ -367,8 +411,8 @@ def _read_topic(data: bytes, topic: str) -> ChannelMessages:
         if sizes.min() == sizes.max():
             parts.append(_rows(buf, off + 31, int(sizes[0])))
         else:
-            parts.append([body[o + 31:o + 31 + n] for o, n in zip(off.tolist(), sizes.tolist(),
-                                                                 strict=True)])
+            parts.append([bytes(body[o + 31:o + 31 + n])
+                          for o, n in zip(off.tolist(), sizes.tolist(), strict=True)])
     if not times:
         return ChannelMessages(np.empty(0, np.int64), [])
     t = np.concatenate(times)
