@@ -1,0 +1,158 @@
+"""sweep_node against integrator_node, both installed executables, on a random ROS domain.
+
+The end-to-end result must be identical (bit for bit, compared as CSV bytes) to the
+offline sweep of the same samples in lockstep mode.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from double_integrator_ros.core.params import IntegratorParams
+from double_integrator_ros.core.sweep_plan import (
+    SweepPlan,
+    fit_records,
+    offline_records,
+    offline_sweep,
+    start_states,
+)
+
+pytest.importorskip('rclpy')
+
+SWEEP_TIMEOUT_S = 120.0
+
+
+def _run_sweep_node(launch: Callable, params: dict) -> tuple[int, str]:
+    proc = launch('sweep_node', {'wait_for_node': 30.0, **params})
+    try:
+        code = proc.proc.wait(timeout=SWEEP_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        code = None
+    return code, proc.output()
+
+
+def _offline_csv(tmp_path: Path, res) -> bytes:
+    path = tmp_path / 'offline.csv'
+    res.to_csv(path)
+    return path.read_bytes()
+
+
+def test_lockstep_paper_is_identical_to_offline(launch: Callable, tmp_path: Path) -> None:
+    launch('integrator_node', {})
+    out = tmp_path / 'out'
+    code, log = _run_sweep_node(launch, {
+        'freqs': '1,4,13', 'n_samples': 1500, 'estimator': 'paper', 'plot': False,
+        'output_dir': str(out), 'sample_period_ns': 1_000_000})
+    assert code == 0, log
+    params = IntegratorParams()          # the node's defaults (paper Section IV set)
+    plan = SweepPlan('1,4,13', 1.0, 1_000_000, 1500)
+    records = np.load(out / 'records.npy')
+    assert np.array_equal(records, offline_records(params, plan))
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)
+        ref = offline_sweep(params, plan, estimator='paper', start='zero')
+    assert (out / 'sweep.csv').read_bytes() == _offline_csv(tmp_path, ref)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['lost'] == 0 and summary['fitted'] == [True, True, True]
+    assert summary['samples_complete'] == 3 * 1500
+    rows = list(csv.DictReader((out / 'samples.csv').open()))
+    assert [int(r['complete']) for r in rows] == [1500, 1500, 1500]
+    assert '[3/3] 13 Hz' in log
+
+
+def test_lockstep_window_steady_offline_start(launch: Callable, tmp_path: Path) -> None:
+    """Linear node, window of 4, start=auto: the node is set to the periodic steady state
+    before each reset, so the result equals run_sweep's default steady sweep."""
+    launch('integrator_node', {'alpha3': 1.0, 'initial_velocity': [0.0, 0.5, 0.0]})
+    out = tmp_path / 'out'
+    code, log = _run_sweep_node(launch, {
+        'freqs': '0.5:1.5:3.5', 'n_samples': 2000, 'estimator': 'steady', 'start': 'auto',
+        'window': 4, 'amplitude': 2.0, 'output_dir': str(out), 'plot': True})
+    assert code == 0, log
+    params = IntegratorParams(alpha3=1.0)
+    plan = SweepPlan('0.5:1.5:3.5', 2.0, 1_000_000, 2000)
+    x0 = start_states(params, plan, 'periodic', 'implicit', 1e-3)
+    assert np.array_equal(np.load(out / 'records.npy'), offline_records(params, plan, x0=x0))
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)
+        ref = offline_sweep(params, plan, estimator='steady', start=None)
+    assert ref.start == ('periodic',)
+    assert (out / 'sweep.csv').read_bytes() == _offline_csv(tmp_path, ref)
+    for png in ('bode.png', 'bode_relative.png', 'quality.png'):
+        assert (out / png).stat().st_size > 10_000
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['start'] == 'periodic' and summary['lost'] == 0
+
+
+def test_realtime_never_fits_a_frequency_with_losses(launch: Callable,
+                                                     tmp_path: Path) -> None:
+    """Realtime pacing: every fitted frequency equals the offline fit; one with a lost
+    sample is reported and left NaN (on a quiet machine usually nothing is lost)."""
+    launch('integrator_node', {})
+    out = tmp_path / 'out'
+    code, log = _run_sweep_node(launch, {
+        'freqs': '5,20', 'n_samples': 600, 'pacing': 'realtime', 'estimator': 'paper',
+        'sample_period_ns': 2_000_000, 'plot': False, 'output_dir': str(out)})
+    assert code == 0, log
+    params = IntegratorParams()
+    plan = SweepPlan('5,20', 1.0, 2_000_000, 600)
+    records = np.load(out / 'records.npy')
+    summary = json.loads((out / 'summary.json').read_text())
+    fitted = np.array(summary['fitted'])
+    stats = summary['per_frequency']
+    assert [s['lost'] == 0 for s in stats] == fitted.tolist()
+    assert all(s['rate_hz'] > 0 for s in stats)
+    ref_rec = offline_records(params, plan)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)
+        got = fit_records(params, plan, np.where(fitted[:, None, None], records, 0.0),
+                          estimator='paper', valid=fitted)
+        ref = offline_sweep(params, plan, estimator='paper', start='zero')
+    rows = list(csv.DictReader((out / 'sweep.csv').open()))
+    for i in range(plan.n_freqs):
+        sel = [r for r in rows if float(r['freq_hz']) == plan.freq_hz[i]]
+        if fitted[i]:
+            assert np.array_equal(records[i], ref_rec[i])
+            assert np.array_equal(got.gain_db[0, 0, i], ref.gain_db[0, 0, i])
+            assert [float(r['gain_db']) for r in sel] == ref.gain_db[0, 0, i].tolist()
+        else:
+            assert all(math.isnan(float(r['gain_db'])) for r in sel)
+
+
+def _run_failing(env: dict[str, str], params: dict) -> tuple[int, str]:
+    """Run sweep_node outside the launch fixture (which requires exit status 0)."""
+    cmd = [str(Path(sys.executable).parent / 'sweep_node'), '--ros-args']
+    for k, v in params.items():
+        cmd += ['-p', f'{k}:={v}']
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True,
+                          timeout=SWEEP_TIMEOUT_S, check=False)
+    return done.returncode, done.stdout + done.stderr
+
+
+@pytest.mark.parametrize(('param', 'value', 'match'), [
+    ('axis', 'w', "axis must be one of x, y, z, got 'w'"),
+    ('pacing', 'fast', "pacing must be one of lockstep, realtime, got 'fast'"),
+])
+def test_bad_parameters_exit_2_with_the_reason(ros_env: dict[str, str], tmp_path: Path,
+                                               param: str, value: str, match: str) -> None:
+    code, log = _run_failing(ros_env, {param: value, 'output_dir': str(tmp_path / 'o')})
+    assert code == 2, log
+    assert match in log
+
+
+def test_no_node_under_test_is_a_clear_error(ros_env: dict[str, str],
+                                             tmp_path: Path) -> None:
+    code, log = _run_failing(ros_env, {'wait_for_node': 1.0,
+                                       'output_dir': str(tmp_path / 'o')})
+    assert code == 1, log
+    assert "node under test 'integrator_node' not found within wait_for_node=1.0 s" in log
