@@ -1,0 +1,137 @@
+"""Replay of a bag == the live integrator_node fed the same bag's messages over DDS.
+
+The node runs as its installed executable on a random domain (localhost only); the test
+publishes the bag's raw IMU messages (the CDR bytes as stored) one at a time and waits for
+the node's four outputs (lockstep, so nothing is dropped by the best-effort sensor QoS);
+then ``replay`` runs on a bag of the same messages and its output bag must hold the very
+same bytes the node published.  Helpers come from ``test/ros/conftest.py``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import random
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip('rclpy')
+
+from geometry_msgs.msg import PointStamped, Vector3Stamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+
+from double_integrator_ros.bag import read_ground_truth, read_raw, write_bag  # noqa: E402
+from double_integrator_ros.cli import replay as R  # noqa: E402
+from double_integrator_ros.msgcodec import (  # noqa: E402
+    IMU_TYPE,
+    decode_imu_many,
+    decode_odometry_many,
+    decode_point_stamped_many,
+    decode_vector3_stamped_many,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+QUAD = REPO / 'bags' / 'ansfl_quadrotor' / 'horizontal_path11'
+_spec = importlib.util.spec_from_file_location('_ros_helpers', REPO / 'test' / 'ros' /
+                                               'conftest.py')
+H = importlib.util.module_from_spec(_spec)  # type: ignore[arg-type]
+_spec.loader.exec_module(H)  # type: ignore[union-attr]
+
+
+@pytest.fixture
+def ros_env(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    monkeypatch.delenv('ROS_LOCALHOST_ONLY', raising=False)
+    env = dict(os.environ)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+@pytest.fixture
+def node(ros_env: dict[str, str], tmp_path: Path) -> Iterator[Callable[..., Any]]:
+    procs: list[Any] = []
+
+    def start(params: dict[str, Any]) -> Any:
+        ra: list[str] = []
+        for k, v in params.items():
+            ra += ['-p', f'{k}:={v}']
+        p = H.RosProcess('integrator_node', ra, ros_env, tmp_path)
+        procs.append(p)
+        return p
+
+    yield start
+    for p in procs:
+        assert p.stop() == 0, p.output()[-3000:]
+
+
+@pytest.fixture
+def ros(ros_env: dict[str, str]) -> Iterator[Any]:
+    client = H.RosClient(int(ros_env['ROS_DOMAIN_ID']))
+    yield client
+    client.close()
+
+
+@pytest.mark.skipif(not QUAD.is_dir(), reason='bundled quadrotor bag missing')
+@pytest.mark.parametrize('params', [
+    {'world_frame': 'ned'},
+    {'world_frame': 'ned', 'epsilon': 0.3, 'alpha3': 1.0, 'method': 'exact',
+     'fast_path': 'false'},
+])
+def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
+                                 params: dict[str, Any]) -> None:
+    n = 240
+    stamps_all, raw_all = read_raw(QUAD, '/imu/data', (IMU_TYPE,))
+    stamps, raw = stamps_all[:n], raw_all[:n]
+    imu = decode_imu_many(raw)
+    node(params)
+    topics = {R.TOPIC_ODOMETRY: Odometry, R.TOPIC_VELOCITY: Vector3Stamped,
+              R.TOPIC_POSITION: PointStamped, R.TOPIC_ACCELERATION: Vector3Stamped}
+    got = {t: ros.collect(cls, t, raw=True) for t, cls in topics.items()}
+    pub = ros.node.create_publisher(Imu, '/imu/data', qos_profile_sensor_data)
+    ros.wait_matched(pub)
+    for t in topics:
+        ros.wait_publishers(t)
+    ros.spin_for(0.3)
+    for k in range(n):
+        pub.publish(raw[k])  # the bag's own CDR bytes
+        ros.wait_for(lambda k=k: min(len(v) for v in got.values()) > k, 10.0,
+                     f'outputs of IMU message {k}')
+    ros.spin_for(0.2)
+    assert all(len(v) == n for v in got.values())
+    # replay the same messages (a bag of exactly these, with the ground truth) ...
+    gt = read_ground_truth(QUAD)
+    from double_integrator_ros.bag import encode_ground_truth
+
+    gtype, gdata = encode_ground_truth(gt)
+    sub = tmp_path / 'sub'
+    write_bag(sub, [('/imu/data', IMU_TYPE, stamps, raw),
+                    ('/ground_truth/odom', gtype, gt.stamp_ns, gdata)])
+    out = tmp_path / 'replay'
+    args = [str(sub), '--out', str(out), '--no-plots', '--no-csv', '--no-progress',
+            '--grid-epsilon', '0.2', '--grid-alpha3', '1', '--horizons', '1']
+    for k, v in params.items():
+        args += ['--param', f'{k}={v}']
+    assert R.main(args) == 0
+    # ... and the output bag holds what the node published: every field bit-identical,
+    # and on the node's fast path (msgcodec encoders, zero padding) every byte
+    decoders = {R.TOPIC_ODOMETRY: decode_odometry_many,
+                R.TOPIC_VELOCITY: decode_vector3_stamped_many,
+                R.TOPIC_POSITION: decode_point_stamped_many,
+                R.TOPIC_ACCELERATION: decode_vector3_stamped_many}
+    for t in topics:
+        st, data = read_raw(out / 'bag', t)
+        np.testing.assert_array_equal(st, imu.stamp_ns)
+        mine, live = decoders[t](data), decoders[t]([bytes(x) for x in got[t]])
+        for field in ('stamp_ns', 'position_m', 'orientation_xyzw', 'linear_velocity_mps',
+                      'xyz', 'frame_id', 'child_frame_id'):
+            if hasattr(mine, field):
+                np.testing.assert_array_equal(getattr(mine, field), getattr(live, field))
+        if params.get('fast_path', 'true') == 'true':
+            assert [bytes(x) for x in data] == [bytes(x) for x in got[t]], t
