@@ -413,7 +413,7 @@ def _one_figure(name: str, title: str, params: list[IntegratorParams], amps: lis
             'fail_max_gain_rel_db': float(np.max(cs.gain_db[bad] - np.broadcast_to(
                 _ideal_gain_db(cs.freq_hz)[None, None], cs.gain_db.shape)[bad])),
             'fail_signals': sorted({SIG_NAMES[j] for j in ib[3]}),
-            'fail_nonlinear_only': bool(all(not cs.params[i].is_linear for i in ib[0])),
+            'n_fail_linear': int(sum(cs.params[i].is_linear for i in ib[0])),
             'fail_max_thd': float(np.nanmax(cs.thd[:, :, ib[2]])),
         })
     if log:
@@ -478,14 +478,14 @@ def _freq_section(name: str, fig: dict[str, Any]) -> list[str]:
         f"(set, frequency, signal) points exceed the threshold.")
     if cf['n_fail']:
         lines.append(
-            f"  They lie at f >= {_fmt(cf['fail_min_freq_hz'])} Hz in "
+            f"  They lie at f >= {_fmt(cf['fail_min_freq_hz'])} Hz (above the pass band) in "
             f"{', '.join(cf['fail_signals'])}, "
-            f"{'on nonlinear sets only' if cf['fail_nonlinear_only'] else 'including linear sets'}"
-            f", where the response is at most {_fmt(cf['fail_max_gain_rel_db'])} dB relative "
-            f"to the ideal operator (deep stop band) and not a clean sine (THD up to "
-            f"{_fmt(cf['fail_max_thd'], 2)}): the non-smooth |e|^a3 law makes the tiny stop-band "
-            f"output depend on the step in an irregular way, so neither column is a converged "
-            f"continuous-time answer there.")
+            f"{cf['n_fail_linear']} of them on linear sets; the largest response there is "
+            f"{_fmt(cf['fail_max_gain_rel_db'])} dB relative "
+            f"to the ideal operator and the THD reaches {_fmt(cf['fail_max_thd'], 2)}.  Above "
+            f"the cut-off the non-smooth |e|^a3 law makes the response depend on the step "
+            f"less regularly than first order, so the converged column is accurate there only "
+            f"to the per-point `check_db`/`check_deg` of the CSV.")
     if fig['converged_vs_eq12'] is not None:
         e = fig['converged_vs_eq12']
         lines.append(f"- linear sets, converged vs eq. 12 (independent, analytic): at most "
@@ -532,6 +532,9 @@ def _freq_findings(figs: dict[str, Any]) -> list[str]:
     if lo:
         w = max(lo, key=lambda r: abs(r['d_gain_db'][0]))
         lin = [r for r in lo if r['alpha3'] == 1.0]
+        band_rows = [r for r in comp if r['freq_hz'] <= PASS_BAND_HZ + 0.1]
+        x1_band = max(abs(r['d_gain_db'][0]) for r in band_rows)
+        x23_band = max(abs(v) for r in band_rows for v in r['d_gain_db'][1:])
         txt = ''
         if lin:
             txt = (' For the linear sets the x1 gain error of the paper fit at 0.1 Hz is ' +
@@ -545,8 +548,9 @@ def _freq_findings(figs: dict[str, Any]) -> list[str]:
             f"0.02 Hz, decay time ~500 s at R = 5, longer than the 50 s record), and the "
             f"sin/cos projection of that ramp corrupts the x1 (and at low f the x2) fit.  At "
             f"0.1 Hz the largest x1 gain difference is {_fmt(w['d_gain_db'][0], 2)} dB "
-            f"(alpha3 = {w['alpha3']:g}, R = {w['R']:g}).{txt}  The x1 phase of the paper "
-            f"column is unreliable at every frequency for the same reason.")
+            f"(alpha3 = {w['alpha3']:g}, R = {w['R']:g}).{txt}  Up to 10.1 Hz the x1 gain of "
+            f"the two columns differs by up to {_fmt(x1_band, 2)} dB while x2 and x3 agree "
+            f"within {_fmt(x23_band, 2)} dB: the ramp's projection, not the integrator.")
     hi = [r for r in comp if r['freq_hz'] == KEY_FREQS_HZ[-1]]
     ev = f1.get('euler_vs_eq12_99.6Hz') or []
     if hi:
@@ -634,7 +638,10 @@ def _time_section(res: dict[str, Any]) -> list[str]:
             f"{_fmt(ratio, 2)} times the continuous-time value.  The converged "
             f"continuous-time integrator "
             f"keeps x3 - a ~ -((k1|eps x1|^a1 + k2|eps^2 x2|^a2)/k3)^(1/a3), a few 1e-3, so "
-            f"x2 stays near 1 for hundreds of seconds and x1 drifts to "
+            f"x2 keeps most of its initial error for hundreds of seconds (RMS x2 error "
+            f"{_fmt(nl['rms_early']['converged']['x2'])} m/s at "
+            f"{nl['rms_early']['window_s'][0]:g}-{nl['rms_early']['window_s'][1]:g} s) and x1 "
+            f"drifts to "
             f"{_fmt(nl['max_abs_x1_converged'])} m (late RMS x1 {_fmt(c_late['x1'])} m, "
             f"x2 {_fmt(c_late['x2'])} m/s).  The paper's 'no drift' (Fig. 4) is a property "
             f"of its Euler discretisation at h = 1 ms, not of eq. 1.  In both runs x3 follows "
