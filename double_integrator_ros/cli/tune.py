@@ -72,6 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--alpha3-grid', type=_floats, default=DEFAULT_ALPHA3_GRID,
                     help='candidate alpha3 values (comma list)')
     ap.add_argument('--method', choices=METHODS, default='implicit', help='discretisation')
+    ap.add_argument('--max-step', type=float, default=1e-3,
+                    help='integrator substep bound [s] (as on the node)')
     ap.add_argument('--n-band', type=int, default=6, help='evaluation frequencies in the band')
     ap.add_argument('--out', type=Path, default=None, help='output directory (JSON, CSV, PNG)')
     ap.add_argument('--no-plot', action='store_true', help='skip the Bode PNG')
@@ -84,7 +86,7 @@ def spec_from_args(args: argparse.Namespace) -> TuneSpec:
                     sample_rate_hz=args.sample_rate, amp_min=args.amplitude[0],
                     amp_max=args.amplitude[1], noise_amplitude=args.noise_amplitude,
                     gain_tol_db=args.gain_tol, phase_tol_deg=args.phase_tol, k=tuple(args.k),
-                    method=args.method, r_grid=tuple(args.R_grid),
+                    method=args.method, max_step_s=args.max_step, r_grid=tuple(args.R_grid),
                     alpha3_grid=tuple(args.alpha3_grid), n_band=args.n_band)
 
 

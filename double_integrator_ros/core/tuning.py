@@ -40,6 +40,7 @@ import numpy.typing as npt
 
 from . import analytic
 from .errors import ConfigError
+from .integrator import DEFAULT_MAX_STEP_S
 from .params import METHODS, IntegratorParams
 from .sweep import run_sweep, wrap_deg
 
@@ -65,7 +66,8 @@ def _pos(name: str, v: object) -> float:
 class TuneSpec:
     """What the user needs: the band, the noise, the sampling and the tolerances.
 
-    Frequencies in Hz, amplitudes in the input unit (e.g. m/s^2), tolerances in dB and deg.
+    Frequencies in Hz, amplitudes in the input unit (e.g. m/s^2), tolerances in dB and deg;
+    ``max_step_s`` is the integrator's substep bound (s), as configured on the node.
     ``noise_amplitude`` defaults to ``amp_min`` (a small noise sees the nonlinear
     integrator's widest band: the conservative case).
     """
@@ -81,6 +83,7 @@ class TuneSpec:
     phase_tol_deg: float = 10.0
     k: tuple[float, float, float] = (0.1, 0.1, 1.0)
     method: str = 'implicit'
+    max_step_s: float = DEFAULT_MAX_STEP_S
     r_grid: tuple[float, ...] = DEFAULT_R_GRID
     alpha3_grid: tuple[float, ...] = DEFAULT_ALPHA3_GRID
     n_band: int = 6
@@ -89,7 +92,7 @@ class TuneSpec:
 
     def __post_init__(self) -> None:
         for name in ('f_lo_hz', 'f_hi_hz', 'f_noise_hz', 'sample_rate_hz', 'amp_min',
-                     'amp_max', 'gain_tol_db', 'phase_tol_deg'):
+                     'amp_max', 'gain_tol_db', 'phase_tol_deg', 'max_step_s'):
             object.__setattr__(self, name, _pos(name, getattr(self, name)))
         if self.noise_amplitude is not None:
             object.__setattr__(self, 'noise_amplitude',
@@ -238,10 +241,10 @@ def _metrics(spec: TuneSpec, p: IntegratorParams, rel_band: FloatArray,
 
 def _linear_rel(spec: TuneSpec, p: IntegratorParams, freqs: FloatArray) -> FloatArray | None:
     """(F, 3, 2) relative gain dB / phase deg of the discretisation; None if unstable."""
-    phi, _, _ = analytic.discrete_matrices(p, spec.dt_s, spec.method, spec.dt_s)
+    phi, _, _ = analytic.discrete_matrices(p, spec.dt_s, spec.method, spec.max_step_s)
     if np.max(np.abs(np.linalg.eigvals(phi))) >= 1.0:
         return None
-    h = analytic.discrete_response(p, freqs, spec.dt_s, spec.method, spec.dt_s)
+    h = analytic.discrete_response(p, freqs, spec.dt_s, spec.method, spec.max_step_s)
     rel = h / analytic.ideal_response(freqs)
     g, ph = analytic.gain_phase(rel)
     return np.stack([g, ph], axis=-1)
@@ -267,12 +270,12 @@ def evaluate(spec: TuneSpec, params: Sequence[IntegratorParams]) -> list[Candida
         with warnings.catch_warnings():
             warnings.simplefilter('ignore', RuntimeWarning)
             sw = run_sweep(nonlin, spec.amplitudes, band, dt_s=spec.dt_s, n_samples=n,
-                           method=spec.method, max_step=spec.dt_s, estimator='steady')
+                           method=spec.method, max_step=spec.max_step_s, estimator='steady')
             nsw = run_sweep(nonlin, [spec.noise_amp], [spec.f_noise_hz], dt_s=spec.dt_s,
                             n_samples=max(16, int(round(
                                 max(2.0 * spec.settle_periods / spec.f_noise_hz, 1.0)
                                 / spec.dt_s))),
-                            method=spec.method, max_step=spec.dt_s, estimator='steady')
+                            method=spec.method, max_step=spec.max_step_s, estimator='steady')
         rb_all = np.stack([sw.gain_rel_db, sw.phase_rel_deg], axis=-1)   # (P, A, F, 3, 2)
         rn_all = np.stack([nsw.gain_rel_db, nsw.phase_rel_deg], axis=-1)
         for ip, p in enumerate(nonlin):
@@ -375,5 +378,5 @@ def relative_curves(spec: TuneSpec, params: IntegratorParams, freq_hz: npt.Array
         warnings.simplefilter('ignore', RuntimeWarning)
         sw = run_sweep([params], [amp], f, dt_s=spec.dt_s,
                        n_samples=max(16, int(round(rec / spec.dt_s))), method=spec.method,
-                       max_step=spec.dt_s, estimator='steady')
+                       max_step=spec.max_step_s, estimator='steady')
     return sw.gain_rel_db[0, 0], sw.phase_rel_deg[0, 0]
