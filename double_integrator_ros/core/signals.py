@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import numpy.typing as npt
 
+from . import analytic
 from .errors import ConfigError, InputError
 from .integrator import simulate
 from .params import IntegratorParams
@@ -245,14 +246,15 @@ def paper_scenario(alpha3: float = 0.3, duration_s: float = 20.0, *, dt_s: float
 
 
 def slow_mode_time_constant_s(params: IntegratorParams) -> float:
-    """Time constant (s) of the slowest pole of eq. 12's denominator (linearised system).
+    """Decay time (s) of the slowest mode of the linear integrator with these eps and k.
 
-    ``eps^4 s^3 + k3 s^2 + k2 eps^2 s + k1 eps``; for the nonlinear integrator this is the
-    linear case's value, an indication only.
+    The slow pole pair of eq. 12's denominator ``eps^4 s^3 + k3 s^2 + k2 eps^2 s + k1 eps``
+    (:func:`analytic.slow_mode`); for a nonlinear set it is the linear case's value, an
+    indication only.
     """
-    e = params.epsilon
-    roots = np.roots([e ** 4, params.k3, params.k2 * e ** 2, params.k1 * e])
-    return float(1.0 / np.min(-roots.real))
+    lin = IntegratorParams(epsilon=params.epsilon, k1=params.k1, k2=params.k2,
+                           k3=params.k3, alpha3=1.0)
+    return analytic.slow_mode(lin).time_constant_s
 
 
 def rms_windows(t_s: npt.ArrayLike, err: npt.ArrayLike,
