@@ -8,7 +8,9 @@ with the amplitudes and the frequency grid they form the lanes of one batched si
 Writes to ``--out DIR``: ``sweep.csv`` (one row per parameter set, amplitude, frequency
 and signal; see :data:`~double_integrator_ros.core.sweep.CSV_COLUMNS`), ``bode.png``
 (absolute gain/phase with the ideal operators), ``bode_relative.png`` (relative to
-1, 1/s, 1/s^2) and ``quality.png`` (THD, R^2, residual transient).
+1, 1/s, 1/s^2), ``quality.png`` (THD, R^2, residual transient) and, with several
+amplitudes, ``describing_map.png`` (relative response against ``f A^(1 - alpha3)``: the
+homogeneity law of the nonlinear integrator).
 """
 
 from __future__ import annotations
@@ -146,10 +148,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             res.to_csv(out / 'sweep.csv')
             written = [out / 'sweep.csv']
             if not args.no_plots:
-                from ..plots.bode import plot_bode, plot_quality
+                from ..plots.bode import plot_bode, plot_describing_map, plot_quality
                 written.append(plot_bode(res, out / 'bode.png'))
                 written.append(plot_bode(res, out / 'bode_relative.png', relative=True))
                 written.append(plot_quality(res, out / 'quality.png'))
+                if res.amplitudes.size > 1:
+                    written.append(plot_describing_map(res, out / 'describing_map.png'))
             for w in written:
                 print(f'wrote {w}')
     except (IntegratorError, argparse.ArgumentTypeError, OSError) as err:

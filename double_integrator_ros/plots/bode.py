@@ -154,3 +154,41 @@ def plot_quality(res: SweepResult, path: str | os.PathLike[str]) -> Path:
     fig.savefig(out, dpi=100)
     plt.close(fig)
     return out
+
+
+def plot_describing_map(res: SweepResult, path: str | os.PathLike[str]) -> Path:
+    """Relative gain/phase against ``f A^(1 - alpha3)``: the homogeneity law as a map.
+
+    One colour per amplitude, one line style per parameter set.  For a nonlinear set the
+    curves of all amplitudes fall onto one (the describing function of the integrator
+    depends on ``f A^(1 - alpha3)`` only); where they do not, the fit or the
+    discretisation limits the law (see the quality plot).
+    """
+    from ..core.sweep import homogeneous_frequency
+
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8), sharex=True, constrained_layout=True)
+    styles = ('-', '--', ':', '-.')
+    for col, sig in enumerate(_ORDER):
+        js = SIGNALS.index(sig)
+        for ip, p in enumerate(res.params):
+            for ia, amp in enumerate(res.amplitudes):
+                x = homogeneous_frequency(res.freq_hz, amp, p.alpha3)
+                lab = f'a3={p.alpha3:g} R={p.R:g} A={amp:g}'
+                kw = {'ls': styles[ip % len(styles)], 'color': f'C{ia % 10}', 'lw': 1.1}
+                axes[0, col].plot(x, res.gain_rel_db[ip, ia, :, js], label=lab, **kw)
+                axes[1, col].plot(x, _unwrap_deg(res.phase_rel_deg[ip, ia, :, js]), **kw)
+        axes[0, col].set_title(_TITLES[sig])
+        axes[0, col].set_ylabel('gain rel. ideal [dB]')
+        axes[1, col].set_ylabel('phase rel. ideal [deg]')
+        axes[1, col].set_xlabel('f A$^{1-\\alpha_3}$ [Hz (input unit)$^{1-\\alpha_3}$]')
+        for ax in axes[:, col]:
+            ax.grid(True, which='both', alpha=0.3)
+            ax.set_xscale('log')
+    axes[0, 0].legend(fontsize=7, loc='lower left')
+    fig.suptitle('describing-function map: response vs f A^(1 - alpha3) '
+                 f'(method={res.method}, estimator={res.estimator})')
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

@@ -21,7 +21,8 @@ def test_sweep_writes_csv_and_plots(tmp_path: Path, capsys: pytest.CaptureFixtur
     rc = main(['--alpha3', '0.3,1', '--R', '3', '--amplitude', '1', '0.5', '--freqs', '1,8,30',
                '--samples', '4000', '--out', str(out), '--no-progress'])
     assert rc == 0
-    for name in ('sweep.csv', 'bode.png', 'bode_relative.png', 'quality.png'):
+    for name in ('sweep.csv', 'bode.png', 'bode_relative.png', 'quality.png',
+                 'describing_map.png'):
         f = out / name
         assert f.is_file() and f.stat().st_size > 0, name
     assert (out / 'bode.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

@@ -15,6 +15,8 @@ from double_integrator_ros.core.sweep import (
     CSV_COLUMNS,
     SIGNALS,
     fit_sine,
+    homogeneity_scale,
+    homogeneous_frequency,
     parse_freq_grid,
     run_sweep,
     wrap_deg,
@@ -260,8 +262,10 @@ def test_homogeneity_law_of_the_converged_response() -> None:
     # Same 1 kHz sampling, converged substeps: the normalised response depends on
     # w A^(1 - alpha3) only, within the fit's accuracy (x1 chatters: R^2 < 1).
     lam = 5.0
-    mu = lam ** (NL.alpha3 - 1.0)
+    mu = homogeneity_scale(NL.alpha3, lam)
     f = np.array([10.0, 20.0])
+    np.testing.assert_allclose(homogeneous_frequency(f * mu, lam, NL.alpha3),
+                               homogeneous_frequency(f, 1.0, NL.alpha3))
     kw = {'n_samples': 20000, 'max_step': 1e-4}
     base = run_sweep(NL, [1.0], f, **kw)
     scaled = run_sweep(NL, [lam], f * mu, **kw)
