@@ -13,12 +13,12 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
@@ -28,6 +28,7 @@
   <!-- The bag reader/writer needs rosbags, mcap and mcap-ros2-support, which have no rosdep
        keys: on a native ROS 2 system install them with pip, at the versions pinned in
        requirements.txt:  pip install rosbags mcap mcap-ros2-support
+       (they bring apsw, ruamel.yaml, lz4 and zstandard, which the bag code also imports).
        test/test_package.py checks that every import of the package has an entry here. -->
 
   <!-- The ament_python template's test dependencies; the suite lints with ruff

@@ -12,7 +12,6 @@ import ast
 import dataclasses
 import json
 import os
-import random
 import re
 import shutil
 import subprocess
@@ -28,7 +27,7 @@ EXECUTABLES = ('integrator_node', 'sweep_node', 'replay', 'sweep', 'figures', 's
 # config files other roles' issues promise; every config/*.yaml is checked as well
 REQUIRED_CONFIG = ('integrator.yaml',)
 BUILD_TIMEOUT_S = 600.0
-HELP_TIMEOUT_S = 120.0
+HELP_TIMEOUT_S = 60.0
 
 # import name -> rosdep key (package.xml exec_depend) for everything the package may import
 ROSDEP_KEYS = {
@@ -53,6 +52,9 @@ ROSDEP_KEYS = {
 }
 # imports without a rosdep key: installed with pip (documented in package.xml's comment)
 PIP_ONLY = {'rosbags': 'rosbags', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support'}
+# imported directly but installed as dependencies of those (import name -> pip distribution
+# that requires it); requirements.txt pins them because the code imports them
+WITH_PIP_ONLY = {'apsw': 'rosbags', 'ruamel': 'rosbags', 'lz4': 'mcap', 'zstandard': 'mcap'}
 # import name -> distribution pinned in requirements.txt (the venv path)
 PIP_NAMES = {
     'rclpy': 'ros-jazzy-rclpy',
@@ -63,6 +65,10 @@ PIP_NAMES = {
     'yaml': 'PyYAML',
     'tqdm': 'tqdm',
     **PIP_ONLY,
+    'apsw': 'apsw',
+    'ruamel': 'ruamel.yaml',
+    'lz4': 'lz4',
+    'zstandard': 'zstandard',
 }
 # message/interface packages come with ros-jazzy-common-interfaces (or with rclpy itself)
 PIP_NAMES.update({name: 'ros-jazzy-common-interfaces' for name in (
@@ -90,7 +96,9 @@ def _imported_top_level(root: Path) -> dict[str, list[str]]:
                 continue
             for name in names:
                 top = name.split('.')[0]
-                found.setdefault(top, []).append(str(path.relative_to(REPO)))
+                files = found.setdefault(top, [])
+                if str(path.relative_to(REPO)) not in files:
+                    files.append(str(path.relative_to(REPO)))
     return found
 
 
@@ -128,7 +136,7 @@ def test_package_xml_is_format_3_and_matches_setup_py() -> None:
 def test_every_import_has_a_dependency() -> None:
     imports = _third_party_imports()
     unknown = {name: files for name, files in imports.items()
-               if name not in ROSDEP_KEYS and name not in PIP_ONLY}
+               if name not in ROSDEP_KEYS and name not in PIP_ONLY and name not in WITH_PIP_ONLY}
     assert not unknown, (
         f'imports with no known rosdep key or pip name (add them to ROSDEP_KEYS/PIP_ONLY in '
         f'{Path(__file__).name} and to package.xml / requirements.txt): {unknown}')
@@ -300,14 +308,18 @@ def test_ros2_run_finds_every_executable_once(
 
 @pytest.mark.parametrize('exe', EXECUTABLES)
 def test_executable_answers_help(colcon_install: ColconInstall,
-                                 ros2_run_executables: dict[str, list[str]], exe: str) -> None:
+                                 ros2_run_executables: dict[str, list[str]],
+                                 ros_isolation: dict[str, str], exe: str) -> None:
     assert exe in ros2_run_executables, f'ros2 run would not find {exe}'
-    env = dict(colcon_install.env, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_DOMAIN_ID=str(random.randint(1, 100)))
+    env = {**colcon_install.env, **ros_isolation}
     # ros2 run executes the file itself (its shebang names the build's interpreter)
-    proc = subprocess.run([ros2_run_executables[exe][0], '--help'], env=env,
-                          cwd=colcon_install.install_base, capture_output=True, text=True,
-                          timeout=HELP_TIMEOUT_S)
+    try:
+        proc = subprocess.run([ros2_run_executables[exe][0], '--help'], env=env,
+                              cwd=colcon_install.install_base, capture_output=True, text=True,
+                              timeout=HELP_TIMEOUT_S)
+    except subprocess.TimeoutExpired as err:  # run() has killed it
+        pytest.fail(f'{exe} --help was still running after {HELP_TIMEOUT_S:g} s (killed): it '
+                    f'does not parse --help before starting work\nstdout:\n{err.stdout!r}')
     assert proc.returncode == 0, (
         f'{exe} --help exited {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}')
     assert 'usage' in proc.stdout.lower(), f'{exe} --help printed no usage:\n{proc.stdout}'
