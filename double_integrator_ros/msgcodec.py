@@ -564,12 +564,22 @@ class _TemplateEncoder:
         names = list(spec)
         dt = np.dtype({'names': names, 'formats': [spec[k][0] for k in names],
                        'offsets': [spec[k][1] for k in names], 'itemsize': size})
-        rec = np.zeros(n, dt)       # zero padding bytes
-        rec['e'] = np.void(_ENCAP_LE)
+        # one template record (zero padding, encapsulation, strings, and the blocks that are
+        # the same for every row, e.g. fixed covariances) copied to all rows, then the rest
+        tmpl = np.zeros(1, dt)
+        tmpl['e'] = np.void(_ENCAP_LE)
+        tmpl['mid'] = np.void(self._mid)
+        varying = []
+        for arr, start in blocks:
+            if arr.ndim == 2 and arr.strides[0] == 0:
+                tmpl[f'b{start}'] = arr[:1]
+            else:
+                varying.append((arr, start))
+        rec = np.empty(n, dt)
+        rec.view(f'V{size}')[:] = tmpl.view(f'V{size}')[0]
         rec['sec'] = sec
         rec['nsec'] = nsec
-        rec['mid'] = np.void(self._mid)
-        for arr, start in blocks:
+        for arr, start in varying:
             rec[f'b{start}'] = arr
         if as_array:
             return rec.view(np.uint8).reshape(n, size)
