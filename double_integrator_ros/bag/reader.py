@@ -143,7 +143,11 @@ def _open(path: str | os.PathLike[str]) -> Iterator[tuple[object, str, Path]]:
 
 @dataclass(frozen=True)
 class BagInfo:
-    """Summary of a bag: topics with type and message count, time span (log time, ns)."""
+    """Summary of a bag: topics with type and message count, log-time span in ns.
+
+    ``end_ns`` is exclusive (last log time + 1, as rosbags reports it); both are 0 for a bag
+    without messages.
+    """
 
     path: str
     kind: str                       # 'ros2' or 'ros1'

@@ -123,6 +123,13 @@ def test_all_formats_give_the_same_arrays(written) -> None:
         assert [r[2][16:] for r in raw] == [r[2][16:] for r in raw_ref]
 
 
+def test_bare_db3_file(written) -> None:
+    imu, _, paths = written
+    db3 = next(paths['sqlite3'].glob('*.db3'))
+    assert list_topics(db3) == list_topics(paths['sqlite3'])
+    _assert_imu_equal(read_imu(db3), imu)
+
+
 def test_write_bag_merges_topics_by_stamp(tmp_path: Path) -> None:
     enc_a, enc_b = Vector3StampedEncoder('a'), Vector3StampedEncoder('odom')
     st_a = np.array([10, 20, 30, 40], np.int64)
