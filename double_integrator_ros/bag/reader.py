@@ -91,8 +91,12 @@ def _translated(path: Path, what: str) -> Iterator[None]:
     except BagError:
         raise
     except _library_errors() as err:
-        msg = (f'cannot {what} {str(path)!r}: the file is corrupt or truncated '
-               f'({type(err).__name__}: {err})')
+        if type(err) in (OSError, PermissionError, FileNotFoundError, IsADirectoryError):
+            # the file system, not the content (e.g. a file listed in metadata.yaml is gone)
+            msg = f'cannot {what} {str(path)!r}: {type(err).__name__}: {err}'
+        else:
+            msg = (f'cannot {what} {str(path)!r}: the file is corrupt or truncated '
+                   f'({type(err).__name__}: {err})')
         raise BagError(msg) from err
 
 

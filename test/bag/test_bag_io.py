@@ -272,6 +272,14 @@ def test_garbage_metadata(tmp_path: Path) -> None:
         read_imu(tmp_path / 'b')
 
 
+def test_metadata_lists_a_missing_file(written, tmp_path: Path) -> None:
+    dst = tmp_path / 'b'
+    shutil.copytree(written[2]['mcap'], dst)
+    next(dst.glob('*.mcap')).unlink()
+    with pytest.raises(BagError, match='cannot open bag .*Some database files are missing'):
+        read_imu(dst)
+
+
 def test_empty_file(tmp_path: Path) -> None:
     (tmp_path / 'e.mcap').write_bytes(b'')
     with pytest.raises(BagError, match=r'the file is empty \(0 bytes\)'):
