@@ -162,7 +162,9 @@ def plot_describing_map(res: SweepResult, path: str | os.PathLike[str]) -> Path:
     One colour per amplitude, one line style per parameter set.  For a nonlinear set the
     curves of all amplitudes fall onto one (the describing function of the integrator
     depends on ``f A^(1 - alpha3)`` only); where they do not, the fit or the
-    discretisation limits the law (see the quality plot).
+    discretisation limits the law: at a fixed step the backward-Euler phase error grows with
+    the true frequency ``f h``, so at one value of ``f A^(1 - alpha3)`` the smaller amplitude
+    (higher f) has more phase lead.  Sweep with a small ``max_step`` to see the law itself.
     """
     from ..core.sweep import homogeneous_frequency
 
