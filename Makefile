@@ -8,6 +8,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 PIP_VERSION := 26.3
 OUT    ?= out/demo
+PYTEST_ARGS ?=
 DEMO_BAG := bags/ansfl_quadrotor/horizontal_path11
 
 .PHONY: venv demo test lint bench colcon clean
@@ -28,8 +29,9 @@ demo: $(STAMP)
 	rm -rf $(OUT)
 	$(PY) -m double_integrator_ros replay $(DEMO_BAG) --out $(OUT)
 
+# the whole suite; `make test PYTEST_ARGS='test/core -x'` for a part of it
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest $(PYTEST_ARGS)
 
 lint: $(STAMP)
 	$(PY) -m ruff check double_integrator_ros test bench
