@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.event_handler import PublisherEventCallbacks, QoSPublisherMatchedInfo
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -85,11 +86,20 @@ class IntegratorNode(Node):
         self.add_post_set_parameters_callback(self._post_set_parameters)
         self.fast_path: bool = bool(self._cfg['fast_path'])
 
-        self._pub_odom = self.create_publisher(Odometry, 'integrator/odometry', OUTPUT_QOS)
-        self._pub_vel = self.create_publisher(Vector3Stamped, 'integrator/velocity', OUTPUT_QOS)
-        self._pub_pos = self.create_publisher(PointStamped, 'integrator/position', OUTPUT_QOS)
-        self._pub_acc = self.create_publisher(Vector3Stamped, 'integrator/acceleration',
-                                              OUTPUT_QOS)
+        # Outputs are volatile: a topic nobody subscribes to is not encoded or published
+        # (each raw publish costs ~7 us of CPU in rmw_fastrtps even without readers). The
+        # matched counts come from the publishers' matched events, refreshed by a timer.
+        self._matched = [0, 0, 0, 0]
+        self._pub_odom, self._pub_vel, self._pub_pos, self._pub_acc = (
+            self.create_publisher(t, name, OUTPUT_QOS, event_callbacks=PublisherEventCallbacks(
+                matched=self._matched_callback(i)))
+            for i, (t, name) in enumerate(((Odometry, 'integrator/odometry'),
+                                           (Vector3Stamped, 'integrator/velocity'),
+                                           (PointStamped, 'integrator/position'),
+                                           (Vector3Stamped, 'integrator/acceleration'))))
+        self._want = (False, False, False, False)
+        self._refresh_matched()
+        self._matched_timer = self.create_timer(0.25, self._refresh_matched)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
         self._build_encoders()
         if self.fast_path:
@@ -141,6 +151,7 @@ class IntegratorNode(Node):
         old, self._cfg = self._cfg, cfg
         if (old.odom_frame, old.base_frame) != (cfg.odom_frame, cfg.base_frame):
             self._build_encoders()
+        self._update_want()
         if old['diagnostics_period'] != cfg['diagnostics_period']:
             self._diag_timer.cancel()
             self.destroy_timer(self._diag_timer)
@@ -148,6 +159,23 @@ class IntegratorNode(Node):
         names = ', '.join(f'{p.name}={p.value!r}' for p in params)
         self.get_logger().info(f'parameters set: {names}'
                                + ('; estimate restarted' if restarted else '; state kept'))
+
+    def _matched_callback(self, index: int) -> Any:
+        def on_matched(info: QoSPublisherMatchedInfo) -> None:
+            self._matched[index] = info.current_count
+            self._update_want()
+        return on_matched
+
+    def _refresh_matched(self) -> None:
+        pubs = (self._pub_odom, self._pub_vel, self._pub_pos, self._pub_acc)
+        self._matched = [p.get_subscription_count() for p in pubs]
+        self._update_want()
+
+    def _update_want(self) -> None:
+        odom = bool(self._cfg.values['publish_odometry'])
+        vec = bool(self._cfg.values['publish_vectors'])
+        m = self._matched
+        self._want = (odom and m[0] > 0, vec and m[1] > 0, vec and m[2] > 0, vec and m[3] > 0)
 
     def _build_encoders(self) -> None:
         odom, base = self._cfg.odom_frame, self._cfg.base_frame
@@ -214,20 +242,21 @@ class IntegratorNode(Node):
         p = self._pipeline
         x = p.state.tolist()
         pos = (x[0][0], x[1][0], x[2][0])
-        vel = (x[0][1], x[1][1], x[2][1])
-        acc = (x[0][2], x[1][2], x[2][2])
-        cfg = self._cfg
+        w_odom, w_vel, w_pos, w_acc = self._want
         if self.fast_path:
-            if cfg.values['publish_odometry']:
+            if w_odom:
                 self._pub_odom.publish(self._enc_odom.encode(
                     stamp_ns, pos, p.orientation.tolist(), linear=p.velocity_body.tolist()))
-            if cfg.values['publish_vectors']:
-                self._pub_vel.publish(self._enc_vec.encode(stamp_ns, vel))
+            if w_vel:
+                self._pub_vel.publish(self._enc_vec.encode(stamp_ns, (x[0][1], x[1][1], x[2][1])))
+            if w_pos:
                 self._pub_pos.publish(self._enc_point.encode(stamp_ns, pos))
-                self._pub_acc.publish(self._enc_vec.encode(stamp_ns, acc))
+            if w_acc:
+                self._pub_acc.publish(self._enc_vec.encode(stamp_ns, (x[0][2], x[1][2], x[2][2])))
         else:
+            cfg = self._cfg
             sec, nsec = divmod(stamp_ns, _NS)
-            if cfg.values['publish_odometry']:
+            if w_odom:
                 m = Odometry()
                 m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
                 m.header.frame_id = cfg.odom_frame
@@ -241,16 +270,17 @@ class IntegratorNode(Node):
                 tl.x, tl.y, tl.z = p.velocity_body.tolist()
                 m.twist.covariance = UNKNOWN_COVARIANCE36
                 self._pub_odom.publish(m)
-            if cfg.values['publish_vectors']:
-                for pub, cls, val in ((self._pub_vel, Vector3Stamped, vel),
-                                      (self._pub_pos, PointStamped, pos),
-                                      (self._pub_acc, Vector3Stamped, acc)):
-                    m = cls()
-                    m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
-                    m.header.frame_id = cfg.odom_frame
-                    v = m.vector if cls is Vector3Stamped else m.point
-                    v.x, v.y, v.z = val
-                    pub.publish(m)
+            for want, pub, cls, col in ((w_vel, self._pub_vel, Vector3Stamped, 1),
+                                        (w_pos, self._pub_pos, PointStamped, 0),
+                                        (w_acc, self._pub_acc, Vector3Stamped, 2)):
+                if not want:
+                    continue
+                m = cls()
+                m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+                m.header.frame_id = cfg.odom_frame
+                v = m.vector if cls is Vector3Stamped else m.point
+                v.x, v.y, v.z = x[0][col], x[1][col], x[2][col]
+                pub.publish(m)
         self._published += 1
 
     # ------------------------------------------------------------------ reset service

@@ -105,16 +105,21 @@ def connect(ros):
     return pub, out
 
 
-def drive(ros, pub, out, samples, expected, start=0):
+def drive(ros, pub, out, samples, expected, node, start=0):
     """Lockstep: send each sample, wait for its outputs when the pipeline publishes one."""
     n_out = len(out.odom)
     for k in range(len(samples)):
         pub.publish(samples.msg(k))
         if expected.has_estimate[k]:
             n_out += 1
-            ros.wait_for(lambda n=n_out: min(len(out.odom), len(out.vel), len(out.pos),
-                                             len(out.acc)) >= n, 10.0,
-                         f'outputs of sample {start + k}')
+            try:
+                ros.wait_for(lambda n=n_out: min(len(out.odom), len(out.vel), len(out.pos),
+                                                 len(out.acc)) >= n, 10.0,
+                             f'outputs of sample {start + k}')
+            except BaseException:
+                counts = [len(out.odom), len(out.vel), len(out.pos), len(out.acc)]
+                print(f'received {counts}, want {n_out}; node log:\n{node.output()[-4000:]}')
+                raise
         else:
             ros.spin_for(0.02)
 
@@ -177,7 +182,7 @@ def test_known_profile_equals_batch_pipeline(launch, ros, world, fast, orientati
               'initial_velocity': [0.1, -0.2, 0.3]}
     if not orientation:
         params.update(no_orientation='estimate', still_period=0.15)
-    launch('integrator_node', params)
+    node = launch('integrator_node', params)
     pub, out = connect(ros)
     samples = profile(120, world, orientation)
     cfg = validate(params)
@@ -185,7 +190,7 @@ def test_known_profile_equals_batch_pipeline(launch, ros, world, fast, orientati
     if not orientation:
         assert (expected.status == S.STILL).sum() > 20   # a real still period first
     assert expected.has_estimate.sum() > 60
-    drive(ros, pub, out, samples, expected)
+    drive(ros, pub, out, samples, expected, node)
     check_outputs(out, [samples], [expected], cfg)
     n = len(samples)
     d = wait_diag(ros, out, lambda m: diag_values(m)['messages received'] == str(n))
@@ -225,7 +230,7 @@ def test_bad_inputs_time_jump_and_diagnostics(launch, ros):
     assert {S.REJECT_NONFINITE, S.REJECT_STAMP, S.REJECT_DUPLICATE, S.REJECT_OUT_OF_ORDER,
             S.REJECT_ABSURD, S.REJECT_FRAME, S.REJECT_BAD_ORIENTATION,
             S.REJECT_NO_ORIENTATION, S.RESET_GAP, S.RESET_TIME_JUMP} <= statuses
-    drive(ros, pub, out, samples, expected)
+    drive(ros, pub, out, samples, expected, node)
     # an undecodable message (truncated CDR) on the raw fast path
     whole = msgcodec.encode_imu(T0, 'imu_link', (0, 0, 0, 1), [0.0] * 9, (0, 0, 0), [0.0] * 9,
                                 (0, 0, 9.8), [0.0] * 9)
@@ -259,13 +264,13 @@ def test_bad_inputs_time_jump_and_diagnostics(launch, ros):
 
 def test_parameters_and_reset_service(launch, ros):
     params = {'diagnostics_period': 0.5}
-    launch('integrator_node', params)
+    node = launch('integrator_node', params)
     pub, out = connect(ros)
     cfg_a = validate(params)
     pipeline = ImuPipeline(cfg_a)
     s1 = profile(30, seed=1)
     e1 = s1.expected(pipeline)
-    drive(ros, pub, out, s1, e1)
+    drive(ros, pub, out, s1, e1, node)
 
     # refused changes name the value; the node keeps its parameters
     bad = [({'k2': 0.001, 'epsilon': 0.9, 'alpha3': 1.0}, r'k2=0.001'),   # eq. 7, atomic
@@ -293,7 +298,7 @@ def test_parameters_and_reset_service(launch, ros):
     pipeline.configure(pipeline.config.replace(k2=0.2))
     s2 = profile(30, seed=2, t0=int(s1.stamps[-1]) + DT_NS)
     e2 = s2.expected(pipeline)
-    drive(ros, pub, out, s2, e2, start=30)
+    drive(ros, pub, out, s2, e2, node, start=30)
 
     # reset service: the next sample starts from the initial state
     res = ros.call(Trigger, 'integrator/reset', Trigger.Request())
@@ -302,7 +307,7 @@ def test_parameters_and_reset_service(launch, ros):
     s3 = profile(20, seed=3, t0=int(s2.stamps[-1]) + DT_NS)
     e3 = s3.expected(pipeline)
     assert e3.status[0] == S.START
-    drive(ros, pub, out, s3, e3, start=60)
+    drive(ros, pub, out, s3, e3, node, start=60)
     check_outputs(out, [s1, s2, s3], [e1, e2, e3], validate(params))
     assert out.odom[-20].pose.pose.position.x == 0.0
 

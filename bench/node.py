@@ -1,0 +1,255 @@
+"""Benchmark: CPU per IMU message and end-to-end latency of integrator_node vs bare echoes.
+
+Subjects, each its own process on a private ROS domain (LOCALHOST discovery), all measured
+in the same run:
+
+* ``echo-plain``: bare rclpy subscriber, default executor, deserialised Imu, republishes
+  the message object (one output);
+* ``echo-fast``: bare rclpy subscriber, raw subscription + EventsExecutor, republishes
+  the received bytes (one output) - the fastest an rclpy node can be;
+* ``node-fast``: integrator_node (default: raw + msgcodec + EventsExecutor, four outputs);
+* ``node-plain``: integrator_node with fast_path:=false.
+
+The driver publishes Imu at 200 Hz, 1 kHz and 5 kHz (stamp = wall clock at send), and
+receives the subject's output (echo topic, or integrator/odometry) on a raw subscription.
+CPU per message = the subject's CPU time (all threads, /proc/<pid>/task/*/schedstat, ns)
+over the window, minus its idle CPU rate measured just before, divided by the messages it
+answered. Latency = receipt time - header stamp. Loss = 1 - answered / sent.
+
+Usage: .venv/bin/python bench/node.py [--seconds 3] [--rates 200,1000,5000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import random
+import signal
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve()
+STAMP = struct.Struct('<iI')
+
+
+# ----------------------------------------------------------------------------- echo
+def run_echo(mode: str) -> int:
+    """A bare echo subscriber: imu/data -> echo/imu."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from sensor_msgs.msg import Imu
+
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    rclpy.init()
+    node = rclpy.create_node(f'echo_{mode}')
+    pub = node.create_publisher(Imu, 'echo/imu', qos)
+    try:
+        if mode == 'plain':
+            node.create_subscription(Imu, 'imu/data', pub.publish, qos_profile_sensor_data)
+            rclpy.spin(node, executor=SingleThreadedExecutor())
+        else:
+            from rclpy.experimental import EventsExecutor
+
+            node.create_subscription(Imu, 'imu/data', pub.publish, qos_profile_sensor_data,
+                                     raw=True)
+            ex = EventsExecutor()
+            ex.add_node(node)
+            while rclpy.ok():      # bounded slices: a blocking spin ignores SIGINT (7.1.6)
+                ex.spin_once(timeout_sec=0.25)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+# ----------------------------------------------------------------------------- driver
+def cpu_ns(pid: int) -> int:
+    """CPU time of every thread of ``pid`` in ns."""
+    total = 0
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            total += int((task / 'schedstat').read_text().split()[0])
+        except (OSError, ValueError, IndexError):
+            pass
+    return total
+
+
+class Driver:
+    """Publisher of paced Imu messages and raw receiver of one output topic."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import Imu
+
+        from double_integrator_ros.msgcodec import ImuEncoder
+
+        rclpy.init()
+        self.rclpy = rclpy
+        self.node = rclpy.create_node('bench_driver')
+        self.pub = self.node.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
+        self.enc = ImuEncoder('imu_link')
+        self.Imu = Imu
+        self.rx: list[tuple[int, int]] = []
+        self.lock = threading.Lock()
+        self.ex = EventsExecutor()
+        self.ex.add_node(self.node)
+        self.subs: list[object] = []
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop and self.rclpy.ok():
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def listen(self, topic: str, msg_type: object) -> None:
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        for s in self.subs:
+            self.node.destroy_subscription(s)
+        self.subs = [self.node.create_subscription(msg_type, topic, self._on_rx, qos,
+                                                   raw=True)]
+
+    def _on_rx(self, buf: bytes) -> None:
+        now = time.time_ns()
+        sec, nsec = STAMP.unpack_from(buf, 4)
+        self.rx.append((now, sec * 1_000_000_000 + nsec))
+
+    def wait_matched(self, timeout: float = 20.0) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self.pub.get_subscription_count() >= 1 and self.node.count_publishers(
+                    self.subs[0].topic_name) >= 1:
+                time.sleep(0.5)
+                return
+            time.sleep(0.05)
+        msg = 'subject did not appear on the graph'
+        raise RuntimeError(msg)
+
+    def run(self, rate_hz: float, seconds: float) -> tuple[int, list[tuple[int, int]]]:
+        """Publish at ``rate_hz`` for ``seconds``; return (sent, [(rx_ns, stamp_ns)])."""
+        self.rx = []
+        n = int(rate_hz * seconds)
+        period = 1e9 / rate_hz
+        cov = [0.0] * 9
+        t_start = time.perf_counter_ns()
+        for k in range(n):
+            target = t_start + k * period
+            while time.perf_counter_ns() < target:
+                pass
+            stamp = time.time_ns()
+            ax = 0.5 * math.sin(2e-9 * math.pi * stamp)
+            self.pub.publish(self.enc.encode(stamp, (0.0, 0.0, 0.0, 1.0), cov, (0.0, 0.0, 0.0),
+                                             cov, (ax, 0.0, 9.80665), cov))
+        time.sleep(0.5)      # let the last answers arrive
+        return n, list(self.rx)
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(timeout=2)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+SUBJECTS = {
+    'echo-plain': ([sys.executable, str(HERE), 'echo', 'plain'], 'echo/imu', 'imu'),
+    'echo-fast': ([sys.executable, str(HERE), 'echo', 'fast'], 'echo/imu', 'imu'),
+    'node-fast': ([str(Path(sys.executable).parent / 'integrator_node'), '--ros-args',
+                   '-p', 'fast_path:=true', '-p', 'max_gap:=5.0'], 'integrator/odometry',
+                  'odom'),
+    'node-plain': ([str(Path(sys.executable).parent / 'integrator_node'), '--ros-args',
+                    '-p', 'fast_path:=false', '-p', 'max_gap:=5.0'], 'integrator/odometry',
+                   'odom'),
+}
+
+
+def bench(seconds: float, rates: list[float], subjects: list[str]) -> int:
+    domain = random.SystemRandom().randint(1, 100)
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Imu
+
+    types = {'imu': Imu, 'odom': Odometry}
+    driver = Driver()
+    rows = []
+    try:
+        for name in subjects:
+            cmd, topic, kind = SUBJECTS[name]
+            proc = subprocess.Popen(cmd, env=dict(os.environ), stdout=subprocess.DEVNULL,
+                                    stderr=subprocess.DEVNULL)
+            try:
+                driver.listen(topic, types[kind])
+                driver.wait_matched()
+                driver.run(200.0, 1.0)            # warm-up (JIT caches, discovery)
+                for rate in rates:
+                    time.sleep(0.5)
+                    c0, w0 = cpu_ns(proc.pid), time.perf_counter_ns()
+                    time.sleep(1.0)
+                    idle = (cpu_ns(proc.pid) - c0) / (time.perf_counter_ns() - w0)
+                    c0, w0 = cpu_ns(proc.pid), time.perf_counter_ns()
+                    sent, rx = driver.run(rate, seconds)
+                    cpu = cpu_ns(proc.pid) - c0
+                    wall = time.perf_counter_ns() - w0
+                    got = len(rx)
+                    lat = np.array([r - s for r, s in rx], dtype=float) * 1e-3
+                    per_msg = (cpu - idle * wall) / max(got, 1) * 1e-3
+                    rows.append((name, rate, sent, got, per_msg, idle,
+                                 float(np.median(lat)) if got else math.nan,
+                                 float(np.percentile(lat, 99)) if got else math.nan))
+                    r = rows[-1]
+                    print(f'{name:<11} {rate:>6.0f} Hz  sent {sent:>6}  answered {got:>6}  '
+                          f'loss {1 - got / sent:6.2%}  CPU/msg {r[4]:7.1f} us  '
+                          f'(idle {idle:5.1%})  latency median {r[6]:7.0f} us  p99 {r[7]:8.0f} us',
+                          flush=True)
+            finally:
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+    finally:
+        driver.close()
+    print('\nratios vs the fastest bare subscriber (echo-fast) at the same rate:')
+    for rate in rates:
+        base = {r[0]: r for r in rows if r[1] == rate}
+        if 'echo-fast' not in base:
+            continue
+        b = base['echo-fast']
+        parts = []
+        for name, r in base.items():
+            parts.append(f'{name} CPU x{r[4] / b[4]:.2f} latency x{r[6] / b[6]:.2f} '
+                         f'loss {1 - r[3] / r[2]:.2%}')
+        print(f'  {rate:>6.0f} Hz: ' + '; '.join(parts))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if args and args[0] == 'echo':
+        return run_echo(args[1])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--seconds', type=float, default=3.0, help='measurement window per rate')
+    ap.add_argument('--rates', default='200,1000,5000', help='comma-separated rates in Hz')
+    ap.add_argument('--subjects', default=','.join(SUBJECTS), help='subset of subjects')
+    ns = ap.parse_args(args)
+    return bench(ns.seconds, [float(r) for r in ns.rates.split(',')], ns.subjects.split(','))
+
+
+if __name__ == '__main__':
+    sys.exit(main())
