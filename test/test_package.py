@@ -208,13 +208,11 @@ def _sourced_env(setup_script: Path, env: dict[str, str]) -> dict[str, str]:
     return dict(pairs)
 
 
-@pytest.fixture(scope='module')
-def colcon_install(tmp_path_factory: pytest.TempPathFactory) -> ColconInstall:
+def _colcon_build(ws: Path, *extra: str) -> ColconInstall:
     colcon = shutil.which('colcon', path=str(Path(sys.executable).parent))
     assert colcon, f'colcon is not installed next to {sys.executable} (requirements.txt)'
-    ws = tmp_path_factory.mktemp('colcon_ws')
     env = _underlay_env()
-    cmd = [colcon, '--log-base', str(ws / 'log'), 'build',
+    cmd = [colcon, '--log-base', str(ws / 'log'), 'build', *extra,
            '--base-paths', str(REPO), '--packages-select', PKG,
            '--build-base', str(ws / 'build'), '--install-base', str(ws / 'install')]
     proc = subprocess.run(cmd, cwd=ws, env=env, capture_output=True, text=True,
@@ -225,7 +223,18 @@ def colcon_install(tmp_path_factory: pytest.TempPathFactory) -> ColconInstall:
     return ColconInstall(install, output, _sourced_env(install / 'local_setup.sh', env))
 
 
-def test_colcon_build_is_warning_free(colcon_install: ColconInstall) -> None:
+@pytest.fixture(scope='module')
+def colcon_install(tmp_path_factory: pytest.TempPathFactory) -> ColconInstall:
+    return _colcon_build(tmp_path_factory.mktemp('colcon_ws'))
+
+
+@pytest.fixture(scope='module')
+def colcon_symlink_install(tmp_path_factory: pytest.TempPathFactory) -> ColconInstall:
+    """``colcon build --symlink-install``, the developers' build (setup.py develop)."""
+    return _colcon_build(tmp_path_factory.mktemp('colcon_symlink_ws'), '--symlink-install')
+
+
+def _build_warnings(build: ColconInstall) -> list[str]:
     # The one expected warning is colcon's about the underlay: the venv is a valid ament
     # prefix (share/ament_index) but has no local_setup.* script, unlike /opt/ros/jazzy.
     underlay = (f"The path '{sys.prefix}' in the environment variable AMENT_PREFIX_PATH "
@@ -233,10 +242,29 @@ def test_colcon_build_is_warning_free(colcon_install: ColconInstall) -> None:
     # file operations name files (a module may be called warnings.py); everything else that
     # says warning/deprecated is setuptools, distutils or colcon complaining about the package
     listing = ('copying ', 'creating ', 'byte-compiling ', 'writing ', 'Installing ')
-    warnings = [line for line in colcon_install.output.splitlines()
-                if re.search(r'warn|deprecat', line, flags=re.IGNORECASE)
-                and not line.startswith(listing) and not line.endswith(underlay)]
+    return [line for line in build.output.splitlines()
+            if re.search(r'warn|deprecat', line, flags=re.IGNORECASE)
+            and not line.startswith(listing) and not line.endswith(underlay)]
+
+
+def test_colcon_build_is_warning_free(colcon_install: ColconInstall) -> None:
+    warnings = _build_warnings(colcon_install)
     assert not warnings, 'colcon build printed warnings:\n' + '\n'.join(warnings)
+
+
+def test_colcon_symlink_install(colcon_symlink_install: ColconInstall) -> None:
+    warnings = _build_warnings(colcon_symlink_install)
+    assert not warnings, 'colcon build --symlink-install printed warnings:\n' + '\n'.join(
+        warnings)
+    found = _ros2_run_lookup(colcon_symlink_install)
+    missing = sorted(set(EXECUTABLES) - set(found))
+    assert not missing, f'not executable under lib/{PKG} (symlink install): {missing}'
+    proc = subprocess.run(
+        [sys.executable, '-c', f'import {PKG}; print({PKG}.__file__)'],
+        env=colcon_symlink_install.env, cwd=colcon_symlink_install.install_base,
+        capture_output=True, text=True, timeout=HELP_TIMEOUT_S, check=True)
+    # colcon links the sources into build/; the module must resolve to this source tree
+    assert Path(proc.stdout.strip()).resolve().is_relative_to(REPO), proc.stdout
 
 
 def test_installed_layout(colcon_install: ColconInstall) -> None:
@@ -288,14 +316,18 @@ print(json.dumps(found))
 """
 
 
-@pytest.fixture(scope='module')
-def ros2_run_executables(colcon_install: ColconInstall) -> dict[str, list[str]]:
-    """``ros2 run``'s view: executable name -> the paths ros2pkg finds for it."""
-    proc = subprocess.run([sys.executable, '-c', _ROS2_RUN_LOOKUP], env=colcon_install.env,
-                          cwd=colcon_install.install_base, capture_output=True, text=True,
+def _ros2_run_lookup(build: ColconInstall) -> dict[str, list[str]]:
+    proc = subprocess.run([sys.executable, '-c', _ROS2_RUN_LOOKUP], env=build.env,
+                          cwd=build.install_base, capture_output=True, text=True,
                           timeout=HELP_TIMEOUT_S)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout)
+
+
+@pytest.fixture(scope='module')
+def ros2_run_executables(colcon_install: ColconInstall) -> dict[str, list[str]]:
+    """``ros2 run``'s view: executable name -> the paths ros2pkg finds for it."""
+    return _ros2_run_lookup(colcon_install)
 
 
 def test_ros2_run_finds_every_executable_once(
