@@ -42,7 +42,6 @@ ROSDEP_KEYS = {
     'rcl_interfaces': 'rcl_interfaces',
     'rosgraph_msgs': 'rosgraph_msgs',
     'ament_index_python': 'ament_index_python',
-    'rosidl_runtime_py': 'rosidl_runtime_py',
     'numpy': 'python3-numpy',
     'scipy': 'python3-scipy',
     'numba': 'python3-numba',
@@ -74,8 +73,7 @@ PIP_NAMES = {
 PIP_NAMES.update({name: 'ros-jazzy-common-interfaces' for name in (
     'sensor_msgs', 'nav_msgs', 'geometry_msgs', 'std_msgs', 'std_srvs', 'diagnostic_msgs')})
 PIP_NAMES.update({name: 'ros-jazzy-rclpy' for name in (
-    'builtin_interfaces', 'rcl_interfaces', 'rosgraph_msgs', 'ament_index_python',
-    'rosidl_runtime_py')})
+    'builtin_interfaces', 'rcl_interfaces', 'rosgraph_msgs', 'ament_index_python')})
 
 
 # --------------------------------------------------------------------------------------------
