@@ -7,7 +7,10 @@ in the same run:
   the message object (one output);
 * ``echo-fast``: bare rclpy subscriber, raw subscription + EventsExecutor, republishes
   the received bytes (one output) - the fastest an rclpy node can be;
-* ``node-fast``: integrator_node (default: raw + msgcodec + EventsExecutor, four outputs);
+* ``node-fast``: integrator_node (default: raw + msgcodec + EventsExecutor); the driver
+  subscribes to integrator/odometry only, so the node publishes that topic only;
+* ``node-fast-all4``: the same with the driver subscribed to all four outputs (the node
+  encodes and publishes four messages per IMU message);
 * ``node-plain``: integrator_node with fast_path:=false.
 
 The driver publishes Imu at 200 Hz, 1 kHz and 5 kHz (stamp = wall clock at send), and
@@ -115,7 +118,8 @@ class Driver:
         while not self._stop and self.rclpy.ok():
             self.ex.spin_once(timeout_sec=0.05)
 
-    def listen(self, topic: str, msg_type: object) -> None:
+    def listen(self, topic: str, msg_type: object,
+               extra: tuple[tuple[str, object], ...] = ()) -> None:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -124,6 +128,11 @@ class Driver:
             self.node.destroy_subscription(s)
         self.subs = [self.node.create_subscription(msg_type, topic, self._on_rx, qos,
                                                    raw=True)]
+        self.subs += [self.node.create_subscription(t, name, self._on_extra, qos, raw=True)
+                      for name, t in extra]
+
+    def _on_extra(self, buf: bytes) -> None:
+        pass
 
     def _on_rx(self, buf: bytes) -> None:
         now = time.time_ns()
@@ -172,6 +181,9 @@ SUBJECTS = {
     'node-fast': ([str(Path(sys.executable).parent / 'integrator_node'), '--ros-args',
                    '-p', 'fast_path:=true', '-p', 'max_gap:=5.0'], 'integrator/odometry',
                   'odom'),
+    'node-fast-all4': ([str(Path(sys.executable).parent / 'integrator_node'), '--ros-args',
+                        '-p', 'fast_path:=true', '-p', 'max_gap:=5.0'], 'integrator/odometry',
+                       'odom+3'),
     'node-plain': ([str(Path(sys.executable).parent / 'integrator_node'), '--ros-args',
                     '-p', 'fast_path:=false', '-p', 'max_gap:=5.0'], 'integrator/odometry',
                    'odom'),
@@ -182,10 +194,14 @@ def bench(seconds: float, rates: list[float], subjects: list[str]) -> int:
     domain = random.SystemRandom().randint(1, 100)
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    from geometry_msgs.msg import PointStamped, Vector3Stamped
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import Imu
 
-    types = {'imu': Imu, 'odom': Odometry}
+    vectors = (('integrator/velocity', Vector3Stamped), ('integrator/position', PointStamped),
+               ('integrator/acceleration', Vector3Stamped))
+
+    types = {'imu': Imu, 'odom': Odometry, 'odom+3': Odometry}
     driver = Driver()
     rows = []
     try:
@@ -194,7 +210,7 @@ def bench(seconds: float, rates: list[float], subjects: list[str]) -> int:
             proc = subprocess.Popen(cmd, env=dict(os.environ), stdout=subprocess.DEVNULL,
                                     stderr=subprocess.DEVNULL)
             try:
-                driver.listen(topic, types[kind])
+                driver.listen(topic, types[kind], vectors if kind == 'odom+3' else ())
                 driver.wait_matched()
                 driver.run(200.0, 1.0)            # warm-up (JIT caches, discovery)
                 for rate in rates:
