@@ -65,6 +65,8 @@ DEFAULT_GT_TOPIC = '/ground_truth/odom'
 DEFAULT_GRID_EPSILON: tuple[float, ...] = (0.2, 0.3, 0.5)
 DEFAULT_GRID_ALPHA3: tuple[float, ...] = (0.3, 0.5, 1.0)
 CHUNK = 65536
+#: Bags with fewer messages get no progress bar (they take about a second).
+PROGRESS_MIN_MESSAGES = 200_000
 
 
 # --------------------------------------------------------------------------- arguments
@@ -265,7 +267,7 @@ class _NoBar:
 
 
 def _progress(total: int, desc: str, enabled: bool) -> Any:
-    if not enabled or total < 200_000:
+    if not enabled or total < PROGRESS_MIN_MESSAGES:
         return _NoBar()
     from tqdm import tqdm
 

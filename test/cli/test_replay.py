@@ -288,3 +288,32 @@ def test_bundled_quadrotor_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str
     # bounded (the honest other side: they lose the sustained ~2 m/s cruise velocity)
     assert naive['position_growth'] > 2.0
     assert rows['nonlinear (paper)']['position_growth'] < 1.5
+
+
+def test_progress_bar_point_truth_and_shipped_yaml(small_bag: Path, tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    from double_integrator_ros.bag import read_ground_truth
+    from double_integrator_ros.msgcodec import POINT_STAMPED_TYPE, encode_point_stamped_many
+
+    imu = read_imu(small_bag)
+    gt = read_ground_truth(small_bag)
+    bag = tmp_path / 'point'
+    from double_integrator_ros.bag import encode_imu_batch
+
+    write_bag(bag, [('/imu/data', 'sensor_msgs/msg/Imu', imu.stamp_ns, encode_imu_batch(imu)),
+                    ('/mocap/point', POINT_STAMPED_TYPE, gt.stamp_ns,
+                     encode_point_stamped_many(gt.stamp_ns, 'world', gt.position_m))])
+    monkeypatch.setattr(R, 'PROGRESS_MIN_MESSAGES', 0)
+    out = tmp_path / 'o'
+    yml = REPO / 'config' / 'integrator.yaml'
+    extra = ['--params-file', yml] if yml.is_file() else []
+    assert _run([bag, '--out', out, '--gt-topic', '/mocap/point', '--no-plots', *extra,
+                 *[a for a in SMALL_GRID if a != '--no-progress']]) == 0
+    err = capsys.readouterr().err
+    assert 'integrate' in err and 'msg' in err  # tqdm bars on stderr
+    m = json.loads((out / 'metrics.json').read_text())
+    assert m['ground_truth']['frame_id'] == 'world'
+    rows = {r['name']: r['metrics'] for r in m['evaluation']['rows']}
+    # velocity truth differentiated from the points: naive stays close in band
+    assert rows['naive']['band_velocity_rel'] < 0.2
