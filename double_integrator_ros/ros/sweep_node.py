@@ -54,6 +54,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -65,7 +66,7 @@ from std_srvs.srv import Trigger
 from .. import msgcodec
 from ..core.errors import ConfigError, IntegratorError
 from ..core.params import IntegratorParams, check_max_step, check_method
-from ..core.sweep import ESTIMATORS
+from ..core.sweep import ESTIMATORS, parse_freq_grid
 from ..core.sweep_plan import (
     AXES,
     BETWEEN,
@@ -150,7 +151,9 @@ def _descriptor(spec: _Spec) -> ParameterDescriptor:
     text = spec.description
     if spec.choices:
         text += f' (one of {", ".join(spec.choices)})'
-    d = ParameterDescriptor(description=text, read_only=True)
+    # the grid may come as a number or a list from the command line (-p freqs:=5)
+    d = ParameterDescriptor(description=text, read_only=True,
+                            dynamic_typing=spec.name == 'freqs')
     if isinstance(spec.default, bool):
         return d
     if isinstance(spec.default, int) and spec.low is not None:
@@ -165,6 +168,11 @@ def _descriptor(spec: _Spec) -> ParameterDescriptor:
 def validate_settings(values: dict[str, Any]) -> dict[str, Any]:
     """Check the sweep node's parameter values; raise ConfigError naming the bad one."""
     out = dict(values)
+    grid = out['freqs']
+    if isinstance(grid, (list, tuple)) or hasattr(grid, 'tolist'):
+        grid = ','.join(repr(float(v)) for v in grid)
+    out['freqs'] = str(grid)
+    parse_freq_grid(out['freqs'])           # a bad grid fails here, before any discovery
     for spec in SPECS:
         v = out[spec.name]
         if spec.choices and v not in spec.choices:
@@ -266,6 +274,24 @@ class SweepNode(Node):
         if not self.finished.done():
             self.finished.set_result(code)
 
+    def _foreign(self) -> str:
+        """Describe endpoints that would corrupt the sweep, or return ''.
+
+        Another IMU source, or another node publishing the outputs (e.g. a second test on
+        the same ROS domain).
+        """
+        me = (self.get_name(), self.get_namespace())
+        bad = []
+        pubs = self.get_publishers_info_by_topic(self._pub.topic_name)
+        bad += [f'{p.node_namespace.rstrip("/")}/{p.node_name} publishes imu/data'
+                for p in pubs if (p.node_name, p.node_namespace) != me]
+        for sub in self._subs:
+            pubs = self.get_publishers_info_by_topic(sub.topic_name)
+            if len(pubs) > 1:
+                names = sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in pubs)
+                bad.append(f'{len(pubs)} publishers on {sub.topic_name}: {", ".join(names)}')
+        return '; '.join(bad)
+
     def _tick(self) -> None:
         """Discovery, and the stall watchdog of the running frequency."""
         now = time.monotonic()
@@ -274,7 +300,12 @@ class SweepNode(Node):
                      and all(s.get_publisher_count() > 0 for s in self._subs)
                      and self._reset_cli.service_is_ready()
                      and self._param_cli.services_are_ready())
-            if ready:
+            foreign = self._foreign() if ready else ''
+            if foreign and now - self._t_wait0 > float(self.cfg['wait_for_node']):
+                self._fail(f'cannot sweep: {foreign} (one node under test and this sweep '
+                           'must be alone on these topics)')
+                return
+            if ready and not foreign:
                 self._phase = 'params'
                 fut = self._param_cli.get_parameters(list(TARGET_PARAMS))
                 fut.add_done_callback(self._on_target_params)
@@ -496,15 +527,30 @@ class SweepNode(Node):
             idx = (np.asarray(stamps, dtype=np.int64) - self.plan.start_ns(run.block)
                    ) // self.plan.dt_ns
             rec[idx, j] = vals[:, ax]
-        ok = tr.finished
+        foreign = self._foreign()
+        if foreign:
+            self._fail(f'cannot sweep: {foreign} (one node under test and this sweep must be '
+                       'alone on these topics); sweep aborted')
+            return
+        # never fitted: a lost sample, or a duplicate output (a second source: the record
+        # may mix two nodes)
+        problems = []
+        if not tr.finished:
+            problems.append(f'{tr.lost} lost, {tr.n - tr.sent} unsent samples')
+        if tr.duplicates:
+            problems.append(f'{tr.duplicates} duplicate outputs')
+        if not np.all(np.isfinite(rec)):
+            problems.append('non-finite outputs')
+        ok = not problems
         done = run.done_ns > 0
         lat = (run.done_ns[done] - run.sent_ns[done]) * 1e-6
         stat = {'freq_hz': float(self.plan.freq_hz[i]), 'attempt': run.attempt,
-                **tr.summary(), 'late_sends': run.late_sends, 'fitted': False,
+                **tr.summary(), 'late_sends': run.late_sends, 'fitted': ok,
                 'wall_s': wall, 'rate_hz': tr.complete / wall if wall > 0 else math.nan,
                 'latency_median_ms': float(np.median(lat)) if lat.size else math.nan,
                 'latency_p99_ms': float(np.percentile(lat, 99)) if lat.size else math.nan,
-                'latency_max_ms': float(lat.max()) if lat.size else math.nan}
+                'latency_max_ms': float(lat.max()) if lat.size else math.nan,
+                'problems': '; '.join(problems)}
         self._stats.append(stat)
         retry = (not ok and self.cfg['pacing'] == 'lockstep' and self.cfg['between'] == 'reset'
                  and run.attempt < int(self.cfg['retries']))
@@ -514,18 +560,15 @@ class SweepNode(Node):
             f'out of order {tr.out_of_order}, duplicates {tr.duplicates}'
             + (f'; retrying ({run.attempt + 1}/{self.cfg["retries"]})' if retry else ''))
         if retry:
+            self.get_logger().warning(f'{stat["freq_hz"]:g} Hz: {stat["problems"]}')
             self._start_frequency(run.attempt + 1)
             return
-        if ok or self.cfg['pacing'] == 'realtime':
-            # realtime: a sample whose outputs are missing is never fitted either
-            ok = ok and bool(np.all(np.isfinite(rec)))
         if ok:
             self._records[i] = rec
             self._valid[i] = True
-            stat['fitted'] = True
         else:
-            self.get_logger().warning(f'{stat["freq_hz"]:g} Hz has {tr.lost} lost samples: '
-                                      'not fitted (NaN in sweep.csv)')
+            self.get_logger().warning(f'{stat["freq_hz"]:g} Hz not fitted (NaN in sweep.csv):'
+                                      f' {stat["problems"]}')
         self._freq += 1
         if self._freq < self.plan.n_freqs:
             self._start_frequency()
@@ -607,11 +650,33 @@ def msgcodec_type(kind: str) -> Any:
 
 def usage() -> str:
     """Help text: the command line and every parameter with its default."""
-    lines = ['usage: sweep_node [--ros-args -p NAME:=VALUE ...]', '',
+    lines = ['usage: sweep_node [-h | --print-yaml] [--ros-args -p NAME:=VALUE ...]', '',
              __doc__.split('\n\n')[0], '', 'parameters (all read-only):']
     for spec in SPECS:
         lines.append(f'  {spec.name} (default {spec.default!r}): {_descriptor(spec).description}')
     return '\n'.join(lines)
+
+
+def render_yaml() -> str:
+    """``config/sweep.yaml``: every parameter with its meaning and default (commented)."""
+    import textwrap
+    lines = [
+        '# Parameters of sweep_node (double_integrator_ros), generated from SPECS in',
+        '# double_integrator_ros/ros/sweep_node.py (render_yaml); a test keeps them equal.',
+        '# Use: ros2 run double_integrator_ros sweep_node --ros-args --params-file <this>',
+        '# It sweeps a running integrator_node: publishes imu/data (sensor_msgs/Imu), records',
+        '# integrator/position, integrator/velocity, integrator/acceleration, calls',
+        '# integrator/reset and reads/sets the parameters of target_node. Writes sweep.csv,',
+        '# bode.png, bode_relative.png, quality.png, samples.csv, summary.json, records.npy.',
+        f'{NODE_NAME}:', '  ros__parameters:']
+    for spec in SPECS:
+        text = _descriptor(spec).description + f' [default {spec.default!r}]'
+        lines += ['    # ' + w for w in textwrap.wrap(text, 91)]
+        v = spec.default
+        value = ('true' if v else 'false') if isinstance(v, bool) else (
+            f"'{v}'" if isinstance(v, str) else repr(v))
+        lines.append(f'    {spec.name}: {value}')
+    return '\n'.join(lines) + '\n'
 
 
 def _executor() -> Any:
@@ -629,6 +694,9 @@ def main(args: list[str] | None = None) -> int:
     if '-h' in user or '--help' in user:
         print(usage())
         return 0
+    if '--print-yaml' in user:
+        print(render_yaml(), end='')
+        return 0
     rclpy.init(args=args)
     node = None
     code = 1
@@ -640,7 +708,7 @@ def main(args: list[str] | None = None) -> int:
         while rclpy.ok() and not node.finished.done():
             executor.spin_until_future_complete(node.finished, timeout_sec=0.2)
         code = node.exit_code if node.finished.done() else 130
-    except ConfigError as err:
+    except (ConfigError, InvalidParameterTypeException, InvalidParameterValueException) as err:
         rclpy.logging.get_logger(NODE_NAME).error(f'bad parameters: {err}')
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):

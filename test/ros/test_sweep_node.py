@@ -9,8 +9,10 @@ from __future__ import annotations
 import csv
 import json
 import math
+import random
 import subprocess
 import sys
+import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -32,6 +34,15 @@ pytest.importorskip('rclpy')
 SWEEP_TIMEOUT_S = 120.0
 
 
+@pytest.fixture(autouse=True)
+def _own_domain(ros_env: dict[str, str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """A random domain in 101..232, away from the 1..100 the other suites draw from: a
+    second node on the same domain would (detectably) spoil the sweep."""
+    domain = str(random.SystemRandom().randint(101, 232))
+    ros_env['ROS_DOMAIN_ID'] = domain
+    monkeypatch.setenv('ROS_DOMAIN_ID', domain)
+
+
 def _run_sweep_node(launch: Callable, params: dict) -> tuple[int, str]:
     proc = launch('sweep_node', {'wait_for_node': 30.0, **params})
     try:
@@ -51,7 +62,7 @@ def test_lockstep_paper_is_identical_to_offline(launch: Callable, tmp_path: Path
     launch('integrator_node', {})
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
-        'freqs': '1,4,13', 'n_samples': 1500, 'estimator': 'paper', 'plot': False,
+        'freqs': '1,4,13', 'n_samples': 1500, 'estimator': 'paper', 'plot': True,
         'output_dir': str(out), 'sample_period_ns': 1_000_000})
     assert code == 0, log
     params = IntegratorParams()          # the node's defaults (paper Section IV set)
@@ -68,6 +79,8 @@ def test_lockstep_paper_is_identical_to_offline(launch: Callable, tmp_path: Path
     rows = list(csv.DictReader((out / 'samples.csv').open()))
     assert [int(r['complete']) for r in rows] == [1500, 1500, 1500]
     assert '[3/3] 13 Hz' in log
+    for png in ('bode.png', 'bode_relative.png', 'quality.png'):   # the offline sweep's
+        assert (out / png).stat().st_size > 10_000
 
 
 def test_lockstep_window_steady_offline_start(launch: Callable, tmp_path: Path) -> None:
@@ -77,7 +90,7 @@ def test_lockstep_window_steady_offline_start(launch: Callable, tmp_path: Path) 
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
         'freqs': '0.5:1.5:3.5', 'n_samples': 2000, 'estimator': 'steady', 'start': 'auto',
-        'window': 4, 'amplitude': 2.0, 'output_dir': str(out), 'plot': True})
+        'window': 4, 'amplitude': 2.0, 'output_dir': str(out), 'plot': False})
     assert code == 0, log
     params = IntegratorParams(alpha3=1.0)
     plan = SweepPlan('0.5:1.5:3.5', 2.0, 1_000_000, 2000)
@@ -88,8 +101,6 @@ def test_lockstep_window_steady_offline_start(launch: Callable, tmp_path: Path) 
         ref = offline_sweep(params, plan, estimator='steady', start=None)
     assert ref.start == ('periodic',)
     assert (out / 'sweep.csv').read_bytes() == _offline_csv(tmp_path, ref)
-    for png in ('bode.png', 'bode_relative.png', 'quality.png'):
-        assert (out / png).stat().st_size > 10_000
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['start'] == 'periodic' and summary['lost'] == 0
 
@@ -142,6 +153,9 @@ def _run_failing(env: dict[str, str], params: dict) -> tuple[int, str]:
 @pytest.mark.parametrize(('param', 'value', 'match'), [
     ('axis', 'w', "axis must be one of x, y, z, got 'w'"),
     ('pacing', 'fast', "pacing must be one of lockstep, realtime, got 'fast'"),
+    ('freqs', "'3:-1:1'", "frequency grid step must be > 0, got -1.0 in '3:-1:1'"),
+    ('window', '0', 'Parameter window out of range'),
+    ('amplitude', '2', "'amplitude' to '2' of type 'INTEGER', expecting type 'DOUBLE'"),
 ])
 def test_bad_parameters_exit_2_with_the_reason(ros_env: dict[str, str], tmp_path: Path,
                                                param: str, value: str, match: str) -> None:
@@ -156,3 +170,27 @@ def test_no_node_under_test_is_a_clear_error(ros_env: dict[str, str],
                                        'output_dir': str(tmp_path / 'o')})
     assert code == 1, log
     assert "node under test 'integrator_node' not found within wait_for_node=1.0 s" in log
+
+
+def test_shipped_config_is_the_parameter_table() -> None:
+    from double_integrator_ros.ros.sweep_node import SPECS, render_yaml
+    path = Path(__file__).resolve().parents[2] / 'config' / 'sweep.yaml'
+    assert path.read_text(encoding='utf-8') == render_yaml()
+    import yaml
+    values = yaml.safe_load(render_yaml())['sweep_node']['ros__parameters']
+    assert values == {s.name: s.default for s in SPECS}
+
+
+def test_a_second_node_on_the_topics_is_refused(launch: Callable, ros_env: dict[str, str],
+                                                tmp_path: Path) -> None:
+    """Two nodes answering on the same topics would mix their outputs into one record."""
+    nodes = [launch('integrator_node', {}),
+             launch('integrator_node', {}, ros_args=['-r', '__node:=other_integrator'])]
+    t0 = time.monotonic()
+    while not all('integrating imu/data' in n.output() for n in nodes):
+        assert time.monotonic() - t0 < 60.0, [n.output() for n in nodes]
+        time.sleep(0.2)
+    code, log = _run_failing(ros_env, {'wait_for_node': 3.0,
+                                       'output_dir': str(tmp_path / 'o')})
+    assert code == 1, log
+    assert '2 publishers on /integrator/position' in log and 'other_integrator' in log
