@@ -194,3 +194,26 @@ def test_a_second_node_on_the_topics_is_refused(launch: Callable, ros_env: dict[
                                        'output_dir': str(tmp_path / 'o')})
     assert code == 1, log
     assert '2 publishers on /integrator/position' in log and 'other_integrator' in log
+
+
+def test_settle_mode_vertical_axis_ned(launch: Callable, tmp_path: Path) -> None:
+    """No resets between frequencies (state carried over), sine on z through NED gravity:
+    the records equal the offline run through the whole schedule of what the node sees."""
+    launch('integrator_node', {'world_frame': 'ned'})
+    out = tmp_path / 'out'
+    code, log = _run_sweep_node(launch, {
+        'freqs': '2,6', 'n_samples': 1200, 'between': 'settle', 'axis': 'z',
+        'estimator': 'steady', 'plot': False, 'output_dir': str(out)})
+    assert code == 0, log
+    params = IntegratorParams()
+    plan = SweepPlan('2,6', 1.0, 1_000_000, 1200, axis='z', world_frame='ned',
+                     between='settle')
+    records = np.load(out / 'records.npy')
+    ref = offline_records(params, plan)             # seen=True: (a + g) - g, as the node
+    assert np.array_equal(records, ref)
+    assert records[1, 0, 1] != 0.0                  # the state carried over
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)
+        fit = fit_records(params, plan, ref, estimator='steady', start='zero')
+    fit.to_csv(tmp_path / 'offline.csv')
+    assert (out / 'sweep.csv').read_bytes() == (tmp_path / 'offline.csv').read_bytes()
