@@ -578,11 +578,26 @@ class SweepNode(Node):
     def _finish(self) -> None:
         self._phase = 'writing'
         total = time.monotonic() - self._t_sweep0
+        if self.start == 'zero':
+            self._write_results(total)
+            return
+        # give the node under test its own initial state back before writing and exiting
+        ps = [Parameter(n, Parameter.Type.DOUBLE_ARRAY, self._initial[n]) for n in _INITIAL]
+        fut = self._param_cli.set_parameters(ps)
+        fut.add_done_callback(lambda f: self._on_restored(f, total))
+
+    def _on_restored(self, fut: Future, total: float) -> None:
         try:
-            if self.start != 'zero':
-                ps = [Parameter(n, Parameter.Type.DOUBLE_ARRAY, self._initial[n])
-                      for n in _INITIAL]
-                self._param_cli.set_parameters(ps)
+            bad = [r.reason for r in fut.result().results if not r.successful]
+        except Exception as err:  # noqa: BLE001 - a failed service call, reported
+            bad = [repr(err)]
+        if bad:
+            self.get_logger().warning(f'restoring the initial state of the node under test '
+                                      f'failed: {bad!r}')
+        self._write_results(total)
+
+    def _write_results(self, total: float) -> None:
+        try:
             sf = float(self.cfg['settle_fraction'])
             result = fit_records(self.params, self.plan, self._records, method=self.method,
                                  max_step=self.max_step, estimator=self.cfg['estimator'],

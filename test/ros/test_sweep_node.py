@@ -83,7 +83,7 @@ def test_lockstep_paper_is_identical_to_offline(launch: Callable, tmp_path: Path
         assert (out / png).stat().st_size > 10_000
 
 
-def test_lockstep_window_steady_offline_start(launch: Callable, tmp_path: Path) -> None:
+def test_lockstep_window_steady_offline_start(launch: Callable, ros, tmp_path: Path) -> None:
     """Linear node, window of 4, start=auto: the node is set to the periodic steady state
     before each reset, so the result equals run_sweep's default steady sweep."""
     launch('integrator_node', {'alpha3': 1.0, 'initial_velocity': [0.0, 0.5, 0.0]})
@@ -103,6 +103,8 @@ def test_lockstep_window_steady_offline_start(launch: Callable, tmp_path: Path) 
     assert (out / 'sweep.csv').read_bytes() == _offline_csv(tmp_path, ref)
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['start'] == 'periodic' and summary['lost'] == 0
+    # the node under test got its own initial state back
+    assert ros.get_parameters('integrator_node', 'initial_velocity') == [[0.0, 0.5, 0.0]]
 
 
 def test_realtime_never_fits_a_frequency_with_losses(launch: Callable,
