@@ -9,6 +9,8 @@ in the same run:
   the received bytes (one output) - the fastest an rclpy node can be;
 * ``node-fast``: integrator_node (default: raw + msgcodec + EventsExecutor); the driver
   subscribes to integrator/odometry only, so the node publishes that topic only;
+* ``node-fast-q5``: node-fast with ``imu_queue_depth:=5`` (qos_profile_sensor_data exactly,
+  the echoes' input queue; the node's default depth is 50);
 * ``node-fast-all4``: the same with the driver subscribed to all four outputs (the node
   encodes and publishes four messages per IMU message);
 * ``node-plain``: integrator_node with fast_path:=false.
@@ -181,6 +183,9 @@ SUBJECTS = {
     'node-fast': ([str(Path(sys.executable).parent / 'integrator_node'), '--ros-args',
                    '-p', 'fast_path:=true', '-p', 'max_gap:=5.0'], 'integrator/odometry',
                   'odom'),
+    'node-fast-q5': ([str(Path(sys.executable).parent / 'integrator_node'), '--ros-args',
+                      '-p', 'fast_path:=true', '-p', 'max_gap:=5.0', '-p', 'imu_queue_depth:=5'],
+                     'integrator/odometry', 'odom'),
     'node-fast-all4': ([str(Path(sys.executable).parent / 'integrator_node'), '--ros-args',
                         '-p', 'fast_path:=true', '-p', 'max_gap:=5.0'], 'integrator/odometry',
                        'odom+3'),
@@ -229,7 +234,7 @@ def bench(seconds: float, rates: list[float], subjects: list[str]) -> int:
                                  float(np.median(lat)) if got else math.nan,
                                  float(np.percentile(lat, 99)) if got else math.nan))
                     r = rows[-1]
-                    print(f'{name:<11} {rate:>6.0f} Hz  sent {sent:>6}  answered {got:>6}  '
+                    print(f'{name:<14} {rate:>6.0f} Hz  sent {sent:>6}  answered {got:>6}  '
                           f'loss {1 - got / sent:6.2%}  CPU/msg {r[4]:7.1f} us  '
                           f'(idle {idle:5.1%})  latency median {r[6]:7.0f} us  p99 {r[7]:8.0f} us',
                           flush=True)

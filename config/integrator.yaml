@@ -69,6 +69,11 @@ integrator_node:
     # restart) and also restarts, a smaller step back is out of order and rejected [double; s;
     # (0, 3600]; default 0.5]
     max_gap: 0.5
+    # depth of the imu/data subscription queue: qos_profile_sensor_data (best effort,
+    # volatile) with this depth (5 = the profile as is); a deeper queue rides out scheduling
+    # hiccups at high IMU rates (cf. robot_localization imu0_queue_size) [int; messages; [1,
+    # 10000]; default 50; read-only: set at start]
+    imu_queue_depth: 50
     # messages whose specific-force magnitude exceeds this are rejected as absurd [double;
     # m/s^2; (0, 1e+06]; default 200.0]
     max_accel: 200.0

@@ -137,6 +137,11 @@ PARAMS: tuple[ParamSpec, ...] = (
        'it; a stamp this much older than the last one is a time jump backwards (bag loop, '
        'use_sim_time restart) and also restarts, a smaller step back is out of order and '
        'rejected', 0.0, 3600.0, open_low=True, group='input'),
+    _p('imu_queue_depth', 'int', 50, 'messages',
+       'depth of the imu/data subscription queue: qos_profile_sensor_data (best effort, '
+       'volatile) with this depth (5 = the profile as is); a deeper queue rides out '
+       'scheduling hiccups at high IMU rates (cf. robot_localization imu0_queue_size)',
+       1, 10000, read_only=True, group='input'),
     _p('max_accel', 'double', 200.0, 'm/s^2',
        'messages whose specific-force magnitude exceeds this are rejected as absurd',
        0.0, 1e6, open_low=True, group='input'),

@@ -64,6 +64,8 @@ def test_initial_state_layout():
     ({'initial_velocity': [1.0, math.inf, 0.0]}, r'initial_velocity must be finite'),
     ({'odom_frame': 3}, r'odom_frame must be a string, got 3'),
     ({'epsilonn': 0.2}, r"unknown parameter 'epsilonn'"),
+    ({'imu_queue_depth': 2.5}, r'imu_queue_depth must be an integer, got 2.5'),
+    ({'imu_queue_depth': 0}, r'imu_queue_depth must be in \[1, 10000\] messages, got'),
 ])
 def test_invalid_values_are_named(params, match):
     with pytest.raises(ConfigError, match=match):

@@ -2,7 +2,8 @@
 
 Interfaces (relative names, remappable)
 
-* subscribes ``imu/data`` (``sensor_msgs/Imu``, ``qos_profile_sensor_data``);
+* subscribes ``imu/data`` (``sensor_msgs/Imu``, ``qos_profile_sensor_data`` with the depth
+  ``imu_queue_depth``);
 * publishes, stamped with the IMU message's stamp, frame ``odom_frame`` (reliable, depth 10):
   ``integrator/odometry`` (``nav_msgs/Odometry``), ``integrator/velocity``
   (``geometry_msgs/Vector3Stamped``, x2), ``integrator/position``
@@ -102,12 +103,15 @@ class IntegratorNode(Node):
         self._matched_timer = self.create_timer(0.25, self._refresh_matched)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
         self._build_encoders()
+        in_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                            depth=int(self._cfg['imu_queue_depth']),
+                            reliability=qos_profile_sensor_data.reliability,
+                            durability=qos_profile_sensor_data.durability)
         if self.fast_path:
-            self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu_raw,
-                                                 qos_profile_sensor_data, raw=True)
+            self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu_raw, in_qos,
+                                                 raw=True)
         else:
-            self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu,
-                                                 qos_profile_sensor_data)
+            self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu, in_qos)
         self._srv = self.create_service(Trigger, 'integrator/reset', self._on_reset)
 
         # diagnostics bookkeeping (cheap integer updates in the hot path)
