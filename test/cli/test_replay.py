@@ -317,3 +317,23 @@ def test_progress_bar_point_truth_and_shipped_yaml(small_bag: Path, tmp_path: Pa
     rows = {r['name']: r['metrics'] for r in m['evaluation']['rows']}
     # velocity truth differentiated from the points: naive stays close in band
     assert rows['naive']['band_velocity_rel'] < 0.2
+
+
+def test_replay_runs_without_ros(small_bag: Path, tmp_path: Path) -> None:
+    """The laptop case: no rclpy, no message packages (imports of them fail)."""
+    import subprocess
+    import sys
+
+    code = ('import sys\n'
+            "for m in ('rclpy', 'sensor_msgs', 'nav_msgs', 'geometry_msgs',\n"
+            "          'rosidl_runtime_py'):\n"
+            '    sys.modules[m] = None\n'
+            'from double_integrator_ros.cli import replay\n'
+            f"rc = replay.main([{str(small_bag)!r}, '--out', {str(tmp_path / 'o')!r}, "
+            "'--no-plots', '--grid-epsilon', '0.2', '--grid-alpha3', '1', '--horizons', '2'])\n"
+            "assert not any(sys.modules.get(m) for m in ('rclpy', 'sensor_msgs'))\n"
+            'sys.exit(rc)\n')
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=300, check=False)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert (tmp_path / 'o' / 'metrics.json').is_file()
