@@ -209,6 +209,7 @@ class _Run:
     t_start: float = 0.0
     t_progress: float = 0.0
     late_sends: int = 0
+    begun: bool = False
     closed: bool = False
 
 
@@ -307,6 +308,7 @@ class SweepNode(Node):
                 return
             if ready and not foreign:
                 self._phase = 'params'
+                self._t_wait0 = now
                 fut = self._param_cli.get_parameters(list(TARGET_PARAMS))
                 fut.add_done_callback(self._on_target_params)
             elif now - self._t_wait0 > float(self.cfg['wait_for_node']):
@@ -315,9 +317,16 @@ class SweepNode(Node):
                            'subscriber on imu/data, publishers on ' + ', '.join(OUTPUT_TOPICS)
                            + ', the integrator/reset service and its parameter services)')
             return
+        if self._phase == 'params' and now - self._t_wait0 > float(self.cfg['timeout']):
+            self._fail(f"{self.cfg['target_node']!r} did not answer get_parameters within "
+                       f"timeout={self.cfg['timeout']!r} s")
+            return
         run = self._run
         if self._phase == 'running' and run is not None and not run.closed:
-            if now - run.t_progress > float(self.cfg['timeout']):
+            if not run.begun and now - run.t_progress > float(self.cfg['timeout']):
+                self._fail(f"{self.cfg['target_node']!r} did not answer integrator/reset or "
+                           f"set_parameters within timeout={self.cfg['timeout']!r} s")
+            elif now - run.t_progress > float(self.cfg['timeout']):
                 self.get_logger().warning(
                     f'{self.plan.freq_hz[run.freq_index]:g} Hz: no progress for '
                     f"{self.cfg['timeout']:g} s, {run.tracker.lost} samples lost "
@@ -325,6 +334,8 @@ class SweepNode(Node):
                 self._close_run()
 
     def _on_target_params(self, fut: Future) -> None:
+        if self._phase != 'params':
+            return                          # a late answer after a failure
         try:
             res = fut.result()
             vals = {n: parameter_value_to_python(v) for n, v in zip(TARGET_PARAMS,
@@ -417,6 +428,8 @@ class SweepNode(Node):
             self._call_reset()
 
     def _on_initial_set(self, fut: Future) -> None:
+        if self._phase != 'running':
+            return                          # a late answer after a failure
         try:
             results = fut.result().results
         except Exception as err:  # noqa: BLE001 - a failed service call, reported
@@ -433,6 +446,8 @@ class SweepNode(Node):
         fut.add_done_callback(self._on_reset)
 
     def _on_reset(self, fut: Future) -> None:
+        if self._phase != 'running':
+            return                          # a late answer after a failure
         try:
             resp = fut.result()
         except Exception as err:  # noqa: BLE001 - a failed service call, reported
@@ -445,7 +460,9 @@ class SweepNode(Node):
 
     def _begin_sending(self) -> None:
         run = self._run
-        assert run is not None
+        if run is None or run.closed or self._phase != 'running':
+            return                          # a late answer after a failure
+        run.begun = True
         run.t_start = run.t_progress = time.monotonic()
         if self.cfg['pacing'] == 'lockstep':
             self._send_lockstep(run)
