@@ -25,8 +25,8 @@ sweep_node:
     # lockstep (next sample when outputs are back, bounded window) or realtime (wall-clock rate)
     # (one of lockstep, realtime) [default 'lockstep']
     pacing: 'lockstep'
-    # lockstep: largest number of samples in flight; keep it at or below the depth of the node's
-    # sensor-data subscription (5) to avoid drops [default 1]
+    # lockstep: largest number of samples in flight; keep it below the depth of the node's
+    # sensor-data subscription (its imu_queue_depth) to avoid drops [default 1]
     window: 1
     # between frequencies: reset (integrator/reset service) or settle (no reset; the steady
     # estimator discards settle_fraction) (one of reset, settle) [default 'reset']

@@ -119,8 +119,9 @@ SPECS: tuple[_Spec, ...] = (
           16, 100_000_000),
     _Spec('pacing', 'lockstep', 'lockstep (next sample when outputs are back, bounded '
           'window) or realtime (wall-clock rate)', choices=PACINGS),
-    _Spec('window', 1, 'lockstep: largest number of samples in flight; keep it at or below '
-          'the depth of the node\'s sensor-data subscription (5) to avoid drops', 1, 1000),
+    _Spec('window', 1, 'lockstep: largest number of samples in flight; keep it below the '
+          "depth of the node's sensor-data subscription (its imu_queue_depth) to avoid "
+          'drops', 1, 1000),
     _Spec('between', 'reset', 'between frequencies: reset (integrator/reset service) or '
           'settle (no reset; the steady estimator discards settle_fraction)',
           choices=BETWEEN),
