@@ -576,6 +576,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         kind = type(err).__name__
         print(f'replay: error: {kind}: {err}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print('replay: interrupted; no output written', file=sys.stderr)
+        return 130
     for note in report['notes']:
         print(f'note: {note}')
     c = report['pipeline_counters']
