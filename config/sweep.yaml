@@ -51,8 +51,9 @@ sweep_node:
     retries: 2
     # how long to wait for the node under test (s) [default 30.0]
     wait_for_node: 30.0
-    # header.frame_id of the published Imu messages [default 'imu_link']
-    frame_id: 'imu_link'
+    # header.frame_id of the published Imu messages; empty: the node's imu_frame if it sets one
+    # (it rejects other frames), else 'imu_link' [default '']
+    frame_id: ''
     # folder for sweep.csv, bode.png, samples.csv, summary.json (created) [default 'sweep_out']
     output_dir: 'sweep_out'
     # write bode.png [default True]

@@ -87,7 +87,7 @@ OUTPUT_TOPICS: tuple[str, ...] = ('integrator/position', 'integrator/velocity',
 TARGET_PARAMS: tuple[str, ...] = ('epsilon', 'k1', 'k2', 'k3', 'alpha3', 'method', 'max_step',
                                   'world_frame', 'gravity', 'use_orientation', 'max_gap',
                                   'initial_position', 'initial_velocity',
-                                  'initial_acceleration')
+                                  'initial_acceleration', 'imu_frame')
 _INITIAL = ('initial_position', 'initial_velocity', 'initial_acceleration')
 _STAMP = struct.Struct('<iI')
 
@@ -141,7 +141,8 @@ SPECS: tuple[_Spec, ...] = (
           0, 100),
     _Spec('wait_for_node', 30.0, 'how long to wait for the node under test (s)', 0.0,
           3600.0),
-    _Spec('frame_id', 'imu_link', 'header.frame_id of the published Imu messages'),
+    _Spec('frame_id', '', "header.frame_id of the published Imu messages; empty: the node's "
+          "imu_frame if it sets one (it rejects other frames), else 'imu_link'"),
     _Spec('output_dir', 'sweep_out', 'folder for sweep.csv, bode.png, samples.csv, '
           'summary.json (created)'),
     _Spec('plot', True, 'write bode.png'),
@@ -225,7 +226,7 @@ class SweepNode(Node):
         self.cfg = validate_settings({s.name: self.get_parameter(s.name).value for s in SPECS})
         self.finished: Future = Future()
         self.exit_code = 1
-        self._encoder = msgcodec.ImuEncoder(str(self.cfg['frame_id']))
+        self._encoder = msgcodec.ImuEncoder(str(self.cfg['frame_id']) or 'imu_link')
         self._pub = self.create_publisher(msgcodec_type('imu'), 'imu/data',
                                           qos_profile_sensor_data)
         depth = max(100, 4 * int(self.cfg['window']))
@@ -376,6 +377,12 @@ class SweepNode(Node):
             msg = (f"sample_period_ns={self.cfg['sample_period_ns']} is not shorter than the "
                    f"node's max_gap={vals['max_gap']!r} s: it would restart on every sample")
             raise ConfigError(msg)
+        frame = str(self.cfg['frame_id']) or str(vals['imu_frame']) or 'imu_link'
+        if vals['imu_frame'] and frame != vals['imu_frame']:
+            msg = (f"frame_id={frame!r} but the node under test accepts only "
+                   f"imu_frame={vals['imu_frame']!r}")
+            raise ConfigError(msg)
+        self._encoder = msgcodec.ImuEncoder(frame)
         start = self.cfg['start']
         self.start = resolve_start(self.params, self.cfg['estimator'],
                                    None if start == 'auto' else start)

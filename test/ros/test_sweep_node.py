@@ -201,7 +201,7 @@ def test_a_second_node_on_the_topics_is_refused(launch: Callable, ros_env: dict[
 def test_settle_mode_vertical_axis_ned(launch: Callable, tmp_path: Path) -> None:
     """No resets between frequencies (state carried over), sine on z through NED gravity:
     the records equal the offline run through the whole schedule of what the node sees."""
-    launch('integrator_node', {'world_frame': 'ned'})
+    launch('integrator_node', {'world_frame': 'ned', 'imu_frame': 'imu_z'})   # frame: auto
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
         'freqs': '2,6', 'n_samples': 1200, 'between': 'settle', 'axis': 'z',
@@ -219,3 +219,11 @@ def test_settle_mode_vertical_axis_ned(launch: Callable, tmp_path: Path) -> None
         fit = fit_records(params, plan, ref, estimator='steady', start='zero')
     fit.to_csv(tmp_path / 'offline.csv')
     assert (out / 'sweep.csv').read_bytes() == (tmp_path / 'offline.csv').read_bytes()
+
+
+def test_frame_id_the_node_rejects_is_refused(launch: Callable, ros_env: dict[str, str],
+                                              tmp_path: Path) -> None:
+    launch('integrator_node', {'imu_frame': 'imu_a'})
+    code, log = _run_failing(ros_env, {'frame_id': 'imu_b', 'output_dir': str(tmp_path / 'o')})
+    assert code == 2, log
+    assert "frame_id='imu_b' but the node under test accepts only imu_frame='imu_a'" in log
