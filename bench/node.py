@@ -21,6 +21,9 @@ CPU per message = the subject's CPU time (all threads, /proc/<pid>/task/*/scheds
 over the window, minus its idle CPU rate measured just before, divided by the messages it
 answered. Latency = receipt time - header stamp. Loss = 1 - answered / sent.
 
+First, in a separate process, the callbacks' own CPU per message without DDS receive
+(``inprocess``: node vs echo callbacks on the same pre-encoded messages, best of 5).
+
 Usage: .venv/bin/python bench/node.py [--seconds 3] [--rates 200,1000,5000]
 """
 
@@ -260,15 +263,93 @@ def bench(seconds: float, rates: list[float], subjects: list[str]) -> int:
     return 0
 
 
+def inprocess(n: int = 3000, repeats: int = 5) -> None:
+    """Callback CPU per message in one process (no DDS receive), best of ``repeats``.
+
+    The node's raw callback (decode + pipeline + encode + publish_raw of 1 or 4 outputs)
+    and its plain callback (deserialise + message objects) against the bare echo callbacks
+    (publish the received bytes; deserialise + publish the object), alternated in each
+    repeat so that machine load hits all alike.
+    """
+    os.environ['ROS_DOMAIN_ID'] = str(random.SystemRandom().randint(1, 100))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    import rclpy
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Imu
+
+    from double_integrator_ros.msgcodec import ImuEncoder
+    from double_integrator_ros.ros.integrator_node import IntegratorNode
+
+    rclpy.init()
+    node = IntegratorNode()
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    echo_pub = node.create_publisher(Imu, 'echo/imu', qos)
+    enc = ImuEncoder('imu_link')
+    cov = [0.0] * 9
+    t0 = time.time_ns()
+    bufs = [enc.encode(t0 + k * 1_000_000, (0.0, 0.0, 0.0, 1.0), cov, (0.0, 0.0, 0.0), cov,
+                       (0.5 * math.sin(0.01 * k), 0.0, 9.80665), cov) for k in range(n)]
+
+    def run(fn: object, data: list) -> float:
+        node._pipeline.reset()
+        c = time.process_time_ns()
+        for b in data:
+            fn(b)  # type: ignore[operator]
+        return (time.process_time_ns() - c) / len(data) * 1e-3
+
+    def node_raw(want: tuple[bool, ...]) -> object:
+        def f(b: bytes) -> None:
+            node._on_imu_raw(b)
+        node._want = want
+        return f
+
+    def plain_echo(b: bytes) -> None:
+        echo_pub.publish(deserialize_message(b, Imu))
+
+    def node_plain(b: bytes) -> None:
+        node._on_imu(deserialize_message(b, Imu))
+
+    cases = {'echo-fast (publish bytes)': lambda: (echo_pub.publish, bufs),
+             'node raw, 1 output': lambda: (node_raw((True, False, False, False)), bufs),
+             'node raw, 4 outputs': lambda: (node_raw((True, True, True, True)), bufs),
+             'echo-plain (deserialise+publish)': lambda: (plain_echo, bufs),
+             'node plain, 4 outputs': lambda: (node_plain, bufs)}
+    best = {k: math.inf for k in cases}
+    for _ in range(repeats):
+        for name, make in cases.items():
+            fn, data = make()
+            if name == 'node plain, 4 outputs':
+                node.fast_path = False
+                node._want = (True, True, True, True)
+            else:
+                node.fast_path = True
+            best[name] = min(best[name], run(fn, data))
+    base = best['echo-fast (publish bytes)']
+    print(f'in-process callback CPU per message (best of {repeats} x {n}; no subscribers):')
+    for name, us in best.items():
+        print(f'  {name:<34} {us:7.1f} us   x{us / base:.2f} of echo-fast')
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    if args and args[0] == 'inprocess':
+        inprocess()
+        return 0
     if args and args[0] == 'echo':
         return run_echo(args[1])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seconds', type=float, default=3.0, help='measurement window per rate')
     ap.add_argument('--rates', default='200,1000,5000', help='comma-separated rates in Hz')
     ap.add_argument('--subjects', default=','.join(SUBJECTS), help='subset of subjects')
+    ap.add_argument('--no-inprocess', action='store_true',
+                    help='skip the in-process callback cost measurement')
     ns = ap.parse_args(args)
+    if not ns.no_inprocess:
+        subprocess.run([sys.executable, str(HERE), 'inprocess'], check=True)
     return bench(ns.seconds, [float(r) for r in ns.rates.split(',')], ns.subjects.split(','))
 
 
