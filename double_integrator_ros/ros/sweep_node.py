@@ -227,13 +227,13 @@ class SweepNode(Node):
         self.finished: Future = Future()
         self.exit_code = 1
         self._encoder = msgcodec.ImuEncoder(str(self.cfg['frame_id']) or 'imu_link')
-        self._pub = self.create_publisher(msgcodec_type('imu'), 'imu/data',
+        self._pub = self.create_publisher(_msg_class('imu'), 'imu/data',
                                           qos_profile_sensor_data)
         depth = max(100, 4 * int(self.cfg['window']))
         out_qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
         self._subs = []
         for j, topic in enumerate(OUTPUT_TOPICS):
-            mtype = msgcodec_type('point' if j == 0 else 'vector3')
+            mtype = _msg_class('point' if j == 0 else 'vector3')
             self._subs.append(self.create_subscription(
                 mtype, topic, lambda buf, j=j: self._on_output(j, buf), out_qos, raw=True))
         self._reset_cli = self.create_client(Trigger, 'integrator/reset')
@@ -676,7 +676,7 @@ class SweepNode(Node):
                 wr.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in s.items()})
 
 
-def msgcodec_type(kind: str) -> Any:
+def _msg_class(kind: str) -> Any:
     """The rclpy message class of a kind ('imu', 'point', 'vector3')."""
     if kind == 'imu':
         from sensor_msgs.msg import Imu
