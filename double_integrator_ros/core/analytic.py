@@ -44,6 +44,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 
+from . import kernels
 from .errors import ConfigError, InputError
 from .params import IntegratorParams, check_max_step, check_method
 
@@ -115,8 +116,7 @@ def ideal_response(freq_hz: npt.ArrayLike) -> ComplexArray:
 
 def substeps(dt_s: float, max_step: float) -> int:
     """Number of substeps the kernels take over one sample interval (same formula)."""
-    n = int(math.ceil(dt_s / max_step * (1.0 - 1e-12)))
-    return max(n, 1)
+    return int(kernels.substep_count(float(dt_s), float(max_step)))
 
 
 def discrete_matrices(params: IntegratorParams, dt_s: float, method: str = 'implicit',

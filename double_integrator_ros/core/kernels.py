@@ -137,7 +137,7 @@ def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
 
 @nb.njit(inline='always', **_JIT)
 def _solve_lin_pow(cl: float, k3: float, a3: float, r: float, u: float) -> float:
-    """u = |e|^a3 of the root e of  cl e + k3 |e|^a3 sgn(e) = r  (cl, k3 > 0, 0 < a3 < 1).
+    """Return u = |e|^a3 for the root e of  cl e + k3 |e|^a3 sgn(e) = r  (cl, k3 > 0).
 
     Halley's method on g(u) = cl u^(1/a3) + k3 u - |r|, convex and increasing in u, one
     pow per iteration (g', g'' follow from u^(1/a3)).  ``u`` is the start; a negative
@@ -282,6 +282,17 @@ def zoh_matrices(P: np.ndarray, dt: float, phi: np.ndarray, gam: np.ndarray) -> 
 
 
 @nb.njit(**_JIT)
+def substep_count(dt: float, max_step: float) -> int:
+    """Substeps over one sample interval: ceil(dt / max_step), at least 1.
+
+    An interval within 1e-6 of a multiple of max_step is not split further: float stamps
+    (k*h) jitter in their last bits, and the count must not depend on that rounding.
+    """
+    n = int(math.ceil(dt / max_step * (1.0 - 1e-6)))
+    return n if n > 1 else 1
+
+
+@nb.njit(**_JIT)
 def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # noqa: N803
             method: int, max_step: float, phi: np.ndarray, gam: np.ndarray,
             cache: np.ndarray) -> None:
@@ -306,9 +317,7 @@ def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # no
         x[1] = y1
         x[2] = y2
         return
-    n = int(math.ceil(dt / max_step * (1.0 - 1e-12)))
-    if n < 1:
-        n = 1
+    n = substep_count(dt, max_step)
     h = dt / n
     if method == 1:
         for _ in range(n):

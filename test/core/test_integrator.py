@@ -12,9 +12,9 @@ from double_integrator_ros.core import (
     DoubleIntegrator,
     InputError,
     IntegratorParams,
+    kernels,
     simulate,
 )
-from double_integrator_ros.core import kernels
 
 PAPER = IntegratorParams(epsilon=0.2, k1=0.1, k2=0.1, k3=1.0, alpha3=0.3)
 LINEAR = IntegratorParams(epsilon=0.2, k1=0.1, k2=0.1, k3=1.0, alpha3=1.0)
