@@ -144,7 +144,7 @@ class Driver:
         sec, nsec = STAMP.unpack_from(buf, 4)
         self.rx.append((now, sec * 1_000_000_000 + nsec))
 
-    def wait_matched(self, timeout: float = 20.0) -> None:
+    def wait_matched(self, timeout: float = 60.0) -> None:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             if self.pub.get_subscription_count() >= 1 and self.node.count_publishers(

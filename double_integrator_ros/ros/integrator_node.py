@@ -35,6 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, QoSPublisherMatchedInfo
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -100,7 +101,8 @@ class IntegratorNode(Node):
                                            (Vector3Stamped, 'integrator/acceleration'))))
         self._want = (False, False, False, False)
         self._refresh_matched()
-        self._matched_timer = self.create_timer(0.25, self._refresh_matched)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)   # runs with use_sim_time too
+        self._matched_timer = self.create_timer(0.25, self._refresh_matched, clock=self._steady)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
         self._build_encoders()
         in_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
@@ -126,7 +128,8 @@ class IntegratorNode(Node):
         self._counts_at_period = self._pipeline.counters()
         self._log_last: dict[str, float] = {}
         self._log_suppressed: dict[str, int] = {}
-        self._diag_timer = self.create_timer(self._cfg['diagnostics_period'], self._on_diag)
+        self._diag_timer = self.create_timer(self._cfg['diagnostics_period'], self._on_diag,
+                                             clock=self._steady)
         self.get_logger().info(
             f'integrating imu/data ({"raw + msgcodec" if self.fast_path else "deserialised"}),'
             f' world_frame={self._cfg.world_frame}, epsilon={self._cfg.params.epsilon}, '
@@ -159,7 +162,8 @@ class IntegratorNode(Node):
         if old['diagnostics_period'] != cfg['diagnostics_period']:
             self._diag_timer.cancel()
             self.destroy_timer(self._diag_timer)
-            self._diag_timer = self.create_timer(cfg['diagnostics_period'], self._on_diag)
+            self._diag_timer = self.create_timer(cfg['diagnostics_period'], self._on_diag,
+                                             clock=self._steady)
         names = ', '.join(f'{p.name}={p.value!r}' for p in params)
         self.get_logger().info(f'parameters set: {names}'
                                + ('; estimate restarted' if restarted else '; state kept'))

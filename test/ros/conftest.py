@@ -158,12 +158,12 @@ class RosClient:
         self.node.create_subscription(msg_type, topic, box.append, qos, raw=raw)
         return box
 
-    def wait_matched(self, publisher: Any, n: int = 1, timeout: float = 15.0) -> None:
+    def wait_matched(self, publisher: Any, n: int = 1, timeout: float = 45.0) -> None:
         """Wait until ``publisher`` has ``n`` matched subscriptions."""
         self.wait_for(lambda: publisher.get_subscription_count() >= n, timeout,
                       f'{n} subscriber(s) on {publisher.topic_name}')
 
-    def wait_publishers(self, topic: str, n: int = 1, timeout: float = 15.0) -> None:
+    def wait_publishers(self, topic: str, n: int = 1, timeout: float = 45.0) -> None:
         """Wait until ``topic`` has ``n`` publishers (discovery)."""
         self.wait_for(lambda: self.node.count_publishers(topic) >= n, timeout,
                       f'{n} publisher(s) on {topic}')
