@@ -314,7 +314,7 @@ def _process_batch(stamps: np.ndarray, acc: np.ndarray, quat: np.ndarray, hasq: 
                    frame_ok: np.ndarray, P: np.ndarray, cfg: np.ndarray,  # noqa: N803
                    icfg: np.ndarray, fs: np.ndarray, ist: np.ndarray, counts: np.ndarray,
                    out_status: np.ndarray, out_reset: np.ndarray, out_aw: np.ndarray,
-                   out_vb: np.ndarray, out_x: np.ndarray) -> None:
+                   out_vb: np.ndarray, out_x: np.ndarray, out_q: np.ndarray) -> None:
     """Run :func:`_sample` over a batch, writing every per-sample output."""
     for k in range(stamps.shape[0]):
         st, rs = _sample(stamps[k], acc[k, 0], acc[k, 1], acc[k, 2], quat[k, 0], quat[k, 1],
@@ -326,6 +326,8 @@ def _process_batch(stamps: np.ndarray, acc: np.ndarray, quat: np.ndarray, hasq: 
         for i in range(3):
             out_aw[k, i] = fs[_F_AW + i] if st < 10 else np.nan
             out_vb[k, i] = fs[_F_VB + i]
+        for i in range(4):
+            out_q[k, i] = fs[_F_Q + i]
         for i in range(3):
             for j in range(3):
                 out_x[k, i, j] = fs[_F_X + 3 * i + j]
@@ -355,7 +357,9 @@ class PipelineOutput:
     sample). ``accel_world_mps2`` is the input of the integrators (gravity removed; NaN for
     rejected samples and during a still period). ``velocity_body_mps`` is x2 rotated into
     the body frame with the sample's orientation (nav_msgs twist convention; equal to x2
-    without orientation).
+    without orientation). ``orientation_xyzw`` is the normalised orientation the node puts
+    in Odometry ``pose.orientation`` (identity without orientation; the last accepted one
+    for a rejected sample); None when an output was assembled without it.
     """
 
     stamp_ns: npt.NDArray[np.int64]
@@ -364,6 +368,7 @@ class PipelineOutput:
     accel_world_mps2: npt.NDArray[np.float64]
     velocity_body_mps: npt.NDArray[np.float64]
     state: npt.NDArray[np.float64]
+    orientation_xyzw: npt.NDArray[np.float64] | None = None
 
     @property
     def position_m(self) -> npt.NDArray[np.float64]:
@@ -523,10 +528,12 @@ class ImuPipeline:
         aw = np.empty((n, 3))
         vb = np.empty((n, 3))
         x = np.empty((n, 3, 3))
+        qo = np.empty((n, 4))
         _process_batch(stamps, acc, quat, hasq, fok, self._P, self._c, self._k, self._fs,
-                       self._ist, self._counts, status, reset, aw, vb, x)
+                       self._ist, self._counts, status, reset, aw, vb, x, qo)
         return PipelineOutput(stamp_ns=stamps, status=status, reset=reset,
-                              accel_world_mps2=aw, velocity_body_mps=vb, state=x)
+                              accel_world_mps2=aw, velocity_body_mps=vb, state=x,
+                              orientation_xyzw=qo)
 
     def process_one(self, stamp_ns: int, ax: float, ay: float, az: float,
                     qx: float = 0.0, qy: float = 0.0, qz: float = 0.0, qw: float = 1.0,

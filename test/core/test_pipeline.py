@@ -52,6 +52,9 @@ def test_known_profile_equals_core_batch(world, params):
     want = _core_batch(cfg, stamps, out.accel_world_mps2)
     assert np.array_equal(out.state, want)  # bit-identical to the core kernel
     assert out.state[0, 1, 1] == -0.2      # initial state at the first sample
+    qn = q / np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1] + q[:, 2] * q[:, 2]
+                     + q[:, 3] * q[:, 3])[:, None]
+    assert np.array_equal(out.orientation_xyzw, qn)   # what Odometry carries
     v_body = frames.rotate(q, out.velocity_mps, inverse=True)
     np.testing.assert_allclose(out.velocity_body_mps, v_body, atol=1e-12)
 
@@ -114,7 +117,8 @@ def test_chunk_invariance_random_splits_and_one_by_one():
         p = ImuPipeline()
         parts = [p.process(stamps[a:b], f[a:b], q[a:b], hasq[a:b], fok[a:b])
                  for a, b in zip(np.r_[0, cuts], np.r_[cuts, n], strict=True)]
-        for field in ('status', 'reset', 'accel_world_mps2', 'velocity_body_mps', 'state'):
+        for field in ('status', 'reset', 'accel_world_mps2', 'velocity_body_mps', 'state',
+                      'orientation_xyzw'):
             got = np.concatenate([getattr(o, field) for o in parts])
             assert np.array_equal(got, getattr(ref, field), equal_nan=field != 'reset')
     p = ImuPipeline()
@@ -124,6 +128,7 @@ def test_chunk_invariance_random_splits_and_one_by_one():
         assert code % 100 == ref.status[k] and (code >= 100) == ref.reset[k]
         assert np.array_equal(p.state, ref.state[k])
         assert np.array_equal(p.velocity_body, ref.velocity_body_mps[k])
+        assert np.array_equal(p.orientation, ref.orientation_xyzw[k])
         assert np.array_equal(p.accel_world, ref.accel_world_mps2[k], equal_nan=True)
 
 
