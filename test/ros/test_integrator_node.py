@@ -323,3 +323,25 @@ def test_invalid_startup_parameters_exit_with_reason(ros_env, tmp_path):
         p.stop()
     assert p.proc.returncode == 2
     assert 'k2 must be >' in p.output() and 'k2=0.001' in p.output()
+
+
+@pytest.mark.parametrize('fast', [True, False])
+def test_sigterm_is_a_clean_external_shutdown(ros_env, tmp_path, fast):
+    import signal
+
+    from conftest import RosProcess
+
+    p = RosProcess('integrator_node', ['-p', f'fast_path:={str(fast).lower()}'], ros_env,
+                   tmp_path)
+    try:
+        end = time.monotonic() + 60.0
+        while 'integrating imu/data' not in p.output():
+            assert p.proc.poll() is None, p.output()
+            assert time.monotonic() < end, 'node did not start within 60 s'
+            time.sleep(0.1)
+        p.proc.send_signal(signal.SIGTERM)
+        p.proc.wait(timeout=15)
+    finally:
+        p.stop()
+    assert p.proc.returncode == 0, p.output()
+    assert 'Traceback' not in p.output()
