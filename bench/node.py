@@ -198,7 +198,7 @@ SUBJECTS = {
 }
 
 
-def bench(seconds: float, rates: list[float], subjects: list[str]) -> int:
+def bench(seconds: float, rates: list[float], subjects: list[str], repeats: int) -> int:
     domain = random.SystemRandom().randint(1, 100)
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -208,59 +208,73 @@ def bench(seconds: float, rates: list[float], subjects: list[str]) -> int:
 
     vectors = (('integrator/velocity', Vector3Stamped), ('integrator/position', PointStamped),
                ('integrator/acceleration', Vector3Stamped))
-
     types = {'imu': Imu, 'odom': Odometry, 'odom+3': Odometry}
     driver = Driver()
     rows = []
     try:
-        for name in subjects:
-            cmd, topic, kind = SUBJECTS[name]
-            proc = subprocess.Popen(cmd, env=dict(os.environ), stdout=subprocess.DEVNULL,
-                                    stderr=subprocess.DEVNULL)
-            try:
-                driver.listen(topic, types[kind], vectors if kind == 'odom+3' else ())
-                driver.wait_matched()
-                driver.run(200.0, 1.0)            # warm-up (JIT caches, discovery)
-                for rate in rates:
-                    time.sleep(0.5)
-                    c0, w0 = cpu_ns(proc.pid), time.perf_counter_ns()
-                    time.sleep(1.0)
-                    idle = (cpu_ns(proc.pid) - c0) / (time.perf_counter_ns() - w0)
-                    c0, w0 = cpu_ns(proc.pid), time.perf_counter_ns()
-                    sent, rx = driver.run(rate, seconds)
-                    cpu = cpu_ns(proc.pid) - c0
-                    wall = time.perf_counter_ns() - w0
-                    got = len(rx)
-                    lat = np.array([r - s for r, s in rx], dtype=float) * 1e-3
-                    per_msg = (cpu - idle * wall) / max(got, 1) * 1e-3
-                    rows.append((name, rate, sent, got, per_msg, idle,
-                                 float(np.median(lat)) if got else math.nan,
-                                 float(np.percentile(lat, 99)) if got else math.nan))
-                    r = rows[-1]
-                    print(f'{name:<14} {rate:>6.0f} Hz  sent {sent:>6}  answered {got:>6}  '
-                          f'loss {1 - got / sent:6.2%}  CPU/msg {r[4]:7.1f} us  '
-                          f'(idle {idle:5.1%})  latency median {r[6]:7.0f} us  p99 {r[7]:8.0f} us',
-                          flush=True)
-            finally:
-                proc.send_signal(signal.SIGINT)
-                try:
-                    proc.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
+        for rep in range(repeats):
+            for name in subjects:
+                rows += run_subject(driver, name, rates, seconds, types, vectors, rep)
     finally:
         driver.close()
-    print('\nratios vs the fastest bare subscriber (echo-fast) at the same rate:')
+    # best of the repeats per metric (machine load only ever makes a number worse)
+    best: dict[tuple[str, float], tuple[float, float, float, float]] = {}
+    for name, rate, sent, got, per_msg, _idle, lat50, lat99 in rows:
+        loss = 1 - got / sent
+        old = best.get((name, rate), (math.inf, math.inf, math.inf, math.inf))
+        best[(name, rate)] = (min(old[0], per_msg), min(old[1], loss), min(old[2], lat50),
+                              min(old[3], lat99))
+    print(f'\nbest of {repeats} run(s) per metric; ratios vs echo-fast at the same rate:')
+    print(f'{"subject":<15}{"rate":>7}  {"CPU/msg us":>10} {"x":>6}  {"loss":>7}  '
+          f'{"lat50 us":>9} {"x":>6}  {"lat99 us":>9}')
     for rate in rates:
-        base = {r[0]: r for r in rows if r[1] == rate}
-        if 'echo-fast' not in base:
-            continue
-        b = base['echo-fast']
-        parts = []
-        for name, r in base.items():
-            parts.append(f'{name} CPU x{r[4] / b[4]:.2f} latency x{r[6] / b[6]:.2f} '
-                         f'loss {1 - r[3] / r[2]:.2%}')
-        print(f'  {rate:>6.0f} Hz: ' + '; '.join(parts))
+        b = best.get(('echo-fast', rate))
+        for name in subjects:
+            r = best[(name, rate)]
+            xc = r[0] / b[0] if b else math.nan
+            xl = r[2] / b[2] if b else math.nan
+            print(f'{name:<15}{rate:>7.0f}  {r[0]:>10.1f} {xc:>6.2f}  {r[1]:>7.2%}  '
+                  f'{r[2]:>9.0f} {xl:>6.2f}  {r[3]:>9.0f}')
     return 0
+
+
+def run_subject(driver: Driver, name: str, rates: list[float], seconds: float,
+                types: dict, vectors: tuple, rep: int) -> list[tuple]:
+    """Start one subject, measure it at every rate, stop it (SIGINT)."""
+    cmd, topic, kind = SUBJECTS[name]
+    proc = subprocess.Popen(cmd, env=dict(os.environ), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    rows = []
+    try:
+        driver.listen(topic, types[kind], vectors if kind == 'odom+3' else ())
+        driver.wait_matched()
+        driver.run(200.0, 1.0)            # warm-up (JIT caches, discovery)
+        for rate in rates:
+            time.sleep(0.5)
+            c0, w0 = cpu_ns(proc.pid), time.perf_counter_ns()
+            time.sleep(1.0)
+            idle = (cpu_ns(proc.pid) - c0) / (time.perf_counter_ns() - w0)
+            c0, w0 = cpu_ns(proc.pid), time.perf_counter_ns()
+            sent, rx = driver.run(rate, seconds)
+            cpu = cpu_ns(proc.pid) - c0
+            wall = time.perf_counter_ns() - w0
+            got = len(rx)
+            lat = np.array([r - s for r, s in rx], dtype=float) * 1e-3
+            per_msg = (cpu - idle * wall) / max(got, 1) * 1e-3
+            row = (name, rate, sent, got, per_msg, idle,
+                   float(np.median(lat)) if got else math.nan,
+                   float(np.percentile(lat, 99)) if got else math.nan)
+            rows.append(row)
+            print(f'[{rep}] {name:<14} {rate:>6.0f} Hz  sent {sent:>6}  answered {got:>6}  '
+                  f'loss {1 - got / sent:6.2%}  CPU/msg {per_msg:7.1f} us  (idle {idle:5.1%})'
+                  f'  latency median {row[6]:7.0f} us  p99 {row[7]:8.0f} us', flush=True)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return rows
 
 
 def inprocess(n: int = 3000, repeats: int = 5) -> None:
@@ -345,12 +359,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--seconds', type=float, default=3.0, help='measurement window per rate')
     ap.add_argument('--rates', default='200,1000,5000', help='comma-separated rates in Hz')
     ap.add_argument('--subjects', default=','.join(SUBJECTS), help='subset of subjects')
+    ap.add_argument('--repeats', type=int, default=2, help='runs of every subject (best kept)')
     ap.add_argument('--no-inprocess', action='store_true',
                     help='skip the in-process callback cost measurement')
     ns = ap.parse_args(args)
     if not ns.no_inprocess:
         subprocess.run([sys.executable, str(HERE), 'inprocess'], check=True)
-    return bench(ns.seconds, [float(r) for r in ns.rates.split(',')], ns.subjects.split(','))
+    return bench(ns.seconds, [float(r) for r in ns.rates.split(',')], ns.subjects.split(','),
+                 ns.repeats)
 
 
 if __name__ == '__main__':
