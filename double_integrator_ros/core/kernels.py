@@ -136,16 +136,19 @@ def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
 
 
 @nb.njit(inline='always', **_JIT)
-def _solve_lin_pow(cl: float, k3: float, a3: float, r: float, u: float) -> float:
-    """Return u = |e|^a3 for the root e of  cl e + k3 |e|^a3 sgn(e) = r  (cl, k3 > 0).
+def _solve_lin_pow(cl: float, k3: float, a3: float, r: float, u: float) -> tuple[float, float]:
+    """Return (u, |e|) for the root e of  cl e + k3 |e|^a3 sgn(e) = r, u = |e|^a3.
 
-    Halley's method on g(u) = cl u^(1/a3) + k3 u - |r|, convex and increasing in u, one
-    pow per iteration (g', g'' follow from u^(1/a3)).  ``u`` is the start; a negative
-    value asks for the bound min(|r|/k3, (|r|/cl)^a3), which is above the root.
+    Halley's method on g(u) = cl u^(1/a3) + k3 u - |r|, convex and increasing in u (cl,
+    k3 > 0, 0 < a3 < 1), one pow per iteration (g', g'' follow from u^(1/a3)); its error
+    is cubed each iteration, so a relative step below 1e-5 leaves ~1e-15, and |e| = u^(1/a3)
+    then follows from the last power by a third-order expansion (error ~ step^4).
+    ``u`` is the start; a value <= 0 asks for the bound min(|r|/k3, (|r|/cl)^a3), which is
+    above the root.
     """
     big_r = abs(r)
     if big_r == 0.0:
-        return 0.0
+        return 0.0, 0.0
     p = 1.0 / a3
     if u <= 0.0:
         u = min(big_r / k3, (big_r / cl) ** a3)
@@ -158,15 +161,20 @@ def _solve_lin_pow(cl: float, k3: float, a3: float, r: float, u: float) -> float
         un = u - du
         if not un > 0.0:
             un = 0.5 * u
+            du = u - un
+        d = du / u
         u = un
-        if abs(du) <= 1e-13 * u:
-            break
-    return u
+        if abs(d) <= 1e-5:
+            # (1 - d)^p to third order
+            e = up * (1.0 - p * d * (1.0 - 0.5 * (p - 1.0) * d
+                                     * (1.0 - (p - 2.0) / 3.0 * d)))
+            return u, e
+    return u, u ** p
 
 
 @nb.njit(**_JIT)
 def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
-                P: np.ndarray) -> float:  # noqa: N803
+                P: np.ndarray, a_prev: float = math.nan) -> float:  # noqa: N803
     """Backward-Euler x3 for the nonlinear case: fast path with a checked fallback.
 
     The k1, k2 terms enter G(y) only through eps x1' = z1c + eps h^2 y and
@@ -176,6 +184,11 @@ def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
     remainder, bounded from values already computed, is below 1e-13 of the equation's
     scale.  Where that fails (a zero crossing of x1' or x2' within the step, a huge jump)
     the bracketed solver :func:`_implicit_x3` is used.
+
+    ``a_prev`` (the input of the previous step, optional) gives the prediction
+    y0 = x3 + (a - a_prev), i.e. an unchanged tracking error e = x3 - a_prev: for a smooth
+    input the first linearisation is then already within rounding, at about twice the
+    cost of an explicit-Euler step.
     """
     eps = P[0]
     k1 = P[1]
@@ -189,8 +202,12 @@ def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
     b2 = eps * eps * h
     z1c = eps * (x1 + h * x2)
     z2c = eps * eps * x2
-    y0 = x3
-    u = -1.0
+    if math.isfinite(a_prev):
+        y0 = x3 + (a - a_prev)
+        u = abs(x3 - a_prev) ** a3
+    else:
+        y0 = x3
+        u = -1.0
     for _ in range(4):
         z1 = z1c + b1 * y0
         z2 = z2c + b2 * y0
@@ -202,8 +219,9 @@ def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
         q2 = a2 * f2 / z2
         d = k1 * q1 * b1 + k2 * q2 * b2
         r = c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (y0 - a)
-        u = _solve_lin_pow(c + d, k3, a3, r, u)
-        e = u ** (1.0 / a3)
+        if (y0 - a) * r <= 0.0:
+            u = -1.0            # the prediction has the wrong sign: start from the bound
+        u, e = _solve_lin_pow(c + d, k3, a3, r, u)
         if r < 0.0:
             e = -e
         y = a + e
@@ -222,8 +240,12 @@ def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
 
 
 @nb.njit(inline='always', **_JIT)
-def implicit_substep(x: np.ndarray, a: float, h: float, P: np.ndarray) -> None:  # noqa: N803
-    """One backward-Euler step of length h with end-point input a, in place on x."""
+def implicit_substep(x: np.ndarray, a: float, h: float, P: np.ndarray,  # noqa: N803
+                     a_prev: float) -> None:
+    """One backward-Euler step of length h with end-point input a, in place on x.
+
+    ``a_prev`` is the input at the start of the step (used only as the solver's start).
+    """
     if P[4] == 1.0:
         eps = P[0]
         c = eps * eps * eps * eps / h
@@ -232,7 +254,7 @@ def implicit_substep(x: np.ndarray, a: float, h: float, P: np.ndarray) -> None: 
         y = ((c * x[2] - k1e * (x[0] + h * x[1]) - k2e * x[1] + P[3] * a)
              / (c + k1e * h * h + k2e * h + P[3]))
     else:
-        y = implicit_x3(x[0], x[1], x[2], a, h, P)
+        y = implicit_x3(x[0], x[1], x[2], a, h, P, a_prev)
     x[1] = x[1] + h * y
     x[0] = x[0] + h * x[1]
     x[2] = y
@@ -324,11 +346,14 @@ def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # no
             euler_substep(x, a0, h, P)
     else:
         if n == 1:
-            implicit_substep(x, a1, h, P)
+            implicit_substep(x, a1, h, P, a0)
         else:
+            ap = a0
             for j in range(1, n + 1):
                 w = j / n
-                implicit_substep(x, a0 + w * (a1 - a0), h, P)
+                an = a0 + w * (a1 - a0)
+                implicit_substep(x, an, h, P, ap)
+                ap = an
 
 
 @nb.njit(parallel=True, **_JIT)

@@ -294,7 +294,20 @@ def test_fast_implicit_solve_agrees_with_the_bracketed_solver() -> None:
             for _ in range(500):
                 x1, x2, x3, a = rng.normal(size=4) * 10 ** rng.uniform(-6, 2, 4)
                 h = 10 ** rng.uniform(-5, -1)
-                fast = kernels.implicit_x3(x1, x2, x3, a, h, row)
                 ref = kernels._implicit_x3(x1, x2, x3, a, h, row)
-                worst = max(worst, abs(fast - ref) / (abs(ref) + abs(a) + abs(x3)))
+                # without a prediction, with a good one and with a poor one
+                for a_prev in (np.nan, a - (ref - x3) * rng.uniform(0.9, 1.1),
+                               a * rng.normal()):
+                    fast = kernels.implicit_x3(x1, x2, x3, a, h, row, a_prev)
+                    worst = max(worst, abs(fast - ref) / (abs(ref) + abs(a) + abs(x3)))
     assert worst < 1e-9
+
+
+def test_substep_count_ignores_stamp_rounding() -> None:
+    """k*h stamps jitter in their last bits: one substep per interval all the same."""
+    t = np.arange(50000) * 1e-3
+    counts = {kernels.substep_count(dt, 1e-3) for dt in np.diff(t)}
+    assert counts == {1}
+    assert kernels.substep_count(2.5e-3, 1e-3) == 3
+    assert kernels.substep_count(1e-3 * (1 + 1e-3), 1e-3) == 2
+    assert kernels.substep_count(1e-9, 1e-3) == 1
