@@ -88,7 +88,7 @@ class Trajectory:
 def simulate(params: IntegratorParams | Sequence[IntegratorParams], t_s: npt.ArrayLike,
              accel: npt.ArrayLike, *, method: str = 'implicit',
              max_step: float = DEFAULT_MAX_STEP_S,
-             x0: npt.ArrayLike | None = None) -> Trajectory:
+             x0: npt.ArrayLike | None = None, per_set: bool = False) -> Trajectory:
     """Integrate an input sampled at times ``t_s`` (batch; pure function).
 
     Parameters
@@ -99,8 +99,11 @@ def simulate(params: IntegratorParams | Sequence[IntegratorParams], t_s: npt.Arr
     t_s
         ``(N,)`` strictly increasing sample times in seconds (unequal steps allowed).
     accel
-        Input samples, shape ``batch + (N,)`` (time last, any batch shape), or with a
-        leading ``P`` axis matching ``params`` (shape ``(P,) + batch + (N,)``).
+        Input samples, shape ``batch + (N,)`` (time last, any batch shape), applied to
+        every parameter set; with ``per_set=True`` each of the P sets has its own input
+        along a leading axis (shape ``(P,) + batch + (N,)``).
+    per_set
+        Whether ``accel`` has the leading parameter-set axis (never guessed from shapes).
     method, max_step
         Discretisation (``implicit``, ``euler``, ``exact``) and the longest substep in s.
     x0
@@ -121,9 +124,16 @@ def simulate(params: IntegratorParams | Sequence[IntegratorParams], t_s: npt.Arr
         idx = np.unravel_index(int(np.flatnonzero(~np.isfinite(a))[0]), a.shape)
         msg = f'accel must be finite, got accel[{idx}]={a[idx]!r}'
         raise InputError(msg)
+    if per_set and single:
+        msg = 'per_set=True needs a sequence of parameter sets, got one IntegratorParams'
+        raise ConfigError(msg)
     if single:
         batch = a.shape[:-1]
-    elif a.ndim >= 2 and a.shape[0] == len(plist):
+    elif per_set:
+        if a.ndim < 2 or a.shape[0] != len(plist):
+            msg = (f'per_set=True needs accel with a leading axis of {len(plist)} '
+                   f'parameter sets, got shape {a.shape}')
+            raise InputError(msg)
         batch = a.shape[1:-1]
     else:
         batch = a.shape[:-1]

@@ -580,7 +580,7 @@ def _integrator_runner(plist: list[IntegratorParams], method: str,
             # explicit leading parameter axis: (P, 3 axes, n) is never ambiguous
             a_p = np.broadcast_to(a.T, (len(idx),) + a.T.shape)
             tr = simulate([plist[i] for i in idx], ts, a_p, method=m, max_step=max_step,
-                          x0=x0)
+                          x0=x0, per_set=True)
             pos[idx] = np.swapaxes(tr.x1, -1, -2) + p0  # (P, n, 3)
             vel[idx] = np.swapaxes(tr.x2, -1, -2)
         return pos, vel

@@ -225,6 +225,15 @@ def test_many_parameter_sets_and_batch_shapes() -> None:
     for i, p in enumerate(sets):
         single = simulate(p, t, a[1, 2])
         assert np.array_equal(tr.x2[i, 1, 2], single.x2)
+    # three sets and a batch of three inputs: broadcast unless per_set says otherwise
+    three = np.stack([np.sin(t), np.cos(t), np.sin(3 * t)])
+    both = simulate(sets, t, three)
+    assert both.x1.shape == (3, 3, t.size)
+    own = simulate(sets, t, three, per_set=True)
+    assert own.x1.shape == (3, t.size)
+    assert np.array_equal(own.x1[1], both.x1[1, 1])
+    with pytest.raises(InputError, match='leading axis of 3 parameter sets'):
+        simulate(sets, t, three[:2], per_set=True)
 
 
 def test_step_errors_leave_the_state_unchanged() -> None:
