@@ -12,6 +12,7 @@ import ast
 import dataclasses
 import json
 import os
+import random
 import re
 import shutil
 import subprocess
@@ -27,6 +28,8 @@ EXECUTABLES = ('integrator_node', 'sweep_node', 'replay', 'sweep', 'figures', 's
 # config files other roles' issues promise; every config/*.yaml is checked as well
 REQUIRED_CONFIG = ('integrator.yaml',)
 BUILD_TIMEOUT_S = 600.0
+# several engineers' runs share this machine; a seeded `random` could give them one domain
+_DOMAIN_RNG = random.SystemRandom()
 HELP_TIMEOUT_S = 60.0
 
 # import name -> rosdep key (package.xml exec_depend) for everything the package may import
@@ -338,10 +341,10 @@ def test_ros2_run_finds_every_executable_once(
 
 @pytest.mark.parametrize('exe', EXECUTABLES)
 def test_executable_answers_help(colcon_install: ColconInstall,
-                                 ros2_run_executables: dict[str, list[str]],
-                                 ros_isolation: dict[str, str], exe: str) -> None:
+                                 ros2_run_executables: dict[str, list[str]], exe: str) -> None:
     assert exe in ros2_run_executables, f'ros2 run would not find {exe}'
-    env = {**colcon_install.env, **ros_isolation}
+    env = dict(colcon_install.env, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(_DOMAIN_RNG.randint(1, 100)))
     # ros2 run executes the file itself (its shebang names the build's interpreter)
     try:
         proc = subprocess.run([ros2_run_executables[exe][0], '--help'], env=env,
