@@ -248,16 +248,26 @@ def run_subject(driver: Driver, name: str, rates: list[float], seconds: float,
     try:
         driver.listen(topic, types[kind], vectors if kind == 'odom+3' else ())
         driver.wait_matched()
-        driver.run(200.0, 1.0)            # warm-up (JIT caches, discovery)
+        # warm-up until the subject answers (numba cache load, discovery of every reader)
+        end = time.monotonic() + 60.0
+        while time.monotonic() < end:
+            sent, rx = driver.run(200.0, 1.0)
+            if len(rx) >= 0.95 * sent:
+                break
+
+        def idle_rate() -> float:
+            c, w = cpu_ns(proc.pid), time.perf_counter_ns()
+            time.sleep(1.0)
+            return (cpu_ns(proc.pid) - c) / (time.perf_counter_ns() - w)
+
         for rate in rates:
             time.sleep(0.5)
-            c0, w0 = cpu_ns(proc.pid), time.perf_counter_ns()
-            time.sleep(1.0)
-            idle = (cpu_ns(proc.pid) - c0) / (time.perf_counter_ns() - w0)
+            idle = idle_rate()
             c0, w0 = cpu_ns(proc.pid), time.perf_counter_ns()
             sent, rx = driver.run(rate, seconds)
             cpu = cpu_ns(proc.pid) - c0
             wall = time.perf_counter_ns() - w0
+            idle = min(idle, idle_rate())   # background CPU before/after, the lower
             got = len(rx)
             lat = np.array([r - s for r, s in rx], dtype=float) * 1e-3
             per_msg = (cpu - idle * wall) / max(got, 1) * 1e-3

@@ -285,6 +285,19 @@ def test_parameters_and_reset_service(launch, ros):
         result = ros.set_parameters_atomically(NODE, **change)
         assert not result.successful, change
         assert needle in result.reason, (change, result.reason)
+    # every parameter is declared from the table with its descriptor
+    from rcl_interfaces.srv import DescribeParameters
+
+    req = DescribeParameters.Request()
+    req.names = ['epsilon', 'world_frame', 'k1', 'imu_queue_depth']
+    eps, world, k1, depth = ros.call(DescribeParameters, f'/{NODE}/describe_parameters',
+                                     req).descriptors
+    assert 'epsilon = 1/R' in eps.description and not eps.read_only
+    assert (eps.floating_point_range[0].from_value, eps.floating_point_range[0].to_value) == (
+        0.0, 1.0) and eps.additional_constraints == '(0, 1)'
+    assert world.read_only and world.additional_constraints == 'one of enu, ned'
+    assert not k1.floating_point_range and k1.additional_constraints == '(0, inf)'
+    assert depth.integer_range[0].to_value == 10000 and depth.read_only
     # one by one (the SetParameters service), each value is checked against the others
     (res,) = ros.set_parameters(NODE, k2=0.001)
     assert not res.successful and 'k2=0.001' in res.reason and 'eq. 4' in res.reason
