@@ -25,11 +25,11 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- The bag reader/writer needs rosbags, mcap and mcap-ros2-support, which have no rosdep
-       keys: on a native ROS 2 system install them with pip, at the versions pinned in
-       requirements.txt:  pip install rosbags mcap mcap-ros2-support
-       (they bring apsw, ruamel.yaml, lz4 and zstandard, which the bag code also imports).
-       test/test_package.py checks that every import of the package has an entry here. -->
+  <!-- Not in rosdep, installed with pip at the versions pinned in requirements.txt: the bag
+       code (double_integrator_ros/bag) imports rosbags and, directly, its dependencies apsw,
+       ruamel.yaml and lz4, and zstandard for zstd-compressed MCAP chunks:
+         pip install rosbags zstandard
+       test/test_package.py checks that every import of the package is declared here. -->
 
   <!-- The ament_python template's test dependencies; the suite lints with ruff
        (test/test_lint.py, flake8 + pep257 equivalent rules in pyproject.toml). -->

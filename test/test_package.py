@@ -52,11 +52,10 @@ ROSDEP_KEYS = {
     'yaml': 'python3-yaml',
     'tqdm': 'python3-tqdm',
 }
-# imports without a rosdep key: installed with pip (documented in package.xml's comment)
-PIP_ONLY = {'rosbags': 'rosbags', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support'}
-# imported directly but installed as dependencies of those (import name -> pip distribution
-# that requires it); requirements.txt pins them because the code imports them
-WITH_PIP_ONLY = {'apsw': 'rosbags', 'ruamel': 'rosbags', 'lz4': 'mcap', 'zstandard': 'mcap'}
+# imports without a rosdep key, installed with pip: import name -> pip distribution (the
+# ones the package imports must be named in a package.xml comment and pinned)
+PIP_ONLY = {'rosbags': 'rosbags', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support',
+            'apsw': 'apsw', 'ruamel': 'ruamel.yaml', 'lz4': 'lz4', 'zstandard': 'zstandard'}
 # import name -> distribution pinned in requirements.txt (the venv path)
 PIP_NAMES = {
     'rclpy': 'ros-jazzy-rclpy',
@@ -67,10 +66,6 @@ PIP_NAMES = {
     'yaml': 'PyYAML',
     'tqdm': 'tqdm',
     **PIP_ONLY,
-    'apsw': 'apsw',
-    'ruamel': 'ruamel.yaml',
-    'lz4': 'lz4',
-    'zstandard': 'zstandard',
 }
 # message/interface packages come with ros-jazzy-common-interfaces (or with rclpy itself)
 PIP_NAMES.update({name: 'ros-jazzy-common-interfaces' for name in (
@@ -137,9 +132,9 @@ def test_package_xml_is_format_3_and_matches_setup_py() -> None:
 def test_every_import_has_a_dependency() -> None:
     imports = _third_party_imports()
     unknown = {name: files for name, files in imports.items()
-               if name not in ROSDEP_KEYS and name not in PIP_ONLY and name not in WITH_PIP_ONLY}
+               if name not in ROSDEP_KEYS and name not in PIP_ONLY}
     assert not unknown, (
-        f'imports with no known rosdep key or pip name (add them to ROSDEP_KEYS/PIP_ONLY in '
+        f'imports with no known rosdep key or pip name (add them to ROSDEP_KEYS or PIP_ONLY in '
         f'{Path(__file__).name} and to package.xml / requirements.txt): {unknown}')
     pkg = parse_package(str(REPO / 'package.xml'))
     exec_depends = {dep.name for dep in pkg.exec_depends}
@@ -160,9 +155,11 @@ def test_pip_only_dependencies_are_documented_and_pinned() -> None:
     xml_text = (REPO / 'package.xml').read_text(encoding='utf-8')
     comments = ' '.join(re.findall(r'<!--(.*?)-->', xml_text, flags=re.DOTALL))
     pins = _requirements()
-    for dist in PIP_ONLY.values():
-        assert dist in comments, f'package.xml must say in a comment that {dist} comes from pip'
-        assert dist in pins, f'requirements.txt lacks a pin for {dist}'
+    for name in _third_party_imports():
+        if name in PIP_ONLY:
+            dist = PIP_ONLY[name]
+            assert dist in comments, f'package.xml must say in a comment that {dist} is pip-only'
+            assert dist.lower() in pins, f'requirements.txt lacks a pin for {dist}'
 
 
 def test_every_import_is_pinned_in_requirements() -> None:
