@@ -10,7 +10,7 @@ import importlib
 import sys
 
 COMMANDS: dict[str, tuple[str, str]] = {
-    'replay': ('double_integrator_ros.cli.replay', 'replay a bag and evaluate against ground truth'),
+    'replay': ('double_integrator_ros.cli.replay', 'replay a bag, evaluate against ground truth'),
     'sweep': ('double_integrator_ros.cli.sweep', 'frequency sweep: gain/phase, Bode plots, CSV'),
     'figures': ('double_integrator_ros.cli.figures', "the paper's figures, paper vs converged"),
     'simulate': ('double_integrator_ros.cli.simulate', 'time-domain scenario (Section IV)'),
