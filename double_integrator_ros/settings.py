@@ -342,7 +342,8 @@ def load_params_yaml(path: str | Path, node_name: str = NODE_NAME) -> dict[str, 
     """Read the parameters of ``node_name`` from a ROS 2 parameter YAML file.
 
     Accepts the ``ros2 run ... --ros-args --params-file`` format: top-level keys
-    ``/**`` (every node), ``/**/<node>``, ``<node>`` or ``/<node>``, each holding a
+    ``/**`` (every node), ``/**/<node>``, ``/<namespace>/<node>``, ``<node>`` or ``/<node>``,
+    each holding a
     ``ros__parameters`` mapping (nested mappings become dotted names). Later, more
     specific keys win over ``/**``. The values are returned unvalidated; pass them to
     :func:`validate`.
@@ -370,7 +371,13 @@ def load_params_yaml(path: str | Path, node_name: str = NODE_NAME) -> dict[str, 
         raise ConfigError(msg)
     out: dict[str, Any] = {}
     found = False
-    for key in _node_keys(node_name):
+    bare = node_name.strip('/')
+    # generic first, then namespaced (/ns/<node>), then the exact node keys
+    keys = [k for k in _node_keys(node_name)[:2] if k in doc]
+    keys += [k for k in doc if isinstance(k, str) and k.startswith('/') and k.endswith(
+        '/' + bare) and k not in _node_keys(node_name)]
+    keys += [k for k in _node_keys(node_name)[2:] if k in doc]
+    for key in keys:
         section = doc.get(key)
         if section is None:
             continue

@@ -107,6 +107,14 @@ def test_load_params_yaml_sections(tmp_path):
     assert load_params_yaml(p, node_name='other_node')['epsilon'] == 0.5
 
 
+def test_load_params_yaml_namespaced(tmp_path):
+    p = tmp_path / 'p.yaml'
+    p.write_text('/robot/integrator_node:\n  ros__parameters:\n    k1: 0.3\n'
+                 '/robot/other_integrator_node:\n  ros__parameters:\n    k1: 0.4\n',
+                 encoding='utf-8')
+    assert load_params_yaml(p) == {'k1': 0.3}
+
+
 def test_load_params_yaml_slash_and_nested(tmp_path):
     p = tmp_path / 'p.yaml'
     p.write_text('/integrator_node:\n  ros__parameters:\n    a:\n      b: 1\n', encoding='utf-8')
