@@ -343,9 +343,8 @@ def load_params_yaml(path: str | Path, node_name: str = NODE_NAME) -> dict[str, 
 
     Accepts the ``ros2 run ... --ros-args --params-file`` format: top-level keys
     ``/**`` (every node), ``/**/<node>``, ``/<namespace>/<node>``, ``<node>`` or ``/<node>``,
-    each holding a
-    ``ros__parameters`` mapping (nested mappings become dotted names). Later, more
-    specific keys win over ``/**``. The values are returned unvalidated; pass them to
+    each holding a ``ros__parameters`` mapping (nested mappings become dotted names).
+    More specific keys win over ``/**``. The values are returned unvalidated; pass them to
     :func:`validate`.
 
     Raises
