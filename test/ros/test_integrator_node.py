@@ -358,3 +358,50 @@ def test_sigterm_is_a_clean_external_shutdown(ros_env, tmp_path, fast):
         p.stop()
     assert p.proc.returncode == 0, p.output()
     assert 'Traceback' not in p.output()
+
+
+def test_in_process_diagnostics_and_log_throttling(ros_env):
+    """The node class without DDS round trips: callbacks fed directly."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from double_integrator_ros.ros.integrator_node import IntegratorNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        node = IntegratorNode(context=ctx, parameter_overrides=[
+            Parameter('log_throttle', value=60.0), Parameter('fast_path', value=True)])
+        enc = msgcodec.ImuEncoder('imu_link')
+        cov = [0.0] * 9
+
+        def buf(k, f=(0.0, 0.0, 9.80665), cov0=0.0):
+            return enc.encode(T0 + k * DT_NS, (0.0, 0.0, 0.0, 1.0), [cov0] + cov[1:],
+                              (0.0, 0.0, 0.0), cov, f, cov)
+
+
+        for k in range(10):
+            node._on_imu_raw(buf(k))
+        for k in range(10, 15):
+            node._on_imu_raw(buf(k, f=(float('nan'), 0.0, 9.8)))
+        node._on_imu_raw(b'\x00\x01\x00\x00garbage')
+        status = node.diagnostic_status()
+        values = {kv.key: kv.value for kv in status.values}
+        assert values['messages received'] == '15' and values['rejected: nonfinite'] == '5'
+        assert values['undecodable messages'] == '1' and values['mode'] == 'world'
+        assert float(values['input rate [Hz]']) > 0.0
+        assert status.level == DiagnosticStatus.WARN and '5 messages rejected' in status.message
+        # one log line for five NaN messages within log_throttle; the rest counted
+        assert node._log_suppressed.get('REJECT_NONFINITE') == 4
+        # a period with only refused messages: ERROR naming the cause
+        for k in range(20, 25):
+            node._on_imu_raw(buf(k, cov0=-1.0))
+        status = node.diagnostic_status()
+        assert status.level == DiagnosticStatus.ERROR
+        assert 'no_orientation=refuse' in status.message
+        # a quiet period: WARN, no input
+        status = node.diagnostic_status()
+        assert status.level == DiagnosticStatus.WARN and status.message == 'no IMU messages'
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
