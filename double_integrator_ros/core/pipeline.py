@@ -37,7 +37,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from pathlib import Path
 from typing import Any
 
 import numba as nb
@@ -51,30 +50,6 @@ from .frames import QUAT_NORM_TOL, gravity_sign, rotate_scalar
 from .params import METHOD_CODES
 
 _JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
-
-
-def _drop_stale_numba_cache() -> None:
-    """Delete this module's numba cache if kernels.py or frames.py is newer than it.
-
-    numba keys a cached function on its own source file only, but the functions here
-    compile the kernels of kernels.py and frames.py into themselves; after an edit of those
-    files the cache would silently keep the old kernels (seen: 1-ulp differences from
-    ``run_lanes``). Deleting the stale entries makes numba recompile. Read-only installs
-    (no writable ``__pycache__``) are left alone.
-    """
-    here = Path(__file__)
-    try:
-        newest = max(here.with_name(n).stat().st_mtime for n in ('kernels.py', 'frames.py'))
-        for index in (here.parent / '__pycache__').glob(f'{here.stem}.*.nbi'):
-            if index.stat().st_mtime < newest:
-                for f in index.parent.glob(index.name.split('.py')[0] + '.*'):
-                    if f.suffix in ('.nbi', '.nbc'):
-                        f.unlink(missing_ok=True)
-    except OSError:
-        pass
-
-
-_drop_stale_numba_cache()
 
 
 class SampleStatus(IntEnum):
