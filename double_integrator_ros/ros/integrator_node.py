@@ -424,8 +424,30 @@ def spin(node: Node, fast: bool | None = None) -> None:
         executor.shutdown()
 
 
+def usage() -> str:
+    """Help text: interfaces and every parameter with unit, range and default."""
+    lines = ['usage: integrator_node [-h] [--ros-args -p NAME:=VALUE ... '
+             '--params-file FILE -r imu/data:=TOPIC]', '',
+             'IMU in (imu/data, sensor_msgs/Imu), velocity and position out:',
+             '  integrator/odometry (nav_msgs/Odometry), integrator/velocity, '
+             'integrator/acceleration', '  (geometry_msgs/Vector3Stamped), integrator/position '
+             '(geometry_msgs/PointStamped),', '  /diagnostics; service integrator/reset '
+             '(std_srvs/Trigger).', '', 'parameters:']
+    for spec in SPECS.values():
+        ro = ', read-only' if spec.read_only else ''
+        unit = f' [{spec.unit}]' if spec.unit else ''
+        lines.append(f'  {spec.name}{unit} = {spec.default!r} ({spec.range_text()}{ro}): '
+                     f'{spec.description}')
+    return '\n'.join(lines)
+
+
 def main(args: list[str] | None = None) -> int:
     """Run the node (Jazzy idiom; Ctrl-C and external shutdown exit cleanly)."""
+    argv = sys.argv if args is None else args
+    user = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+    if '-h' in user or '--help' in user:
+        print(usage())
+        return 0
     rclpy.init(args=args)
     node: IntegratorNode | None = None
     code = 0
