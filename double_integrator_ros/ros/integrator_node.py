@@ -436,8 +436,9 @@ def usage() -> str:
     for spec in SPECS.values():
         ro = ', read-only' if spec.read_only else ''
         unit = f' [{spec.unit}]' if spec.unit else ''
-        lines.append(f'  {spec.name}{unit} = {spec.default!r} ({spec.range_text()}{ro}): '
-                     f'{spec.description}')
+        note = ', '.join(t for t in (spec.range_text(), ro.lstrip(', ')) if t)
+        note = f' ({note})' if note else ''
+        lines.append(f'  {spec.name}{unit} = {spec.default!r}{note}: {spec.description}')
     return '\n'.join(lines)
 
 
