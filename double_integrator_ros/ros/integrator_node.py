@@ -83,6 +83,10 @@ class IntegratorNode(Node):
         values = declare_table(self)
         self._cfg: PipelineConfig = validate(values)    # ConfigError: bad --ros-args values
         self._pipeline = ImuPipeline(self._cfg)
+        # compile (or load from numba's cache) the per-sample kernel now, on a throwaway
+        # pipeline, so that the first IMU message is not held up by the JIT
+        ImuPipeline(self._cfg).process_one(1, 0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, 1.0,
+                                           True, True)
         self._pending: PipelineConfig | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
