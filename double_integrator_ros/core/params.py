@@ -27,7 +27,8 @@ METHODS: tuple[str, ...] = ('implicit', 'euler', 'exact')
 METHOD_CODES: dict[str, int] = {'implicit': 0, 'euler': 1, 'exact': 2}
 
 
-def _finite_float(name: str, value: object) -> float:
+def finite_float(name: str, value: object) -> float:
+    """``float(value)``, or a :class:`ConfigError` naming ``name`` if not a finite real."""
     try:
         out = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError) as err:
@@ -55,7 +56,7 @@ class IntegratorParams:
 
     def __post_init__(self) -> None:
         for name in ('epsilon', 'k1', 'k2', 'k3', 'alpha3'):
-            object.__setattr__(self, name, _finite_float(name, getattr(self, name)))
+            object.__setattr__(self, name, finite_float(name, getattr(self, name)))
         eps, k1, k2, k3, a3 = self.epsilon, self.k1, self.k2, self.k3, self.alpha3
         if not 0.0 < eps < 1.0:
             msg = f'epsilon must be in (0, 1) (R = 1/epsilon > 1), got epsilon={eps!r}'
@@ -79,7 +80,7 @@ class IntegratorParams:
     @classmethod
     def from_R(cls, R: float, **kwargs: float) -> IntegratorParams:  # noqa: N802
         """Build from the paper's R = 1/epsilon (R > 1)."""
-        r = _finite_float('R', R)
+        r = finite_float('R', R)
         if not r > 1.0:
             msg = f'R = 1/epsilon must be > 1, got R={R!r}'
             raise ConfigError(msg)
@@ -148,7 +149,7 @@ def check_method(method: str, params: Iterable[IntegratorParams] | IntegratorPar
 
 def check_max_step(max_step: float) -> float:
     """Validate the substep bound ``max_step`` in seconds."""
-    h = _finite_float('max_step', max_step)
+    h = finite_float('max_step', max_step)
     if not h > 0.0:
         msg = f'max_step must be > 0 s, got max_step={max_step!r}'
         raise ConfigError(msg)

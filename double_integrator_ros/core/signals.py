@@ -34,24 +34,12 @@ import numpy.typing as npt
 from . import analytic
 from .errors import ConfigError, InputError
 from .integrator import simulate
-from .params import IntegratorParams
+from .params import IntegratorParams, finite_float
 
 FloatArray = npt.NDArray[np.float64]
 
 #: The paper's value of pi in Section IV (it writes 3.14, not pi).
 PAPER_PI = 3.14
-
-
-def _finite(name: str, value: object) -> float:
-    try:
-        out = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as err:
-        msg = f'{name} must be a real number, got {value!r}'
-        raise ConfigError(msg) from err
-    if not math.isfinite(out):
-        msg = f'{name} must be finite, got {value!r}'
-        raise ConfigError(msg)
-    return out
 
 
 @dataclass(frozen=True)
@@ -64,7 +52,7 @@ class Sine:
 
     def __post_init__(self) -> None:
         for name in ('amplitude', 'omega_rad_s', 'phase_rad'):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+            object.__setattr__(self, name, finite_float(name, getattr(self, name)))
         if not self.omega_rad_s > 0.0:
             msg = (f'omega_rad_s must be > 0 rad/s (a constant has no zero-mean integral), '
                    f'got omega_rad_s={self.omega_rad_s!r}')
@@ -135,7 +123,7 @@ class SineSum:
             msg = f'order must be 1 or 2, got order={order!r}'
             raise ConfigError(msg)
         t = np.asarray(t_s, dtype=np.float64)
-        t0 = _finite('t0_s', t0_s)
+        t0 = finite_float('t0_s', t0_s)
         f1 = self.antiderivative(t, 1) - float(self.antiderivative(t0, 1))
         if order == 1:
             return f1
@@ -187,15 +175,15 @@ class Scenario:
     dt_s: float = 1e-3
 
     def __post_init__(self) -> None:
-        d = _finite('duration_s', self.duration_s)
-        h = _finite('dt_s', self.dt_s)
+        d = finite_float('duration_s', self.duration_s)
+        h = finite_float('dt_s', self.dt_s)
         if not h > 0.0:
             msg = f'dt_s must be > 0 s, got dt_s={self.dt_s!r}'
             raise ConfigError(msg)
         if not d >= h:
             msg = f'duration_s must be >= dt_s={h!r} s, got duration_s={self.duration_s!r}'
             raise ConfigError(msg)
-        x0 = tuple(_finite(f'x0[{i}]', v) for i, v in enumerate(self.x0))
+        x0 = tuple(finite_float(f'x0[{i}]', v) for i, v in enumerate(self.x0))
         if len(x0) != 3:
             msg = f'x0 must have 3 entries (x1, x2, x3), got {self.x0!r}'
             raise ConfigError(msg)
@@ -287,7 +275,7 @@ def chatter_prediction(params: IntegratorParams, h_s: float) -> float:
     ``|e| = (h k3 / (2 eps^4))^(1 / (1 - a3))``.  Zero for the linear case (no 2-cycle
     below the stability limit ``h < 2 eps^4 / k3``).
     """
-    h = _finite('h_s', h_s)
+    h = finite_float('h_s', h_s)
     if not h > 0.0:
         msg = f'h_s must be > 0 s, got h_s={h_s!r}'
         raise ConfigError(msg)

@@ -41,7 +41,7 @@ import numpy.typing as npt
 from . import analytic
 from .errors import ConfigError
 from .integrator import DEFAULT_MAX_STEP_S
-from .params import METHODS, IntegratorParams
+from .params import METHODS, IntegratorParams, finite_float
 from .sweep import run_sweep, wrap_deg
 
 FloatArray = npt.NDArray[np.float64]
@@ -51,12 +51,8 @@ DEFAULT_ALPHA3_GRID: tuple[float, ...] = (0.3, 0.5, 0.7, 1.0)
 
 
 def _pos(name: str, v: object) -> float:
-    try:
-        x = float(v)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as err:
-        msg = f'{name} must be a real number, got {v!r}'
-        raise ConfigError(msg) from err
-    if not (math.isfinite(x) and x > 0.0):
+    x = finite_float(name, v)
+    if not x > 0.0:
         msg = f'{name} must be finite and > 0, got {name}={v!r}'
         raise ConfigError(msg)
     return x
