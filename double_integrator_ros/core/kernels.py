@@ -181,14 +181,14 @@ def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
     eps^2 x2' = z2c + eps^2 h y, whose slopes in y are tiny.  Linearised about the current
     iterate they leave the one-dimensional problem  C e + k3 phi3(e) = r  (e = y - a),
     solved by :func:`_solve_lin_pow`; the linearisation is refreshed until its Taylor
-    remainder, bounded from values already computed, is below 1e-13 of the equation's
-    scale.  Where that fails (a zero crossing of x1' or x2' within the step, a huge jump)
-    the bracketed solver :func:`_implicit_x3` is used.
+    remainder, bounded from values already computed, moves the root by less than 1e-11
+    of the size of y (dG/dy >= eps^4/h bounds the move; far below the method's own O(h)
+    error).  Where that fails (a zero crossing of x1' or x2' within the step, a huge
+    jump) the bracketed solver :func:`_implicit_x3` is used.
 
     ``a_prev`` (the input of the previous step, optional) gives the prediction
-    y0 = x3 + (a - a_prev), i.e. an unchanged tracking error e = x3 - a_prev: for a smooth
-    input the first linearisation is then already within rounding, at about twice the
-    cost of an explicit-Euler step.
+    y0 = x3 + lam (a - a_prev) of the linearised tracking dynamics, so that for a smooth
+    input the first linearisation is usually already within rounding.
     """
     eps = P[0]
     k1 = P[1]
@@ -203,8 +203,18 @@ def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
     z1c = eps * (x1 + h * x2)
     z2c = eps * eps * x2
     if math.isfinite(a_prev):
-        y0 = x3 + (a - a_prev)
-        u = abs(x3 - a_prev) ** a3
+        # linearised response of the tracking error to the input step: x3 follows the
+        # input by the fraction lam = s3 / (c + s3), s3 = k3 phi3'(e_prev) (tracking: lam ~ 1;
+        # above the cut-off, where eps^4/h dominates: lam ~ 0)
+        ep = x3 - a_prev
+        up = abs(ep) ** a3
+        lam = 1.0
+        if ep != 0.0:
+            s3 = k3 * a3 * up / abs(ep)
+            lam = s3 / (c + s3)
+        y0 = x3 + lam * (a - a_prev)
+        e0 = y0 - a
+        u = up * (1.0 + a3 * (abs(e0) - abs(ep)) / abs(ep)) if ep != 0.0 else -1.0
     else:
         y0 = x3
         u = -1.0
@@ -232,8 +242,8 @@ def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
         if abs(w1) <= 0.5 * abs(z1) and abs(w2) <= 0.5 * abs(z2):
             rem = 2.0 * (k1 * q1 * (1.0 - a1) * w1 * w1 / abs(z1)
                          + k2 * q2 * (1.0 - a2) * w2 * w2 / abs(z2))
-            scale = c * abs(y - x3) + k3 * u + abs(k1 * f1) + abs(k2 * f2)
-            if rem <= 1e-13 * scale:
+            # dG/dy >= c: the root of the exact equation is within rem / c of y
+            if rem <= 1e-11 * c * max(abs(y), abs(a), abs(x3)):
                 return y
         y0 = y
     return _implicit_x3(x1, x2, x3, a, h, P)
@@ -314,7 +324,7 @@ def substep_count(dt: float, max_step: float) -> int:
     return n if n > 1 else 1
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline='always', **_JIT)
 def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # noqa: N803
             method: int, max_step: float, phi: np.ndarray, gam: np.ndarray,
             cache: np.ndarray) -> None:
