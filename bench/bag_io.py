@@ -1,6 +1,6 @@
 """Throughput of the bag layer (not a test; run by hand): ratios vs rosbags' raw read.
 
-    .venv/bin/python test/bag/bench_io.py [N] [REPEATS]
+    .venv/bin/python bench/bag_io.py [N] [REPEATS]
 
 Writes a synthetic N-message Imu bag (default 200_000) into a temporary directory and
 prints messages/s for: rosbags raw read (rosbag2 Reader.messages, bytes only: the

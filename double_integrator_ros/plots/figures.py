@@ -18,6 +18,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
+from ._common import save_figure
+
 FloatArray = npt.NDArray[np.float64]
 
 _ROWS = (('x3', '(a) tracking x3/a', 0.0, 0.0),
@@ -105,12 +107,7 @@ def plot_richardson_check(freq_hz: FloatArray, labels: Sequence[str], d_gain_db:
         ax.grid(True, which='both', lw=0.3)
         ax.set_yscale('log')
     axes[0].legend(fontsize=6, ncol=2)
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, title, fontsize=9, dpi=100)
 
 
 def plot_tune_bode(freq_hz: FloatArray, curves: Sequence[tuple[str, FloatArray, FloatArray]],
@@ -138,9 +135,4 @@ def plot_tune_bode(freq_hz: FloatArray, curves: Sequence[tuple[str, FloatArray, 
         axes[0, col].set_title(name, fontsize=9)
         axes[1, col].set_xlabel('f [Hz]')
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, title, fontsize=10, dpi=100)

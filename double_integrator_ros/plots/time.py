@@ -15,6 +15,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 
 from ..core.signals import ScenarioRun  # noqa: E402
+from ._common import save_figure
 
 _PANELS = (
     ('a', 'input a = a03 + noise', 'a [m/s$^2$]'),
@@ -96,12 +97,7 @@ def plot_errors(runs: Sequence[ScenarioRun], labels: Sequence[str], path: str | 
         ax.grid(True, lw=0.3)
         ax.legend(fontsize=7)
     axes[-1].set_xlabel('t [s]')
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, title, fontsize=10, dpi=100)
 
 
 
@@ -126,12 +122,7 @@ def plot_halving(runs: Sequence[ScenarioRun], path: str | Path, title: str) -> P
         ax.grid(True, lw=0.3)
         ax.legend(fontsize=7)
     axes[-1].set_xlabel('t [s]')
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, title, fontsize=10, dpi=100)
 
 
 __all__ = ['plot_errors', 'plot_halving', 'plot_pair', 'plot_run']
