@@ -98,7 +98,7 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
     ros.wait_matched(pub)
     for t in topics:
         ros.wait_publishers(t)
-    ros.spin_for(0.3)
+    ros.spin_for(1.5)   # discovery settles on the node's side too (best-effort input)
     for k in range(n):
         pub.publish(raw[k])  # the bag's own CDR bytes
         ros.wait_for(lambda k=k: min(len(v) for v in got.values()) > k, 10.0,

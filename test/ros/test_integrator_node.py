@@ -101,7 +101,9 @@ def connect(ros):
     pub = ros.node.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
     ros.wait_matched(pub)
     out.wait_discovered(ros)
-    ros.spin_for(0.3)   # let the node's publishers match our subscriptions too
+    # Let discovery settle on the node's side too: its reader may match our best-effort
+    # writer later than our writer matched it (seen under load: the first samples lost).
+    ros.spin_for(1.5)
     return pub, out
 
 
