@@ -50,12 +50,11 @@ def dx3(x1: float, x2: float, x3: float, a: float, P: np.ndarray) -> float:  # n
 
 
 @nb.njit(inline='always', **_JIT)
-def euler_substep(x: np.ndarray, a: float, h: float, P: np.ndarray) -> None:  # noqa: N803
-    """One forward-Euler step of length h with input a, in place on x = [x1, x2, x3]."""
-    d3 = dx3(x[0], x[1], x[2], a, P)
-    x[0] = x[0] + h * x[1]
-    x[1] = x[1] + h * x[2]
-    x[2] = x[2] + h * d3
+def euler_substep(x1: float, x2: float, x3: float, a: float, h: float,
+                  P: np.ndarray) -> tuple[float, float, float]:  # noqa: N803
+    """One forward-Euler step of length h with input a: the new (x1, x2, x3)."""
+    d3 = dx3(x1, x2, x3, a, P)
+    return x1 + h * x2, x2 + h * x3, x3 + h * d3
 
 
 @nb.njit(**_JIT)
@@ -250,9 +249,9 @@ def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
 
 
 @nb.njit(inline='always', **_JIT)
-def implicit_substep(x: np.ndarray, a: float, h: float, P: np.ndarray,  # noqa: N803
-                     a_prev: float) -> None:
-    """One backward-Euler step of length h with end-point input a, in place on x.
+def implicit_substep(x1: float, x2: float, x3: float, a: float, h: float, P: np.ndarray,  # noqa: N803
+                     a_prev: float) -> tuple[float, float, float]:
+    """One backward-Euler step of length h with end-point input a: the new (x1, x2, x3).
 
     ``a_prev`` is the input at the start of the step (used only as the solver's start).
     """
@@ -261,13 +260,12 @@ def implicit_substep(x: np.ndarray, a: float, h: float, P: np.ndarray,  # noqa: 
         c = eps * eps * eps * eps / h
         k1e = P[1] * eps
         k2e = P[2] * eps * eps
-        y = ((c * x[2] - k1e * (x[0] + h * x[1]) - k2e * x[1] + P[3] * a)
+        y = ((c * x3 - k1e * (x1 + h * x2) - k2e * x2 + P[3] * a)
              / (c + k1e * h * h + k2e * h + P[3]))
     else:
-        y = implicit_x3(x[0], x[1], x[2], a, h, P, a_prev)
-    x[1] = x[1] + h * y
-    x[0] = x[0] + h * x[1]
-    x[2] = y
+        y = implicit_x3(x1, x2, x3, a, h, P, a_prev)
+    x2n = x2 + h * y
+    return x1 + h * x2n, x2n, y
 
 
 @nb.njit(**_JIT)
@@ -313,6 +311,10 @@ def zoh_matrices(P: np.ndarray, dt: float, phi: np.ndarray, gam: np.ndarray) -> 
         gam[i] = e[i, 3]
 
 
+#: Length of the exact method's block ``z``: phi (3x3, row major), gam (3), cache [dt, valid].
+EXACT_BLOCK = 14
+
+
 @nb.njit(**_JIT)
 def substep_count(dt: float, max_step: float) -> int:
     """Substeps over one sample interval: ceil(dt / max_step), at least 1.
@@ -325,45 +327,56 @@ def substep_count(dt: float, max_step: float) -> int:
 
 
 @nb.njit(inline='always', **_JIT)
-def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # noqa: N803
-            method: int, max_step: float, phi: np.ndarray, gam: np.ndarray,
-            cache: np.ndarray) -> None:
-    """Advance x = [x1, x2, x3] from a sample (t0, a0) to the next (t0 + dt, a1), in place.
+def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
+              P: np.ndarray, method: int, max_step: float,  # noqa: N803
+              z: np.ndarray) -> tuple[float, float, float]:
+    """Advance (x1, x2, x3) from a sample (t0, a0) to the next (t0 + dt, a1); return it.
 
-    ``phi``, ``gam`` and ``cache`` (``[dt, valid]``) hold the exact method's matrices for the
-    last dt so that a steady sample rate costs no matrix exponential per step.
+    ``z`` (length :data:`EXACT_BLOCK`) holds the exact method's matrices for the last dt, so
+    that a steady sample rate costs no matrix exponential per step.  Scalars in and out: no
+    array views on the per-sample path.
     """
     if dt <= 0.0:
-        return
+        return x1, x2, x3
     if method == 2:
         # reuse the matrices while dt stays within rounding of the cached one (1e-10
         # relative = 0.1 ps at 1 kHz): float stamps such as k*h jitter in the last bits
-        if cache[1] == 0.0 or abs(dt - cache[0]) > 1e-10 * dt:
+        if z[13] == 0.0 or abs(dt - z[12]) > 1e-10 * dt:
+            phi = np.empty((3, 3))
+            gam = np.empty(3)
             zoh_matrices(P, dt, phi, gam)
-            cache[0] = dt
-            cache[1] = 1.0
-        y0 = phi[0, 0] * x[0] + phi[0, 1] * x[1] + phi[0, 2] * x[2] + gam[0] * a0
-        y1 = phi[1, 0] * x[0] + phi[1, 1] * x[1] + phi[1, 2] * x[2] + gam[1] * a0
-        y2 = phi[2, 0] * x[0] + phi[2, 1] * x[1] + phi[2, 2] * x[2] + gam[2] * a0
-        x[0] = y0
-        x[1] = y1
-        x[2] = y2
-        return
+            for i in range(3):
+                for j in range(3):
+                    z[3 * i + j] = phi[i, j]
+                z[9 + i] = gam[i]
+            z[12] = dt
+            z[13] = 1.0
+        y0 = z[0] * x1 + z[1] * x2 + z[2] * x3 + z[9] * a0
+        y1 = z[3] * x1 + z[4] * x2 + z[5] * x3 + z[10] * a0
+        y2 = z[6] * x1 + z[7] * x2 + z[8] * x3 + z[11] * a0
+        return y0, y1, y2
     n = substep_count(dt, max_step)
     h = dt / n
     if method == 1:
         for _ in range(n):
-            euler_substep(x, a0, h, P)
+            x1, x2, x3 = euler_substep(x1, x2, x3, a0, h, P)
+    elif n == 1:
+        x1, x2, x3 = implicit_substep(x1, x2, x3, a1, h, P, a0)
     else:
-        if n == 1:
-            implicit_substep(x, a1, h, P, a0)
-        else:
-            ap = a0
-            for j in range(1, n + 1):
-                w = j / n
-                an = a0 + w * (a1 - a0)
-                implicit_substep(x, an, h, P, ap)
-                ap = an
+        ap = a0
+        for j in range(1, n + 1):
+            w = j / n
+            an = a0 + w * (a1 - a0)
+            x1, x2, x3 = implicit_substep(x1, x2, x3, an, h, P, ap)
+            ap = an
+    return x1, x2, x3
+
+
+@nb.njit(inline='always', **_JIT)
+def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # noqa: N803
+            method: int, max_step: float, z: np.ndarray) -> None:
+    """:func:`advance_s` in place on x = [x1, x2, x3]."""
+    x[0], x[1], x[2] = advance_s(x[0], x[1], x[2], a0, a1, dt, P, method, max_step, z)
 
 
 @nb.njit(parallel=True, **_JIT)
@@ -381,15 +394,12 @@ def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N
     for lane in nb.prange(L):
         p = P[lane_param[lane]]
         x = x0[lane].copy()
-        phi = np.zeros((3, 3))
-        gam = np.zeros(3)
-        cache = np.zeros(2)
+        z = np.zeros(EXACT_BLOCK)
         out[lane, 0, 0] = x[0]
         out[lane, 0, 1] = x[1]
         out[lane, 0, 2] = x[2]
         for k in range(1, N):
-            advance(x, a[lane, k - 1], a[lane, k], dts[k], p, method, max_step,
-                    phi, gam, cache)
+            advance(x, a[lane, k - 1], a[lane, k], dts[k], p, method, max_step, z)
             out[lane, k, 0] = x[0]
             out[lane, k, 1] = x[1]
             out[lane, k, 2] = x[2]
@@ -397,19 +407,18 @@ def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N
 
 @nb.njit(**_JIT)
 def step_axes(x: np.ndarray, P: np.ndarray, a0: np.ndarray, a1: np.ndarray,  # noqa: N803
-              dt: float, method: int, max_step: float, phi: np.ndarray,
-              gam: np.ndarray, cache: np.ndarray) -> None:
+              dt: float, method: int, max_step: float, z: np.ndarray) -> None:
     """Advance every axis (row of x, shape (n, 3)) by one sample interval, in place.
 
     All axes share the parameter row P and so the exact method's matrices.
     """
     for i in range(x.shape[0]):
-        advance(x[i], a0[i], a1[i], dt, P, method, max_step, phi, gam, cache)
+        advance(x[i], a0[i], a1[i], dt, P, method, max_step, z)
 
 
 # -- streaming state in one flat buffer (one cheap call per sample from Python) -----------
 # layout: [0] n axes, [1] method code, [2] max_step, [3] t_prev (s), [4] has_prev,
-#         [5:12] parameter row, [12:21] phi, [21:24] gam, [24:26] exact cache,
+#         [5:12] parameter row, [12:26] exact-method block (phi, gam, cache),
 #         [26:26+3n] state rows (x1, x2, x3) per axis, then [.. + n] previous input.
 STREAM_HEADER = 26
 
@@ -433,11 +442,9 @@ def stream_step(buf: np.ndarray, a: np.ndarray, stamp_s: float) -> int:
         if not dt > 0.0:
             return 2
         p = buf[5:12]
-        phi = buf[12:21].reshape((3, 3))
-        gam = buf[21:24]
-        cache = buf[24:26]
+        z = buf[12:26]
         for i in range(n):
-            advance(xs[i], ap[i], a[i], dt, p, int(buf[1]), buf[2], phi, gam, cache)
+            advance(xs[i], ap[i], a[i], dt, p, int(buf[1]), buf[2], z)
     for i in range(n):
         ap[i] = a[i]
     buf[3] = stamp_s

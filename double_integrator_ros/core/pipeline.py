@@ -242,8 +242,6 @@ def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, q
         aw[0] = ax - fs[_F_BIAS]
         aw[1] = ay - fs[_F_BIAS + 1]
         aw[2] = az - fs[_F_BIAS + 2]
-    x = fs[_F_X:_F_X + 9].reshape((3, 3))
-    ap = fs[_F_APREV:_F_APREV + 3]
     status = restart
     if ist[_I_INTEG] == 0:
         for i in range(9):
@@ -253,12 +251,14 @@ def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, q
             status = 1
     else:
         dt = (stamp - prev) * 1e-9
-        phi = fs[_F_PHI:_F_PHI + 9].reshape((3, 3))
-        gam = fs[_F_GAM:_F_GAM + 3]
-        cache = fs[_F_CACHE:_F_CACHE + 2]
+        z = fs[_F_PHI:_F_PHI + kernels.EXACT_BLOCK]   # phi, gam, cache (contiguous)
+        method = int(cfg[_C_METHOD])
+        max_step = cfg[_C_MAXSTEP]
         for i in range(3):
-            kernels.advance(x[i], ap[i], aw[i], dt, P, int(cfg[_C_METHOD]), cfg[_C_MAXSTEP],
-                            phi, gam, cache)
+            o = _F_X + 3 * i
+            fs[o], fs[o + 1], fs[o + 2] = kernels.advance_s(
+                fs[o], fs[o + 1], fs[o + 2], fs[_F_APREV + i], fs[_F_AW + i], dt, P, method,
+                max_step, z)
         finite = True
         for i in range(9):
             if not np.isfinite(fs[_F_X + i]):
@@ -269,9 +269,9 @@ def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, q
                 fs[_F_X + i] = cfg[_C_X0 + i]
             fs[_F_CACHE + 1] = 0.0
             status = 4
-    ap[0] = aw[0]
-    ap[1] = aw[1]
-    ap[2] = aw[2]
+    fs[_F_APREV] = fs[_F_AW]
+    fs[_F_APREV + 1] = fs[_F_AW + 1]
+    fs[_F_APREV + 2] = fs[_F_AW + 2]
     _body_velocity(fs)
     return status, status != 0
 

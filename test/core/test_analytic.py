@@ -42,7 +42,7 @@ def test_discrete_map_is_the_kernel_step(method: str, max_step: float) -> None:
         a0, a1 = rng.normal(size=2)
         y = x.copy()
         kernels.advance(y, a0, a1, 1e-3, LIN.as_row(), METHOD_CODES[method], max_step,
-                        np.zeros((3, 3)), np.zeros(3), np.zeros(2))
+                        np.zeros(kernels.EXACT_BLOCK))
         np.testing.assert_allclose(y, phi @ x + g0 * a0 + g1 * a1, rtol=1e-12, atol=1e-14)
 
 
