@@ -822,6 +822,29 @@ def _positive_list(name: str, values: npt.ArrayLike) -> FloatArray:
     return arr
 
 
+def fit_lanes_into(res: dict[str, Any], n_fit: npt.NDArray[Any], hamp: npt.NDArray[Any],
+                   sel: Any, t: FloatArray, y: FloatArray, freq_hz: FloatArray,
+                   amplitude: FloatArray, i0: npt.NDArray[np.int64], estimator: str,
+                   harmonics: int, trend: bool, dt: float) -> None:
+    """Fit lanes ``y`` (L, N, 3) and store the results at ``sel`` of the result arrays.
+
+    The fitting block of :func:`run_sweep`, shared with the ROS sweep node
+    (``core/sweep_plan.py``) so that both fit recorded samples the same way.  ``i0`` is the
+    first sample of each lane's fit (the settling discarded); ``steady`` then fits whole
+    periods from there.
+    """
+    zeros = np.zeros(len(freq_hz))
+    if estimator == 'steady':
+        i0 = _window(t, freq_hz, i0, dt, True)
+    fit = _fit_lanes(t, y, freq_hz, amplitude, zeros, i0, estimator, harmonics, trend, dt)
+    for k in ('gain_db', 'phase_deg', 'thd', 'r2', 'resid_rms', 'offset'):
+        res[k][sel] = fit[k]
+    n_fit[sel] = fit['n_fit']
+    hamp[sel] = fit['harmonic_amp']
+    res['tr_db'][sel] = fit['tr_db']
+    res['tr_deg'][sel] = fit['tr_deg']
+
+
 def run_sweep(params_list: IntegratorParams | Sequence[IntegratorParams],
               amplitudes: npt.ArrayLike, freqs_hz: str | npt.ArrayLike, *,
               dt_s: float = 1e-3, n_samples: int = 50000, method: str = 'implicit',
@@ -942,17 +965,8 @@ def run_sweep(params_list: IntegratorParams | Sequence[IntegratorParams],
         kernels.run_lanes(table, np.ascontiguousarray(lane_p[sl]), dts, a,
                           np.ascontiguousarray(x0[sl]), code, h, out)
         del a
-        zeros = np.zeros(c1 - c0)
-        i0 = settle_i[sl]
-        if est == 'steady':
-            i0 = _window(t, lane_f[sl], i0, dt, True)
-        fit = _fit_lanes(t, out, lane_f[sl], lane_a[sl], zeros, i0, est, nh, trend, dt)
-        for k in ('gain_db', 'phase_deg', 'thd', 'r2', 'resid_rms', 'offset'):
-            res[k][sl] = fit[k]
-        n_fit[sl] = fit['n_fit']
-        hamp[sl] = fit['harmonic_amp']
-        res['tr_db'][sl] = fit['tr_db']
-        res['tr_deg'][sl] = fit['tr_deg']
+        fit_lanes_into(res, n_fit, hamp, sl, t, out, lane_f[sl], lane_a[sl], settle_i[sl],
+                       est, nh, trend, dt)
         del out
         if bar is not None:
             bar.update(c1 - c0)

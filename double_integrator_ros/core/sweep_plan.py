@@ -63,8 +63,7 @@ from .sweep import (
     ESTIMATORS,
     STARTS,
     SweepResult,
-    _fit_lanes,
-    _window,
+    fit_lanes_into,
     parse_freq_grid,
     run_sweep,
 )
@@ -427,23 +426,14 @@ def fit_records(params: IntegratorParams, plan: SweepPlan, records: npt.ArrayLik
         msg = 'records of valid frequencies must be finite'
         raise ConfigError(msg)
     if sel.size:
-        # the fitting block of run_sweep, on the valid lanes (a test checks the two agree)
+        # run_sweep's own fitting block, on the valid lanes (a test checks the two agree)
         t = plan.times_s
         dt = plan.dt_s
         lf = plan.freq_hz[sel]
         la = np.full(sel.size, plan.amplitude)
         out = np.ascontiguousarray(y[sel])
-        zeros = np.zeros(sel.size)
         i0 = np.full(sel.size, 0 if est == 'paper' else int(round(sf * n)), dtype=np.int64)
-        if est == 'steady':
-            i0 = _window(t, lf, i0, dt, True)
-        fit = _fit_lanes(t, out, lf, la, zeros, i0, est, harmonics, trend, dt)
-        for k in ('gain_db', 'phase_deg', 'thd', 'r2', 'resid_rms', 'offset'):
-            res[k][sel] = fit[k]
-        n_fit[sel] = fit['n_fit']
-        hamp[sel] = fit['harmonic_amp']
-        res['tr_db'][sel] = fit['tr_db']
-        res['tr_deg'][sel] = fit['tr_deg']
+        fit_lanes_into(res, n_fit, hamp, sel, t, out, lf, la, i0, est, harmonics, trend, dt)
     shape = (1, 1, f, 3)
     ana_g = np.full(shape, np.nan)
     ana_p = np.full(shape, np.nan)
