@@ -98,11 +98,10 @@ def stages(bag: Path, out: Path) -> dict[str, float]:
     run = R.run_pipeline(imu, validate({}), progress=False)
     times['pipeline'] = time.perf_counter() - t0
     t0 = time.perf_counter()
+    # the outputs are encoded a chunk at a time inside write_bag (MessageRows)
     topics = R.encode_outputs(run, imu)
-    times['encode outputs'] = time.perf_counter() - t0
-    t0 = time.perf_counter()
     write_bag(out, topics, storage='mcap', overwrite=True)
-    times['write bag'] = time.perf_counter() - t0
+    times['encode + write bag'] = time.perf_counter() - t0
     return times
 
 

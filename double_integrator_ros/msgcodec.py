@@ -531,6 +531,7 @@ class _TemplateEncoder:
         self.frame_id = frame_id
         self._mid, self._layout = _prefix(frame_id, self._n_doubles, child_frame_id)
         self._struct = struct.Struct(f'<4siI{len(self._mid)}s{self._n_doubles}d')
+        self._cache: dict[tuple, tuple[np.dtype, np.ndarray]] = {}
 
     @property
     def size(self) -> int:
@@ -547,14 +548,9 @@ class _TemplateEncoder:
             msg = f'cannot encode values {values!r}: {err}'
             raise InputError(msg) from err
 
-    def _many(self, stamp_ns: npt.ArrayLike, blocks: Sequence[tuple[np.ndarray, int]],
-              as_array: bool = False) -> list[bytes] | np.ndarray:
-        sec, nsec = _split_stamps(stamp_ns)
-        n = sec.shape[0]
-        for arr, _ in blocks:
-            if arr.shape[0] != n:
-                msg = f'value arrays have {arr.shape[0]} rows but stamp_ns has {n}'
-                raise InputError(msg)
+    def _record_type(self, blocks: Sequence[tuple[np.ndarray, int]],
+                     fixed: Sequence[tuple[np.ndarray, int]]) -> tuple[np.dtype, np.ndarray]:
+        """Structured dtype of one message and the template row (strings, fixed blocks)."""
         size = self._layout.size
         off = self._layout.data_off
         spec = {'e': ('V4', 0), 'sec': ('<i4', 4), 'nsec': ('<u4', 8),
@@ -569,12 +565,34 @@ class _TemplateEncoder:
         tmpl = np.zeros(1, dt)
         tmpl['e'] = np.void(_ENCAP_LE)
         tmpl['mid'] = np.void(self._mid)
-        varying = []
-        for arr, start in blocks:
-            if arr.ndim == 2 and arr.strides[0] == 0:
-                tmpl[f'b{start}'] = arr[:1]
-            else:
-                varying.append((arr, start))
+        for arr, start in fixed:
+            tmpl[f'b{start}'] = arr
+        return dt, tmpl
+
+    def _many(self, stamp_ns: npt.ArrayLike, blocks: Sequence[tuple[np.ndarray, int]],
+              as_array: bool = False) -> list[bytes] | np.ndarray:
+        sec, nsec = _split_stamps(stamp_ns)
+        n = sec.shape[0]
+        for arr, _ in blocks:
+            if arr.shape[0] != n:
+                msg = f'value arrays have {arr.shape[0]} rows but stamp_ns has {n}'
+                raise InputError(msg)
+        varying = [(arr, start) for arr, start in blocks
+                   if not (arr.ndim == 2 and arr.strides[0] == 0)]
+        fixed = [(arr[:1], start) for arr, start in blocks
+                 if arr.ndim == 2 and arr.strides[0] == 0]
+        # the record dtype and the template row depend only on the block layout and the
+        # fixed blocks' values: built once per encoder and layout (encode_many is called
+        # once per output chunk by the replay tool)
+        key = tuple((start, arr.shape[1], arr.strides[0] == 0) for arr, start in blocks) + tuple(
+            arr.tobytes() for arr, _ in fixed)
+        cached = self._cache.get(key)
+        if cached is None:
+            cached = self._record_type(blocks, fixed)
+            if len(self._cache) < 16:
+                self._cache[key] = cached
+        dt, tmpl = cached
+        size = self._layout.size
         rec = np.empty(n, dt)
         rec.view(f'V{size}')[:] = tmpl.view(f'V{size}')[0]
         rec['sec'] = sec
@@ -669,6 +687,7 @@ class OdometryEncoder(_TemplateEncoder):
         self.frame_id = frame_id
         self.child_frame_id = child_frame_id
         self._mid, self._layout = _prefix(frame_id, _ODOM_DOUBLES, child_frame_id)
+        self._cache = {}
         self.pose_covariance36 = _arr(np.zeros(36) if pose_covariance36 is None
                                       else pose_covariance36, (36,), 'pose_covariance36')
         self.twist_covariance36 = _arr(np.zeros(36) if twist_covariance36 is None

@@ -18,6 +18,7 @@ from .reader import (
 )
 from .writer import (
     STORAGES,
+    MessageRows,
     TopicData,
     encode_ground_truth,
     encode_imu_batch,
@@ -25,6 +26,7 @@ from .writer import (
     write_imu_bag,
 )
 
-__all__ = ['DEFAULT_GT_TOPIC', 'GT_TYPES', 'STORAGES', 'BagInfo', 'GroundTruth', 'TopicData',
+__all__ = ['DEFAULT_GT_TOPIC', 'GT_TYPES', 'STORAGES', 'BagInfo', 'GroundTruth', 'MessageRows',
+           'TopicData',
            'bag_info', 'encode_ground_truth', 'encode_imu_batch', 'iter_raw', 'list_topics',
            'read_ground_truth', 'read_imu', 'read_raw', 'write_bag', 'write_imu_bag']

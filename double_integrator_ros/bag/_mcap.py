@@ -21,7 +21,7 @@ import mmap
 import os
 import struct
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -70,8 +70,55 @@ class ChannelSpec:
     offered_qos_profiles: str   # rosbag2 channel metadata string
 
 
-def _as_list(data: Sequence[bytes] | np.ndarray, rows: np.ndarray) -> list[bytes]:
+@dataclass(frozen=True)
+class MessageRows:
+    """``n`` messages of ``size`` bytes each, serialised on demand a block of rows at a time.
+
+    ``encode(lo, hi)`` returns messages ``lo..hi-1`` as a ``(hi - lo, size)`` uint8 array.
+    The writer asks for one chunk's rows at a time, so a million large messages (Odometry
+    is 720 bytes) never exist in memory at once: the encoding works in cache-sized blocks
+    and no gigabyte buffer is allocated (and page-faulted in) before the first byte is
+    written.  Anything that takes a ``(N, size)`` array of messages takes this too.
+    """
+
+    n: int
+    size: int
+    encode: Callable[[int, int], np.ndarray]
+
+    def __len__(self) -> int:
+        return self.n
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(n, size), as the equivalent array."""
+        return (self.n, self.size)
+
+    def rows(self, lo: int, hi: int) -> np.ndarray:
+        """Messages ``lo..hi-1`` (checked: a wrong shape or dtype is a programming error)."""
+        out = self.encode(lo, hi)
+        if (not isinstance(out, np.ndarray) or out.dtype != np.uint8
+                or out.shape != (hi - lo, self.size)):
+            got = (type(out).__name__ if not isinstance(out, np.ndarray)
+                   else f'{out.dtype} {out.shape}')
+            msg = (f'MessageRows.encode({lo}, {hi}) must give uint8 ({hi - lo}, {self.size}),'
+                   f' got {got}')
+            raise TypeError(msg)
+        return out
+
+    def materialise(self, block: int = 65536) -> np.ndarray:
+        """All messages as one ``(n, size)`` array."""
+        out = np.empty((self.n, self.size), np.uint8)
+        for lo in range(0, self.n, block):
+            hi = min(self.n, lo + block)
+            out[lo:hi] = self.rows(lo, hi)
+        return out
+
+
+def _as_list(data: Sequence[bytes] | np.ndarray | MessageRows, rows: np.ndarray
+             ) -> list[bytes]:
     """Payloads of ``rows`` as bytes objects (2-D uint8 arrays: fixed-size messages)."""
+    if isinstance(data, MessageRows):
+        data = data.materialise()
     if isinstance(data, np.ndarray):
         sub = np.ascontiguousarray(data[rows])
         return sub.view(f'V{data.shape[1]}').ravel().tolist()
@@ -79,10 +126,10 @@ def _as_list(data: Sequence[bytes] | np.ndarray, rows: np.ndarray) -> list[bytes
 
 
 def _chunk_from_arrays(hdr: np.ndarray, offsets: np.ndarray, size: int, w: np.ndarray,
-                       loc: np.ndarray, datas: Sequence[np.ndarray], present: np.ndarray
-                       ) -> np.ndarray:
-    """Chunk body from fixed-size payload arrays: row copies into one buffer, no objects."""
-    body = np.empty(size, np.uint8)
+                       loc: np.ndarray, datas: Sequence[np.ndarray | MessageRows],
+                       present: np.ndarray, buf: np.ndarray) -> np.ndarray:
+    """Chunk body from fixed-size payloads: row copies into ``buf[:size]``, no objects."""
+    body = buf[:size]
 
     def rows(width: int) -> np.ndarray:
         # writable overlapping windows as one void item each (a row copy is one memcpy);
@@ -96,21 +143,25 @@ def _chunk_from_arrays(hdr: np.ndarray, offsets: np.ndarray, size: int, w: np.nd
         idx = loc[sel]
         lo, hi = int(idx[0]), int(idx[-1]) + 1
         # a topic's messages are usually a consecutive run of its rows: no gather copy
-        src = arr[lo:hi] if hi - lo == idx.size and np.all(np.diff(idx) == 1) else arr[idx]
+        run = hi - lo == idx.size and bool(np.all(np.diff(idx) == 1))
+        if isinstance(arr, MessageRows):
+            src = arr.rows(lo, hi) if run else arr.rows(lo, hi)[idx - lo]
+        else:
+            src = arr[lo:hi] if run else arr[idx]
         rows(arr.shape[1])[offsets[sel] + 31] = np.ascontiguousarray(src).view(
             f'V{arr.shape[1]}').ravel()
     return body
 
 
-def message_sizes(data: Sequence[bytes] | np.ndarray) -> np.ndarray:
+def message_sizes(data: Sequence[bytes] | np.ndarray | MessageRows) -> np.ndarray:
     """Byte length of every message (int64)."""
-    if isinstance(data, np.ndarray):
+    if isinstance(data, np.ndarray | MessageRows):
         return np.full(data.shape[0], data.shape[1], np.int64)
     return np.fromiter(map(len, data), dtype=np.int64, count=len(data))
 
 
 def write_mcap(path: Path, channels: Sequence[ChannelSpec],
-               datas: Sequence[Sequence[bytes] | np.ndarray], which: np.ndarray,
+               datas: Sequence[Sequence[bytes] | np.ndarray | MessageRows], which: np.ndarray,
                local: np.ndarray, stamps: np.ndarray, rosbag2_metadata: str) -> None:
     """Write a chunked, indexed MCAP file.
 
@@ -121,7 +172,8 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
     channels
         Channel ``k`` gets id ``k + 1``; schemas are shared per message type.
     datas
-        Payloads per channel: a sequence of bytes or a 2-D uint8 array (N, size).
+        Payloads per channel: a sequence of bytes, a 2-D uint8 array (N, size) or a
+        :class:`MessageRows` (encoded one chunk at a time, while writing).
     which, local, stamps
         Message order: channel index, row in ``datas[which]``, log time (ns, >= 0), already
         sorted by time.
@@ -133,13 +185,19 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
     # equal-size bytes payloads become one (N, size) array: chunks are then built by row
     # copies instead of a per-message Python step
     datas = [np.frombuffer(b''.join(d), np.uint8).reshape(len(d), int(sz[0]))
-             if not isinstance(d, np.ndarray) and len(d) and sz.min() == sz.max() > 0
+             if not isinstance(d, np.ndarray | MessageRows) and len(d)
+             and sz.min() == sz.max() > 0
              and all(isinstance(x, bytes) for x in d[:1]) else d
              for d, sz in zip(datas, sizes_per, strict=True)]
-    sizes = np.empty(n, np.int64)
-    for k, sz in enumerate(sizes_per):
-        sel = which == k
-        sizes[sel] = sz[local[sel]]
+    fixed = [int(sz[0]) if isinstance(d, np.ndarray | MessageRows) and len(d) else -1
+             for d, sz in zip(datas, sizes_per, strict=True)]
+    if min(fixed, default=-1) >= 0:
+        sizes = np.asarray(fixed, np.int64)[which]      # equal-size messages per channel
+    else:
+        sizes = np.empty(n, np.int64)
+        for k, sz in enumerate(sizes_per):
+            sel = which == k
+            sizes[sel] = sz[local[sel]]
     rec_sizes = sizes + 31
     ends = np.cumsum(rec_sizes)
     # chunk boundaries: close a chunk once it holds >= CHUNK_BYTES
@@ -176,9 +234,13 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
         for rec in schema_recs + channel_recs:
             put(rec)
         chunk_index: list[bytes] = []
-        all_arrays = all(isinstance(d, np.ndarray) for d in datas)
+        all_arrays = all(isinstance(d, np.ndarray | MessageRows) for d in datas)
         # bytes payloads: one list per channel (arrays converted once), picked per message
         lists = None if all_arrays else [_as_list(d, np.arange(len(d))) for d in datas]
+        # one body buffer for every chunk (a chunk is at most CHUNK_BYTES + one record)
+        edges = np.concatenate(([0], ends))[np.asarray(bounds)]
+        max_body = int(np.diff(edges).max()) if n else 0
+        buf = np.empty(max_body if lists is None else 0, np.uint8)
         for a, b in zip(bounds[:-1], bounds[1:], strict=True):
             w, loc, st = which[a:b], local[a:b], stamps[a:b]
             m = b - a
@@ -192,7 +254,7 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
             present = np.flatnonzero(np.bincount(w, minlength=len(datas)))
             if lists is None:
                 body = _chunk_from_arrays(hdr, offsets, int(rec_sizes[a:b].sum()), w, loc,
-                                          datas, present)  # type: ignore[arg-type]
+                                          datas, present, buf)  # type: ignore[arg-type]
             else:
                 parts: list[bytes] = [b''] * (2 * m)
                 parts[0::2] = hdr.view('V31').tolist()

@@ -33,16 +33,17 @@ from ..msgcodec import (
     PointStampedEncoder,
     PoseStampedEncoder,
 )
-from ._mcap import ChannelSpec, write_mcap
+from ._mcap import ChannelSpec, MessageRows, write_mcap
 from .reader import DEFAULT_GT_TOPIC, GroundTruth, _typestore
 
-__all__ = ['STORAGES', 'TopicData', 'encode_ground_truth', 'encode_imu_batch', 'write_bag',
-           'write_imu_bag']
+__all__ = ['STORAGES', 'MessageRows', 'TopicData', 'encode_ground_truth', 'encode_imu_batch',
+           'write_bag', 'write_imu_bag']
 
 #: One output topic: (topic name, ROS 2 message type, stamps int64 ns (N,), N CDR messages
-#: as bytes, or one (N, size) uint8 array of equal-size messages, e.g. from
-#: ``encoder.encode_many(..., as_array=True)``).
-TopicData = tuple[str, str, npt.ArrayLike, 'Sequence[bytes] | np.ndarray']
+#: as bytes, one (N, size) uint8 array of equal-size messages, e.g. from
+#: ``encoder.encode_many(..., as_array=True)``, or a :class:`MessageRows` that encodes them
+#: a chunk at a time while the MCAP writer writes).
+TopicData = tuple[str, str, npt.ArrayLike, 'Sequence[bytes] | np.ndarray | MessageRows']
 #: Storage formats of :func:`write_bag`.
 STORAGES: tuple[str, ...] = ('mcap', 'sqlite3', 'ros1', 'mcapfile')
 _FILE_SUFFIX = {'ros1': '.bag', 'mcapfile': '.mcap'}
@@ -124,6 +125,14 @@ def _merged_order(items: list[_Item]
     """(topic index, index within topic, stamp) of all messages, merged by stamp (stable)."""
     if not items:
         return (np.empty(0, np.int64),) * 3  # type: ignore[return-value]
+    first = items[0][2]
+    if (len(items) > 1 and first.size > 1 and bool(np.all(np.diff(first) > 0))
+            and all(it[2] is first or np.array_equal(it[2], first) for it in items[1:])):
+        # the replay tool's case: every topic has the same strictly increasing stamps, so
+        # the stable merge is the plain interleaving (no sort of K*N stamps)
+        k = len(items)
+        return (np.tile(np.arange(k, dtype=np.int64), first.size),
+                np.repeat(np.arange(first.size, dtype=np.int64), k), np.repeat(first, k))
     stamps = np.concatenate([it[2] for it in items])
     which = np.concatenate([np.full(len(it[2]), k, np.int64) for k, it in enumerate(items)])
     local = np.concatenate([np.arange(len(it[2]), dtype=np.int64) for it in items])
@@ -211,7 +220,9 @@ def _write_ros2(target: Path, items: list[_Item], storage: str,
             write(conns[k], st, datas[k][i])
 
 
-def _payloads(data: Sequence[bytes] | np.ndarray) -> Sequence[bytes]:
+def _payloads(data: Sequence[bytes] | np.ndarray | MessageRows) -> Sequence[bytes]:
+    if isinstance(data, MessageRows):
+        data = data.materialise()
     if isinstance(data, np.ndarray):
         return np.ascontiguousarray(data).view(f'V{data.shape[1]}').ravel().tolist()
     return data

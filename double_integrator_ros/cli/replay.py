@@ -31,7 +31,7 @@ import shutil
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -280,14 +280,17 @@ def encode_outputs(run: ReplayRun, imu: Any) -> list[tuple[str, str, npt.NDArray
     """The node's four output topics for every sample with an estimate.
 
     Returns :data:`double_integrator_ros.bag.TopicData` tuples
-    ``(topic, msgtype, stamps_ns, messages)``, messages as one ``(N, size)`` uint8 array
-    per topic, with the messages the node publishes for the
+    ``(topic, msgtype, stamps_ns, messages)``, the messages of each topic as a
+    :class:`~double_integrator_ros.bag.MessageRows` (N equal-size CDR messages, encoded a
+    chunk at a time while the bag is written; ``.materialise()`` gives the ``(N, size)``
+    array): the messages the node publishes for the
     same samples (``integrator_node._publish``: msgcodec template encoders, frames from
     ``odom_frame``/``base_frame``, the pipeline's normalised orientation, covariance
     diagonal -1, ``publish_odometry``/``publish_vectors`` honoured); the identity with the
     live node over DDS is tested in ``test/cli/test_replay_vs_node.py``.
     """
     from .. import msgcodec as mc
+    from ..bag._mcap import MessageRows
 
     out = run.output
     cfg = run.config
@@ -308,20 +311,31 @@ def encode_outputs(run: ReplayRun, imu: Any) -> list[tuple[str, str, npt.NDArray
     odom = mc.OdometryEncoder(cfg.odom_frame, cfg.base_frame, unknown, unknown)
     vec = mc.Vector3StampedEncoder(cfg.odom_frame)
     pnt = mc.PointStampedEncoder(cfg.odom_frame)
+    vel_body = out.velocity_body_mps[keep]
+    n = int(keep.size)
+
+    def rows(size: int, enc: Callable[[int, int], np.ndarray]) -> MessageRows:
+        return MessageRows(n, size, enc)
+
     topics: list[tuple[str, str, npt.NDArray, Any]] = []
-    # (N, size) uint8 arrays: no per-message bytes objects (write_bag takes them as is)
+    # encoded a chunk at a time while the bag is written: the messages of a long bag
+    # (Odometry is 720 bytes) never sit in memory all at once
     if cfg['publish_odometry']:
-        topics.append((TOPIC_ODOMETRY, mc.ODOMETRY_TYPE, stamps,
-                       odom.encode_many(stamps, x[:, :, 0], q,
-                                        linear=out.velocity_body_mps[keep], as_array=True)))
+        topics.append((TOPIC_ODOMETRY, mc.ODOMETRY_TYPE, stamps, rows(
+            odom.size, lambda lo, hi: odom.encode_many(
+                stamps[lo:hi], x[lo:hi, :, 0], q[lo:hi], linear=vel_body[lo:hi],
+                as_array=True))))
     if cfg['publish_vectors']:
         topics += [
-            (TOPIC_VELOCITY, mc.VECTOR3_STAMPED_TYPE, stamps,
-             vec.encode_many(stamps, x[:, :, 1], as_array=True)),
-            (TOPIC_POSITION, mc.POINT_STAMPED_TYPE, stamps,
-             pnt.encode_many(stamps, x[:, :, 0], as_array=True)),
-            (TOPIC_ACCELERATION, mc.VECTOR3_STAMPED_TYPE, stamps,
-             vec.encode_many(stamps, x[:, :, 2], as_array=True))]
+            (TOPIC_VELOCITY, mc.VECTOR3_STAMPED_TYPE, stamps, rows(
+                vec.size, lambda lo, hi: vec.encode_many(stamps[lo:hi], x[lo:hi, :, 1],
+                                                         as_array=True))),
+            (TOPIC_POSITION, mc.POINT_STAMPED_TYPE, stamps, rows(
+                pnt.size, lambda lo, hi: pnt.encode_many(stamps[lo:hi], x[lo:hi, :, 0],
+                                                         as_array=True))),
+            (TOPIC_ACCELERATION, mc.VECTOR3_STAMPED_TYPE, stamps, rows(
+                vec.size, lambda lo, hi: vec.encode_many(stamps[lo:hi], x[lo:hi, :, 2],
+                                                         as_array=True)))]
     return topics
 
 

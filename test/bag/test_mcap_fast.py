@@ -9,7 +9,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
-from double_integrator_ros.bag import read_imu, read_raw, write_bag
+from double_integrator_ros.bag import MessageRows, read_imu, read_raw, write_bag
 from double_integrator_ros.bag import reader as bag_reader
 from double_integrator_ros.bag._mcap import FastPathUnavailable, read_topic
 from double_integrator_ros.core.errors import BagError
@@ -82,6 +82,53 @@ def test_array_messages_are_written_like_bytes(tmp_path: Path) -> None:
                                                                                'd.mcap')):
         out = write_bag(tmp_path / name, [('/v', VECTOR3_STAMPED_TYPE, st, arr)], storage)
         assert read_raw(out, '/v')[1] == enc.encode_many(st, xyz)
+
+
+def test_message_rows_are_written_like_the_array(tmp_path: Path) -> None:
+    """Messages encoded a chunk at a time give the same file as the whole array."""
+    rng = np.random.default_rng(3)
+    n = 30_000                     # several MCAP chunks
+    st = np.arange(n, dtype=np.int64) * 1_000_000
+    enc = Vector3StampedEncoder('odom')
+    xyz = rng.normal(size=(n, 3))
+    arr = enc.encode_many(st, xyz, as_array=True)
+    calls = []
+
+    def encode(lo: int, hi: int) -> np.ndarray:
+        calls.append((lo, hi))
+        return enc.encode_many(st[lo:hi], xyz[lo:hi], as_array=True)
+
+    lazy = MessageRows(n, enc.size, encode)
+    # same stamps on two topics (the interleaved merge) and a topic of its own stamps
+    st2 = st[::3] + 1
+    other = arr[::3].copy()
+    (tmp_path / 'ref').mkdir()
+    (tmp_path / 'lazy').mkdir()
+    for storage, name in (('mcap', 'a'), ('mcapfile', 'a.mcap'), ('sqlite3', 'c')):
+        ref = write_bag(tmp_path / 'ref' / name, [('/v', VECTOR3_STAMPED_TYPE, st, arr),
+                                                   ('/w', VECTOR3_STAMPED_TYPE, st, arr),
+                                                   ('/x', VECTOR3_STAMPED_TYPE, st2, other)],
+                        storage)
+        calls.clear()
+        out = write_bag(tmp_path / 'lazy' / name, [('/v', VECTOR3_STAMPED_TYPE, st, lazy),
+                                          ('/w', VECTOR3_STAMPED_TYPE, st, lazy),
+                                          ('/x', VECTOR3_STAMPED_TYPE, st2, other)], storage)
+        for topic in ('/v', '/w', '/x'):
+            assert read_raw(out, topic)[1] == read_raw(ref, topic)[1]
+        if storage != 'sqlite3':
+            # the MCAP writer asks for one chunk's rows at a time, never for all of them
+            assert len(calls) > 2 and max(hi - lo for lo, hi in calls) < n
+            f_ref = ref if ref.is_file() else next(ref.glob('*.mcap'))
+            f_out = out if out.is_file() else next(out.glob('*.mcap'))
+            assert f_out.read_bytes() == f_ref.read_bytes()
+
+
+def test_message_rows_with_a_wrong_block_is_an_error(tmp_path: Path) -> None:
+    st = np.arange(10, dtype=np.int64)
+    bad = MessageRows(10, 60, lambda lo, hi: np.zeros((hi - lo, 59), np.uint8))
+    with pytest.raises(BagError, match=r'MessageRows.encode\(0, 10\) must give uint8 \(10, 60\)'):
+        write_bag(tmp_path / 'x', [('/v', VECTOR3_STAMPED_TYPE, st, bad)])
+    assert not (tmp_path / 'x').exists()
 
 
 def _mcap_lib_bag(path: Path, compression: CompressionType, st_i, imu, st_v, vec) -> None:
