@@ -256,12 +256,7 @@ def implicit_substep(x1: float, x2: float, x3: float, a: float, h: float, P: np.
     ``a_prev`` is the input at the start of the step (used only as the solver's start).
     """
     if P[4] == 1.0:
-        eps = P[0]
-        c = eps * eps * eps * eps / h
-        k1e = P[1] * eps
-        k2e = P[2] * eps * eps
-        y = ((c * x3 - k1e * (x1 + h * x2) - k2e * x2 + P[3] * a)
-             / (c + k1e * h * h + k2e * h + P[3]))
+        y = _linear_x3(x1, x2, x3, a, h, P)
     else:
         y = implicit_x3(x1, x2, x3, a, h, P, a_prev)
     x2n = x2 + h * y
@@ -315,7 +310,7 @@ def zoh_matrices(P: np.ndarray, dt: float, phi: np.ndarray, gam: np.ndarray) -> 
 EXACT_BLOCK = 14
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline='always', **_JIT)
 def substep_count(dt: float, max_step: float) -> int:
     """Substeps over one sample interval: ceil(dt / max_step), at least 1.
 
@@ -324,6 +319,301 @@ def substep_count(dt: float, max_step: float) -> int:
     """
     n = int(math.ceil(dt / max_step * (1.0 - 1e-6)))
     return n if n > 1 else 1
+
+
+# -- implicit method on a group of lanes at once (the fast path of every caller) -----------
+# Rows of the scratch array S (NS, W) of :func:`implicit_lanes`.
+(_S_AP, _S_AN, _S_Y0, _S_U, _S_Z1, _S_Z2, _S_F1, _S_F2, _S_CL, _S_R, _S_Q1, _S_Q2, _S_UP,
+ _S_DL, _S_OK) = range(15)
+#: Rows of the scratch array of :func:`implicit_lanes` (allocate ``np.empty((NS, W))``).
+NS = 15
+#: Lanes per :func:`implicit_lanes` call in :func:`run_lanes` (enough to hide the latency
+#: of one lane's chain of power evaluations; more gives nothing on this machine).
+LANE_GROUP = 4
+
+
+@nb.njit(inline='always', **_JIT)
+def _linear_x3s(x1: float, x2: float, x3: float, a: float, h: float, eps: float, k1: float,
+                k2: float, k3: float) -> float:
+    """Backward-Euler x3 of the linear case (eq. 5): the root of a linear equation."""
+    c = eps * eps * eps * eps / h
+    k1e = k1 * eps
+    k2e = k2 * eps * eps
+    return ((c * x3 - k1e * (x1 + h * x2) - k2e * x2 + k3 * a)
+            / (c + k1e * h * h + k2e * h + k3))
+
+
+@nb.njit(inline='always', **_JIT)
+def _linear_x3(x1: float, x2: float, x3: float, a: float, h: float,
+               P: np.ndarray) -> float:  # noqa: N803
+    """:func:`_linear_x3s` with the parameter row P."""
+    return _linear_x3s(x1, x2, x3, a, h, P[0], P[1], P[2], P[3])
+
+
+@nb.njit(inline='always', **_JIT)
+def _halley(S: np.ndarray, j: int, k3: float, p: float) -> None:  # noqa: N803
+    """One Halley step of :func:`_solve_lin_pow` on lane j (u, power, relative step in S)."""
+    u = S[_S_U, j]
+    up = u ** p
+    iu = 1.0 / u
+    cl = S[_S_CL, j]
+    g = cl * up + k3 * u - abs(S[_S_R, j])
+    t = cl * p * up * iu
+    g1 = t + k3
+    g2 = t * (p - 1.0) * iu
+    du = 2.0 * g * g1 / (2.0 * g1 * g1 - g * g2)
+    un = u - du
+    if not un > 0.0:
+        un = 0.5 * u
+        du = u - un
+    S[_S_DL, j] = du * iu
+    S[_S_UP, j] = up
+    S[_S_U, j] = un
+
+
+@nb.njit(**_JIT)
+def _halley_pass(S: np.ndarray, j0: int, j1: int, k3: float, p: float,  # noqa: N803
+                 unconverged_only: bool) -> None:
+    """One Halley step on every open lane of j0..j1-1 (or on those not yet converged)."""
+    for j in range(j0, j1):
+        if S[_S_OK, j] == 1.0 and (not unconverged_only or abs(S[_S_DL, j]) > 1e-5):
+            _halley(S, j, k3, p)
+
+
+@nb.njit(**_JIT)
+def _spow_pass(S: np.ndarray, j0: int, j1: int, src: int, dst: int, a: float,  # noqa: N803
+               open_only: bool) -> bool:
+    """S[dst] = spow(S[src], a) on lanes j0..j1-1 (open lanes only); True if any was."""
+    any_open = False
+    for j in range(j0, j1):
+        if not open_only or S[_S_OK, j] == 1.0:
+            any_open = True
+            S[dst, j] = spow(S[src, j], a)
+    return any_open
+
+
+@nb.njit(inline='always', **_JIT)
+def _halley_e(S: np.ndarray, j: int, p: float) -> float:  # noqa: N803
+    """|e| after the last Halley step: (1 - d)^p times the last power, to third order."""
+    d = S[_S_DL, j]
+    return S[_S_UP, j] * (1.0 - p * d * (1.0 - 0.5 * (p - 1.0) * d
+                                         * (1.0 - (p - 2.0) / 3.0 * d)))
+
+
+@nb.njit(inline='always', **_JIT)
+def _remainder_ok(S: np.ndarray, j: int, dy: float, x3: float, y: float, c: float,  # noqa: N803
+                  b1: float, b2: float, k1: float, k2: float, a2: float, a1: float) -> bool:
+    """The Taylor-remainder test of :func:`implicit_x3` for lane j (linearisation in S)."""
+    w1 = b1 * dy
+    w2 = b2 * dy
+    z1 = S[_S_Z1, j]
+    z2 = S[_S_Z2, j]
+    if not (abs(w1) <= 0.5 * abs(z1) and abs(w2) <= 0.5 * abs(z2)):
+        return False
+    rem = 2.0 * (k1 * S[_S_Q1, j] * (1.0 - a1) * w1 * w1 / abs(z1)
+                 + k2 * S[_S_Q2, j] * (1.0 - a2) * w2 * w2 / abs(z2))
+    return rem <= 1e-11 * c * max(abs(y), abs(S[_S_AN, j]), abs(x3))
+
+
+@nb.njit(**_JIT)
+def implicit_lanes(xs: np.ndarray, ox: int, a0s: np.ndarray, o0: int, a1s: np.ndarray,
+                   o1: int, W: int, dt: float, PT: np.ndarray, prow: np.ndarray,  # noqa: N803
+                   max_step: float, S: np.ndarray) -> None:  # noqa: N803
+    """Advance W lanes by one sample interval with the implicit method, in place.
+
+    Lane j: state ``xs[ox + 3j : ox + 3j + 3]``, inputs ``a0s[o0 + j]`` (start) and
+    ``a1s[o1 + j]`` (end), parameters ``PT[prow[j]]``; ``S`` is scratch of shape (NS, >= W).
+    Substeps and input interpolation as :func:`advance_s`.
+
+    The nonlinear root is found by one fixed sequence of operations for every lane: the
+    prediction, the k1/k2 terms linearised at it, two or three Halley steps, the
+    linearisation refreshed at the result, one or two more Halley steps, and the
+    remainder check of :func:`implicit_x3`.  Each stage runs over all lanes before the
+    next, so the power evaluations of different lanes are independent and overlap in the
+    processor (one lane alone waits on a chain of about eight dependent ``pow`` calls).
+    A lane whose check fails (a sign change, a zero crossing of x1' or x2', no
+    convergence) is solved by the scalar :func:`implicit_x3`.  The arithmetic of a lane
+    depends neither on W nor on the other lanes: any grouping gives the same bits.  Lanes
+    with different parameter rows are taken one at a time.
+    """
+    n = substep_count(dt, max_step)
+    h = dt / n
+    r0 = prow[0]
+    shared = True
+    for j in range(1, W):
+        if prow[j] != r0:
+            shared = False
+    for i in range(n):
+        w0 = i / n
+        w1 = (i + 1) / n
+        for j in range(W):
+            a0 = a0s[o0 + j]
+            a1 = a1s[o1 + j]
+            if n == 1:
+                S[_S_AP, j] = a0
+                S[_S_AN, j] = a1
+            else:
+                S[_S_AP, j] = a0 + w0 * (a1 - a0) if i > 0 else a0
+                S[_S_AN, j] = a0 + w1 * (a1 - a0)
+        if shared:
+            _implicit_lanes_substep(xs, ox, 0, W, h, PT, r0, S)
+        else:
+            for j in range(W):
+                _implicit_lanes_substep(xs, ox, j, j + 1, h, PT, prow[j], S)
+
+
+@nb.njit(**_JIT)
+def _implicit_lanes_substep(xs: np.ndarray, ox: int, j0: int, j1: int, h: float,
+                            PT: np.ndarray, row: int, S: np.ndarray) -> None:  # noqa: N803
+    """One backward-Euler substep of lanes j0..j1-1 sharing the row PT[row] (inputs in S)."""
+    eps = PT[row, 0]
+    k1 = PT[row, 1]
+    k2 = PT[row, 2]
+    k3 = PT[row, 3]
+    a3 = PT[row, 4]
+    a2 = PT[row, 5]
+    a1 = PT[row, 6]
+    if a3 == 1.0:
+        for j in range(j0, j1):
+            o = ox + 3 * j
+            y = _linear_x3s(xs[o], xs[o + 1], xs[o + 2], S[_S_AN, j], h, eps, k1, k2, k3)
+            x2n = xs[o + 1] + h * y
+            xs[o] = xs[o] + h * x2n
+            xs[o + 1] = x2n
+            xs[o + 2] = y
+        return
+    p = 1.0 / a3
+    c = eps * eps * eps * eps / h
+    b1 = eps * h * h
+    b2 = eps * eps * h
+    # stage 1: the prediction's power |e_prev|^a3 (independent across lanes)
+    for j in range(j0, j1):
+        S[_S_UP, j] = abs(xs[ox + 3 * j + 2] - S[_S_AP, j]) ** a3
+    # stage 2: prediction y0 = x3 + lam (a - a_prev) and the start u0 (as implicit_x3)
+    for j in range(j0, j1):
+        o = ox + 3 * j
+        x3 = xs[o + 2]
+        a = S[_S_AN, j]
+        ap = S[_S_AP, j]
+        S[_S_OK, j] = 1.0
+        if math.isfinite(ap):
+            ep = x3 - ap
+            up = S[_S_UP, j]
+            if ep != 0.0:
+                iep = 1.0 / abs(ep)
+                s3 = k3 * a3 * up * iep
+                y0 = x3 + s3 / (c + s3) * (a - ap)
+                u = up * (1.0 + a3 * (abs(y0 - a) - abs(ep)) * iep)
+            else:
+                y0 = x3 + (a - ap)
+                u = -1.0
+        else:
+            y0 = x3
+            u = -1.0
+        S[_S_Y0, j] = y0
+        S[_S_U, j] = u
+        S[_S_Z1, j] = eps * (xs[o] + h * xs[o + 1]) + b1 * y0
+        S[_S_Z2, j] = eps * eps * xs[o + 1] + b2 * y0
+    # stage 3: the k1, k2 terms at y0, linearised
+    _spow_pass(S, j0, j1, _S_Z1, _S_F1, a1, False)
+    _spow_pass(S, j0, j1, _S_Z2, _S_F2, a2, False)
+    for j in range(j0, j1):
+        z1 = S[_S_Z1, j]
+        z2 = S[_S_Z2, j]
+        if z1 == 0.0 or z2 == 0.0:
+            S[_S_OK, j] = 2.0          # the scalar solver
+            continue
+        x3 = xs[ox + 3 * j + 2]
+        a = S[_S_AN, j]
+        y0 = S[_S_Y0, j]
+        f1 = S[_S_F1, j]
+        f2 = S[_S_F2, j]
+        q1 = a1 * f1 / z1
+        q2 = a2 * f2 / z2
+        S[_S_Q1, j] = q1
+        S[_S_Q2, j] = q2
+        d = k1 * q1 * b1 + k2 * q2 * b2
+        cl = c + d
+        r = c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (y0 - a)
+        S[_S_CL, j] = cl
+        S[_S_R, j] = r
+        if r == 0.0:
+            S[_S_OK, j] = 2.0
+        elif (y0 - a) * r <= 0.0 or S[_S_U, j] <= 0.0:
+            # start from the bound, above the root (as _solve_lin_pow)
+            big_r = abs(r)
+            S[_S_U, j] = min(big_r / k3, (big_r / cl) ** a3)
+    # stage 4: two Halley steps on the linearised problem, a third where the second moved
+    # u by more than 1e-5 (so that y1 is close enough to the root for the refresh below)
+    _halley_pass(S, j0, j1, k3, p, False)
+    _halley_pass(S, j0, j1, k3, p, False)
+    _halley_pass(S, j0, j1, k3, p, True)
+    # stage 5, up to three times: a converged lane whose linearisation remainder is small is
+    # done; the others get the k1, k2 terms refreshed at the new point and one or two more
+    # Halley steps.  Lanes still open after that (or flagged) take the scalar solver.
+    for rnd in range(3):
+        for j in range(j0, j1):
+            if S[_S_OK, j] != 1.0:
+                continue
+            o = ox + 3 * j
+            e = _halley_e(S, j, p)
+            y1 = S[_S_AN, j] + (e if S[_S_R, j] > 0.0 else -e)
+            if abs(S[_S_DL, j]) <= 1e-5 and _remainder_ok(
+                    S, j, y1 - S[_S_Y0, j], xs[o + 2], y1, c, b1, b2, k1, k2, a2, a1):
+                x2n = xs[o + 1] + h * y1
+                xs[o] = xs[o] + h * x2n
+                xs[o + 1] = x2n
+                xs[o + 2] = y1
+                S[_S_OK, j] = 0.0
+                continue
+            if rnd == 2:
+                S[_S_OK, j] = 2.0
+                continue
+            S[_S_Y0, j] = y1
+            S[_S_Z1, j] = eps * (xs[o] + h * xs[o + 1]) + b1 * y1
+            S[_S_Z2, j] = eps * eps * xs[o + 1] + b2 * y1
+        if rnd == 2:
+            break
+        if not _spow_pass(S, j0, j1, _S_Z1, _S_F1, a1, True):
+            break
+        _spow_pass(S, j0, j1, _S_Z2, _S_F2, a2, True)
+        for j in range(j0, j1):
+            if S[_S_OK, j] != 1.0:
+                continue
+            z1 = S[_S_Z1, j]
+            z2 = S[_S_Z2, j]
+            if z1 == 0.0 or z2 == 0.0:
+                S[_S_OK, j] = 2.0
+                continue
+            x3 = xs[ox + 3 * j + 2]
+            a = S[_S_AN, j]
+            y1 = S[_S_Y0, j]
+            f1 = S[_S_F1, j]
+            f2 = S[_S_F2, j]
+            q1 = a1 * f1 / z1
+            q2 = a2 * f2 / z2
+            S[_S_Q1, j] = q1
+            S[_S_Q2, j] = q2
+            d = k1 * q1 * b1 + k2 * q2 * b2
+            r = c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (y1 - a)
+            if r == 0.0 or (r > 0.0) != (S[_S_R, j] > 0.0):
+                S[_S_OK, j] = 2.0
+            S[_S_CL, j] = c + d
+            S[_S_R, j] = r
+        _halley_pass(S, j0, j1, k3, p, False)
+        _halley_pass(S, j0, j1, k3, p, True)
+    for j in range(j0, j1):
+        if S[_S_OK, j] == 0.0:
+            continue
+        o = ox + 3 * j
+        x1 = xs[o]
+        x2 = xs[o + 1]
+        x3 = xs[o + 2]
+        y = implicit_x3(x1, x2, x3, S[_S_AN, j], h, PT[row], S[_S_AP, j])
+        x2n = x2 + h * y
+        xs[o] = x1 + h * x2n
+        xs[o + 1] = x2n
+        xs[o + 2] = y
 
 
 @nb.njit(inline='always', **_JIT)
@@ -355,6 +645,21 @@ def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
         y1 = z[3] * x1 + z[4] * x2 + z[5] * x3 + z[10] * a0
         y2 = z[6] * x1 + z[7] * x2 + z[8] * x3 + z[11] * a0
         return y0, y1, y2
+    if method == 0 and P[4] != 1.0:
+        # the nonlinear implicit step of every caller (one lane here): same bits
+        xs = np.empty(3)
+        xs[0] = x1
+        xs[1] = x2
+        xs[2] = x3
+        a0s = np.empty(2)
+        a0s[0] = a0
+        a0s[1] = a1
+        pt = np.empty((1, 7))
+        for i in range(7):
+            pt[0, i] = P[i]
+        implicit_lanes(xs, 0, a0s, 0, a0s, 1, 1, dt, pt, np.zeros(1, np.int64), max_step,
+                       np.empty((NS, 1)))
+        return xs[0], xs[1], xs[2]
     n = substep_count(dt, max_step)
     h = dt / n
     if method == 1:
@@ -379,6 +684,48 @@ def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # no
     x[0], x[1], x[2] = advance_s(x[0], x[1], x[2], a0, a1, dt, P, method, max_step, z)
 
 
+@nb.njit(**_JIT)
+def _run_group(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N803
+               a: np.ndarray, x0: np.ndarray, max_step: float, out: np.ndarray, l0: int,
+               w: int) -> None:
+    """Lanes l0..l0+w-1 of :func:`run_lanes` with the implicit method, as one group."""
+    xs = np.empty(3 * w)
+    a0s = np.empty(w)
+    a1s = np.empty(w)
+    prow = np.empty(w, np.int64)
+    S = np.empty((NS, w))  # noqa: N806
+    for j in range(w):
+        prow[j] = lane_param[l0 + j]
+        for i in range(3):
+            xs[3 * j + i] = x0[l0 + j, i]
+            out[l0 + j, 0, i] = x0[l0 + j, i]
+    for k in range(1, a.shape[1]):
+        for j in range(w):
+            a0s[j] = a[l0 + j, k - 1]
+            a1s[j] = a[l0 + j, k]
+        implicit_lanes(xs, 0, a0s, 0, a1s, 0, w, dts[k], P, prow, max_step, S)
+        for j in range(w):
+            out[l0 + j, k, 0] = xs[3 * j]
+            out[l0 + j, k, 1] = xs[3 * j + 1]
+            out[l0 + j, k, 2] = xs[3 * j + 2]
+
+
+@nb.njit(**_JIT)
+def _run_lane(P: np.ndarray, dts: np.ndarray, a: np.ndarray,  # noqa: N803
+              x0: np.ndarray, method: int, max_step: float, out: np.ndarray, lane: int) -> None:
+    """Lane ``lane`` of :func:`run_lanes` with the method ``method``, one sample at a time."""
+    x = x0[lane].copy()
+    z = np.zeros(EXACT_BLOCK)
+    out[lane, 0, 0] = x[0]
+    out[lane, 0, 1] = x[1]
+    out[lane, 0, 2] = x[2]
+    for k in range(1, a.shape[1]):
+        advance(x, a[lane, k - 1], a[lane, k], dts[k], P, method, max_step, z)
+        out[lane, k, 0] = x[0]
+        out[lane, k, 1] = x[1]
+        out[lane, k, 2] = x[2]
+
+
 @nb.njit(parallel=True, **_JIT)
 def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N803
               a: np.ndarray, x0: np.ndarray, method: int, max_step: float,
@@ -387,22 +734,18 @@ def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N
 
     P: (M, 7) parameter table; lane_param: (L,) row of P for each lane; dts: (N,) sample
     intervals (dts[0] unused); a: (L, N) input; x0: (L, 3); out: (L, N, 3) states, with
-    out[:, 0] = x0 (the state at the first sample).
+    out[:, 0] = x0 (the state at the first sample).  The implicit method takes groups of
+    :data:`LANE_GROUP` lanes per :func:`implicit_lanes` call (the same bits as one lane at
+    a time).
     """
     L = a.shape[0]  # noqa: N806
-    N = a.shape[1]  # noqa: N806
+    if method == 0:
+        G = LANE_GROUP  # noqa: N806
+        for g in nb.prange((L + G - 1) // G):
+            _run_group(P, lane_param, dts, a, x0, max_step, out, g * G, min(G, L - g * G))
+        return
     for lane in nb.prange(L):
-        p = P[lane_param[lane]]
-        x = x0[lane].copy()
-        z = np.zeros(EXACT_BLOCK)
-        out[lane, 0, 0] = x[0]
-        out[lane, 0, 1] = x[1]
-        out[lane, 0, 2] = x[2]
-        for k in range(1, N):
-            advance(x, a[lane, k - 1], a[lane, k], dts[k], p, method, max_step, z)
-            out[lane, k, 0] = x[0]
-            out[lane, k, 1] = x[1]
-            out[lane, k, 2] = x[2]
+        _run_lane(P[lane_param[lane]], dts, a, x0, method, max_step, out, lane)
 
 
 @nb.njit(**_JIT)
@@ -412,7 +755,22 @@ def step_axes(x: np.ndarray, P: np.ndarray, a0: np.ndarray, a1: np.ndarray,  # n
 
     All axes share the parameter row P and so the exact method's matrices.
     """
-    for i in range(x.shape[0]):
+    n = x.shape[0]
+    if method == 0 and dt > 0.0:
+        xs = np.empty(3 * n)
+        for i in range(n):
+            for j in range(3):
+                xs[3 * i + j] = x[i, j]
+        pt = np.empty((1, 7))
+        for i in range(7):
+            pt[0, i] = P[i]
+        implicit_lanes(xs, 0, a0, 0, a1, 0, n, dt, pt, np.zeros(n, np.int64), max_step,
+                       np.empty((NS, n)))
+        for i in range(n):
+            for j in range(3):
+                x[i, j] = xs[3 * i + j]
+        return
+    for i in range(n):
         advance(x[i], a0[i], a1[i], dt, P, method, max_step, z)
 
 
@@ -443,8 +801,15 @@ def stream_step(buf: np.ndarray, a: np.ndarray, stamp_s: float) -> int:
             return 2
         p = buf[5:12]
         z = buf[12:26]
-        for i in range(n):
-            advance(xs[i], ap[i], a[i], dt, p, int(buf[1]), buf[2], z)
+        if int(buf[1]) == 0:
+            pt = np.empty((1, 7))
+            for i in range(7):
+                pt[0, i] = p[i]
+            implicit_lanes(buf, STREAM_HEADER, buf, STREAM_HEADER + 3 * n, a, 0, n, dt, pt,
+                           np.zeros(n, np.int64), buf[2], np.empty((NS, n)))
+        else:
+            for i in range(n):
+                advance(xs[i], ap[i], a[i], dt, p, int(buf[1]), buf[2], z)
     for i in range(n):
         ap[i] = a[i]
     buf[3] = stamp_s

@@ -139,8 +139,14 @@ def _full_reset(fs: np.ndarray, ist: np.ndarray) -> None:
 def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz: float,
             qw: float, hasq: bool, frame_ok: bool, P: np.ndarray, cfg: np.ndarray,  # noqa: N803
             icfg: np.ndarray, fs: np.ndarray, ist: np.ndarray,
-            counts: np.ndarray) -> tuple[int, bool]:
-    """Process one sample in place on the state arrays; return (status, restarted)."""
+            counts: np.ndarray, PT: np.ndarray, prow: np.ndarray,  # noqa: N803
+            S: np.ndarray) -> tuple[int, bool]:  # noqa: N803
+    """Process one sample in place on the state arrays; return (status, restarted).
+
+    ``PT`` is P as a one-row table, ``prow`` three zeros and ``S`` the scratch of
+    :func:`~double_integrator_ros.core.kernels.implicit_lanes` (NS, 3): allocated once per
+    batch by the caller.
+    """
     if stamp <= 0:
         return 10, False
     if not (np.isfinite(ax) and np.isfinite(ay) and np.isfinite(az)):
@@ -254,11 +260,16 @@ def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, q
         z = fs[_F_PHI:_F_PHI + kernels.EXACT_BLOCK]   # phi, gam, cache (contiguous)
         method = int(cfg[_C_METHOD])
         max_step = cfg[_C_MAXSTEP]
-        for i in range(3):
-            o = _F_X + 3 * i
-            fs[o], fs[o + 1], fs[o + 2] = kernels.advance_s(
-                fs[o], fs[o + 1], fs[o + 2], fs[_F_APREV + i], fs[_F_AW + i], dt, P, method,
-                max_step, z)
+        if method == 0:
+            # the three axes as one group (the fast path of the implicit method)
+            kernels.implicit_lanes(fs, _F_X, fs, _F_APREV, fs, _F_AW, 3, dt, PT, prow,
+                                   max_step, S)
+        else:
+            for i in range(3):
+                o = _F_X + 3 * i
+                fs[o], fs[o + 1], fs[o + 2] = kernels.advance_s(
+                    fs[o], fs[o + 1], fs[o + 2], fs[_F_APREV + i], fs[_F_AW + i], dt, P,
+                    method, max_step, z)
         finite = True
         for i in range(9):
             if not np.isfinite(fs[_F_X + i]):
@@ -285,16 +296,26 @@ def _body_velocity(fs: np.ndarray) -> None:
 
 
 @nb.njit(**_JIT)
+def _lanes_scratch(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: N803
+    """P as a one-row table, the lane rows (three zeros) and scratch for implicit_lanes."""
+    PT = np.empty((1, 7))  # noqa: N806
+    for i in range(7):
+        PT[0, i] = P[i]
+    return PT, np.zeros(3, np.int64), np.empty((kernels.NS, 3))
+
+
+@nb.njit(**_JIT)
 def _process_batch(stamps: np.ndarray, acc: np.ndarray, quat: np.ndarray, hasq: np.ndarray,
                    frame_ok: np.ndarray, P: np.ndarray, cfg: np.ndarray,  # noqa: N803
                    icfg: np.ndarray, fs: np.ndarray, ist: np.ndarray, counts: np.ndarray,
                    out_status: np.ndarray, out_reset: np.ndarray, out_aw: np.ndarray,
                    out_vb: np.ndarray, out_x: np.ndarray, out_q: np.ndarray) -> None:
     """Run :func:`_sample` over a batch, writing every per-sample output."""
+    PT, prow, S = _lanes_scratch(P)  # noqa: N806
     for k in range(stamps.shape[0]):
         st, rs = _sample(stamps[k], acc[k, 0], acc[k, 1], acc[k, 2], quat[k, 0], quat[k, 1],
                          quat[k, 2], quat[k, 3], hasq[k], frame_ok[k], P, cfg, icfg, fs, ist,
-                         counts)
+                         counts, PT, prow, S)
         counts[st] += 1
         out_status[k] = st
         out_reset[k] = rs
@@ -314,8 +335,9 @@ def _process_one(stamp: int, ax: float, ay: float, az: float, qx: float, qy: flo
                  P: np.ndarray, cfg: np.ndarray, icfg: np.ndarray,  # noqa: N803
                  fs: np.ndarray, ist: np.ndarray, counts: np.ndarray) -> int:
     """One sample (the live node): results stay in ``fs``; returns the status code."""
+    PT, prow, S = _lanes_scratch(P)  # noqa: N806
     st, rs = _sample(stamp, ax, ay, az, qx, qy, qz, qw, hasq, frame_ok, P, cfg, icfg, fs,
-                     ist, counts)
+                     ist, counts, PT, prow, S)
     counts[st] += 1
     if st >= 10:
         for i in range(3):

@@ -320,3 +320,35 @@ def test_substep_count_ignores_stamp_rounding() -> None:
     assert kernels.substep_count(2.5e-3, 1e-3) == 3
     assert kernels.substep_count(1e-3 * (1 + 1e-3), 1e-3) == 2
     assert kernels.substep_count(1e-9, 1e-3) == 1
+
+
+def test_grouped_implicit_lanes_match_one_lane_at_a_time_and_the_bracketed_root() -> None:
+    """implicit_lanes: any grouping gives the same bits; the root is the bracketed one."""
+    rng = np.random.default_rng(7)
+    rows = [IntegratorParams.from_R(r, alpha3=a3).as_row()
+            for a3, r in ((0.3, 5.0), (0.5, 3.0), (1.0, 4.0), (0.1, 20.0))]
+    table = np.array(rows)
+    worst = 0.0
+    for _ in range(300):
+        w = 7
+        prow = rng.integers(0, len(rows), w)
+        if rng.uniform() < 0.5:
+            prow[:] = prow[0]                       # the shared-row path
+        xs = (rng.normal(size=3 * w) * 10 ** rng.uniform(-6, 1, 3 * w))
+        a0 = rng.normal(size=w) * 10 ** rng.uniform(-3, 1, w)
+        a1 = a0 + rng.normal(size=w) * 10 ** rng.uniform(-4, 0, w)
+        dt = 10 ** rng.uniform(-4, -2)
+        grouped = xs.copy()
+        kernels.implicit_lanes(grouped, 0, a0, 0, a1, 0, w, dt, table, prow, 1.0,
+                               np.empty((kernels.NS, w)))
+        for j in range(w):
+            one = xs[3 * j:3 * j + 3].copy()
+            kernels.implicit_lanes(one, 0, a0[j:j + 1], 0, a1[j:j + 1], 0, 1, dt, table,
+                                   prow[j:j + 1], 1.0, np.empty((kernels.NS, 1)))
+            assert one.tobytes() == grouped[3 * j:3 * j + 3].tobytes()
+            row = table[prow[j]]
+            x1, x2, x3 = xs[3 * j:3 * j + 3]
+            if row[4] != 1.0:
+                ref = kernels._implicit_x3(x1, x2, x3, a1[j], dt, row)
+                worst = max(worst, abs(one[2] - ref) / (abs(ref) + abs(a1[j]) + abs(x3)))
+    assert worst < 1e-9
