@@ -17,9 +17,12 @@ rosbags.
 
 from __future__ import annotations
 
+import io
 import mmap
 import os
+import queue
 import struct
+import threading
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -153,6 +156,53 @@ def _chunk_from_arrays(hdr: np.ndarray, offsets: np.ndarray, size: int, w: np.nd
     return body
 
 
+class _ChunkWriter:
+    """Writes chunk records from a second thread.
+
+    Building the next chunk (encoding, row copies) then overlaps the CRC and the write of
+    this one (zlib and file writes release the GIL).  An error in the thread is raised in
+    the caller, at the latest on exit.
+    """
+
+    def __init__(self, f: io.BufferedWriter) -> None:
+        self._f = f
+        self._q: queue.Queue = queue.Queue(maxsize=1)
+        self._err: list[BaseException] = []
+        self._t = threading.Thread(target=self._run, name='mcap-writer', daemon=True)
+
+    def __enter__(self) -> _ChunkWriter:
+        self._t.start()
+        return self
+
+    def _run(self) -> None:
+        while True:
+            item = self._q.get()
+            if item is None:
+                return
+            if self._err:
+                continue            # drain after an error, so the producer never blocks
+            before, body, after, tail = item
+            try:
+                self._f.write(before + _U32.pack(zlib.crc32(body)) + after)
+                self._f.write(body)
+                self._f.write(tail)
+            except BaseException as err:  # noqa: BLE001 - re-raised in the caller
+                self._err.append(err)
+
+    def chunk(self, before: bytes, body: bytes | np.ndarray, after: bytes, tail: bytes
+              ) -> None:
+        """Queue one chunk record (CRC computed here) and its message index records."""
+        if self._err:
+            raise self._err[0]
+        self._q.put((before, body, after, tail))
+
+    def __exit__(self, *exc: object) -> None:
+        self._q.put(None)
+        self._t.join()
+        if self._err and exc[0] is None:
+            raise self._err[0]
+
+
 def message_sizes(data: Sequence[bytes] | np.ndarray | MessageRows) -> np.ndarray:
     """Byte length of every message (int64)."""
     if isinstance(data, np.ndarray | MessageRows):
@@ -240,48 +290,59 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
         # one body buffer for every chunk (a chunk is at most CHUNK_BYTES + one record)
         edges = np.concatenate(([0], ends))[np.asarray(bounds)]
         max_body = int(np.diff(edges).max()) if n else 0
-        buf = np.empty(max_body if lists is None else 0, np.uint8)
-        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-            w, loc, st = which[a:b], local[a:b], stamps[a:b]
-            m = b - a
-            hdr = np.zeros(m, _MSG_HDR)
-            hdr['op'] = _OP_MESSAGE
-            hdr['len'] = sizes[a:b] + 22
-            hdr['cid'] = w + 1
-            hdr['log'] = st
-            hdr['pub'] = st
-            offsets = np.concatenate(([0], np.cumsum(rec_sizes[a:b])[:-1]))
-            present = np.flatnonzero(np.bincount(w, minlength=len(datas)))
-            if lists is None:
-                body = _chunk_from_arrays(hdr, offsets, int(rec_sizes[a:b].sum()), w, loc,
-                                          datas, present, buf)  # type: ignore[arg-type]
-            else:
-                parts: list[bytes] = [b''] * (2 * m)
-                parts[0::2] = hdr.view('V31').tolist()
-                parts[1::2] = [lists[k][i] for k, i in zip(w.tolist(), loc.tolist(),
-                                                           strict=True)]
-                body = b''.join(parts)
-            t_lo, t_hi = int(st.min()), int(st.max())
-            chunk_start = pos
-            nbody = body.nbytes if isinstance(body, np.ndarray) else len(body)
-            head = (_U64.pack(t_lo) + _U64.pack(t_hi) + _U64.pack(nbody)
-                    + _U32.pack(zlib.crc32(body)) + _s('') + _U64.pack(nbody))
-            put(bytes((_OP_CHUNK,)) + _U64.pack(len(head) + nbody) + head)
-            put(body)
-            chunk_len = pos - chunk_start
-            idx_offsets = b''
-            for k in present.tolist():
-                sel = w == k
-                pairs = np.empty((int(sel.sum()), 2), '<u8')
-                pairs[:, 0] = st[sel]
-                pairs[:, 1] = offsets[sel]
-                idx_offsets += _U16.pack(k + 1) + _U64.pack(pos)
-                put(_record(_OP_MSG_INDEX, _U16.pack(k + 1) + _b(pairs.tobytes())))
-            chunk_index.append(_record(
-                _OP_CHUNK_INDEX, _U64.pack(t_lo) + _U64.pack(t_hi) + _U64.pack(chunk_start)
-                + _U64.pack(chunk_len) + _b(idx_offsets)
-                + _U64.pack(pos - chunk_start - chunk_len) + _s('') + _U64.pack(nbody)
-                + _U64.pack(nbody)))
+        # three body buffers in turn: the writer thread holds at most two (one being
+        # written, one queued) while the next chunk is built
+        bufs = [np.empty(max_body if lists is None else 0, np.uint8) for _ in range(3)]
+        with _ChunkWriter(f) as cw:
+            for ci, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+                w, loc, st = which[a:b], local[a:b], stamps[a:b]
+                m = b - a
+                hdr = np.zeros(m, _MSG_HDR)
+                hdr['op'] = _OP_MESSAGE
+                hdr['len'] = sizes[a:b] + 22
+                hdr['cid'] = w + 1
+                hdr['log'] = st
+                hdr['pub'] = st
+                offsets = np.concatenate(([0], np.cumsum(rec_sizes[a:b])[:-1]))
+                present = np.flatnonzero(np.bincount(w, minlength=len(datas)))
+                if lists is None:
+                    body = _chunk_from_arrays(hdr, offsets, int(rec_sizes[a:b].sum()), w, loc,
+                                              datas, present, bufs[ci % 3])  # type: ignore[arg-type]
+                else:
+                    parts: list[bytes] = [b''] * (2 * m)
+                    parts[0::2] = hdr.view('V31').tolist()
+                    parts[1::2] = [lists[k][i] for k, i in zip(w.tolist(), loc.tolist(),
+                                                               strict=True)]
+                    body = b''.join(parts)
+                t_lo, t_hi = int(st.min()), int(st.max())
+                chunk_start = pos
+                nbody = body.nbytes if isinstance(body, np.ndarray) else len(body)
+                # chunk record: opcode, length, start/end time, size, CRC (filled in by the
+                # writer thread), compression '', compressed size, then the records
+                before = (bytes((_OP_CHUNK,)) + _U64.pack(40 + nbody) + _U64.pack(t_lo)
+                          + _U64.pack(t_hi) + _U64.pack(nbody))
+                after = _s('') + _U64.pack(nbody)
+                chunk_len = len(before) + 4 + len(after) + nbody
+                idx_pos = chunk_start + chunk_len
+                idx_offsets = b''
+                idx_recs = []
+                for k in present.tolist():
+                    sel = w == k
+                    pairs = np.empty((int(sel.sum()), 2), '<u8')
+                    pairs[:, 0] = st[sel]
+                    pairs[:, 1] = offsets[sel]
+                    idx_offsets += _U16.pack(k + 1) + _U64.pack(idx_pos)
+                    rec = _record(_OP_MSG_INDEX, _U16.pack(k + 1) + _b(pairs.tobytes()))
+                    idx_pos += len(rec)
+                    idx_recs.append(rec)
+                tail = b''.join(idx_recs)
+                cw.chunk(before, body, after, tail)
+                pos = idx_pos
+                chunk_index.append(_record(
+                    _OP_CHUNK_INDEX, _U64.pack(t_lo) + _U64.pack(t_hi) + _U64.pack(chunk_start)
+                    + _U64.pack(chunk_len) + _b(idx_offsets)
+                    + _U64.pack(len(tail)) + _s('') + _U64.pack(nbody)
+                    + _U64.pack(nbody)))
         meta_start = pos
         put(_record(_OP_METADATA, _s('rosbag2') + _map({'serialized_metadata':
                                                         rosbag2_metadata})))

@@ -121,6 +121,10 @@ def test_message_rows_are_written_like_the_array(tmp_path: Path) -> None:
             f_ref = ref if ref.is_file() else next(ref.glob('*.mcap'))
             f_out = out if out.is_file() else next(out.glob('*.mcap'))
             assert f_out.read_bytes() == f_ref.read_bytes()
+            # many chunks, written by the writer thread: every CRC and offset holds
+            with f_out.open('rb') as f:
+                seen = sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages())
+            assert seen == 2 * n + st2.size
 
 
 def test_message_rows_with_a_wrong_block_is_an_error(tmp_path: Path) -> None:
