@@ -1,8 +1,10 @@
 """Compiled (numba) kernels of the double integrator: one set of equations for every use.
 
 Everything that advances the state lives here, once: the streaming object, the batch
-function, the sweep and the ROS pipeline all call :func:`advance`, so they produce the
-same floating-point numbers for the same input.  No ``fastmath``: results are IEEE
+function, the sweep and the ROS pipeline all call :func:`advance` or, for the implicit
+method, :func:`implicit_lanes` on a group of lanes (the axes of one sample, or several
+frequencies; :func:`advance` uses it with one lane), so they produce the same
+floating-point numbers for the same input.  No ``fastmath``: results are IEEE
 reproducible between the scalar (streaming) and the batched/parallel paths.
 
 Parameter rows are ``P = [eps, k1, k2, k3, a3, a2, a1]`` (see ``IntegratorParams.as_row``).
