@@ -403,6 +403,26 @@ def _halley_e(S: np.ndarray, j: int, p: float) -> float:  # noqa: N803
 
 
 @nb.njit(inline='always', **_JIT)
+def _linearise(S: np.ndarray, j: int, x3: float, c: float, b1: float, b2: float,  # noqa: N803
+               k1: float, k2: float, a2: float, a1: float) -> tuple[float, float]:
+    """The k1, k2 terms of lane j linearised at S[_S_Y0] (values in S): (cl, r).
+
+    The slopes phi'(z) = a phi(z) / z go to S[_S_Q1], S[_S_Q2] (for the remainder test).
+    """
+    z1 = S[_S_Z1, j]
+    z2 = S[_S_Z2, j]
+    f1 = S[_S_F1, j]
+    f2 = S[_S_F2, j]
+    a = S[_S_AN, j]
+    q1 = a1 * f1 / z1
+    q2 = a2 * f2 / z2
+    S[_S_Q1, j] = q1
+    S[_S_Q2, j] = q2
+    d = k1 * q1 * b1 + k2 * q2 * b2
+    return c + d, c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (S[_S_Y0, j] - a)
+
+
+@nb.njit(inline='always', **_JIT)
 def _remainder_ok(S: np.ndarray, j: int, dy: float, x3: float, y: float, c: float,  # noqa: N803
                   b1: float, b2: float, k1: float, k2: float, a2: float, a1: float) -> bool:
     """The Taylor-remainder test of :func:`implicit_x3` for lane j (linearisation in S)."""
@@ -525,23 +545,12 @@ def _implicit_lanes_substep(xs: np.ndarray, ox: int, j0: int, j1: int, h: float,
         if z1 == 0.0 or z2 == 0.0:
             S[_S_OK, j] = 2.0          # the scalar solver
             continue
-        x3 = xs[ox + 3 * j + 2]
-        a = S[_S_AN, j]
-        y0 = S[_S_Y0, j]
-        f1 = S[_S_F1, j]
-        f2 = S[_S_F2, j]
-        q1 = a1 * f1 / z1
-        q2 = a2 * f2 / z2
-        S[_S_Q1, j] = q1
-        S[_S_Q2, j] = q2
-        d = k1 * q1 * b1 + k2 * q2 * b2
-        cl = c + d
-        r = c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (y0 - a)
+        cl, r = _linearise(S, j, xs[ox + 3 * j + 2], c, b1, b2, k1, k2, a2, a1)
         S[_S_CL, j] = cl
         S[_S_R, j] = r
         if r == 0.0:
             S[_S_OK, j] = 2.0
-        elif (y0 - a) * r <= 0.0 or S[_S_U, j] <= 0.0:
+        elif (S[_S_Y0, j] - S[_S_AN, j]) * r <= 0.0 or S[_S_U, j] <= 0.0:
             # start from the bound, above the root (as _solve_lin_pow)
             big_r = abs(r)
             S[_S_U, j] = min(big_r / k3, (big_r / cl) ** a3)
@@ -587,20 +596,10 @@ def _implicit_lanes_substep(xs: np.ndarray, ox: int, j0: int, j1: int, h: float,
             if z1 == 0.0 or z2 == 0.0:
                 S[_S_OK, j] = 2.0
                 continue
-            x3 = xs[ox + 3 * j + 2]
-            a = S[_S_AN, j]
-            y1 = S[_S_Y0, j]
-            f1 = S[_S_F1, j]
-            f2 = S[_S_F2, j]
-            q1 = a1 * f1 / z1
-            q2 = a2 * f2 / z2
-            S[_S_Q1, j] = q1
-            S[_S_Q2, j] = q2
-            d = k1 * q1 * b1 + k2 * q2 * b2
-            r = c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (y1 - a)
+            cl, r = _linearise(S, j, xs[ox + 3 * j + 2], c, b1, b2, k1, k2, a2, a1)
             if r == 0.0 or (r > 0.0) != (S[_S_R, j] > 0.0):
                 S[_S_OK, j] = 2.0
-            S[_S_CL, j] = c + d
+            S[_S_CL, j] = cl
             S[_S_R, j] = r
         _halley_pass(S, j0, j1, k3, p, False)
         _halley_pass(S, j0, j1, k3, p, True)
