@@ -172,6 +172,8 @@ class DoubleIntegrator:
         self._buf = np.zeros(hdr + 4 * n)
         self._buf[0] = n
         self._buf[2] = DEFAULT_MAX_STEP_S
+        self._prow = np.zeros(n, dtype=np.int64)      # implicit_lanes scratch, reused
+        self._scratch = np.empty((kernels.NS, n))
         self._xview = self._buf[hdr:hdr + 3 * n].reshape(n, 3)
         self._readonly = self._xview.view()
         self._readonly.flags.writeable = False
@@ -232,7 +234,7 @@ class DoubleIntegrator:
         if a.shape != (self._n,):
             msg = f'accel must have shape ({self._n},), got {a.shape}'
             raise InputError(msg)
-        status = kernels.stream_step(self._buf, a, float(stamp_s))
+        status = kernels.stream_step(self._buf, a, float(stamp_s), self._prow, self._scratch)
         if status:
             if status == 1:
                 msg = f'sample must be finite, got stamp_s={stamp_s!r}, accel={a!r}'

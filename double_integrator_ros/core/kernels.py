@@ -136,135 +136,6 @@ def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
     return a + spow(u, inv3)
 
 
-@nb.njit(inline='always', **_JIT)
-def _solve_lin_pow(cl: float, k3: float, a3: float, r: float, u: float) -> tuple[float, float]:
-    """Return (u, |e|) for the root e of  cl e + k3 |e|^a3 sgn(e) = r, u = |e|^a3.
-
-    Halley's method on g(u) = cl u^(1/a3) + k3 u - |r|, convex and increasing in u (cl,
-    k3 > 0, 0 < a3 < 1), one pow per iteration (g', g'' follow from u^(1/a3)); its error
-    is cubed each iteration, so a relative step below 1e-5 leaves ~1e-15, and |e| = u^(1/a3)
-    then follows from the last power by a third-order expansion (error ~ step^4).
-    ``u`` is the start; a value <= 0 asks for the bound min(|r|/k3, (|r|/cl)^a3), which is
-    above the root.
-    """
-    big_r = abs(r)
-    if big_r == 0.0:
-        return 0.0, 0.0
-    p = 1.0 / a3
-    if u <= 0.0:
-        u = min(big_r / k3, (big_r / cl) ** a3)
-    for _ in range(60):
-        up = u ** p
-        g = cl * up + k3 * u - big_r
-        g1 = cl * p * up / u + k3
-        g2 = cl * p * (p - 1.0) * up / (u * u)
-        du = 2.0 * g * g1 / (2.0 * g1 * g1 - g * g2)
-        un = u - du
-        if not un > 0.0:
-            un = 0.5 * u
-            du = u - un
-        d = du / u
-        u = un
-        if abs(d) <= 1e-5:
-            # (1 - d)^p to third order
-            e = up * (1.0 - p * d * (1.0 - 0.5 * (p - 1.0) * d
-                                     * (1.0 - (p - 2.0) / 3.0 * d)))
-            return u, e
-    return u, u ** p
-
-
-@nb.njit(**_JIT)
-def implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
-                P: np.ndarray, a_prev: float = math.nan) -> float:  # noqa: N803
-    """Backward-Euler x3 for the nonlinear case: fast path with a checked fallback.
-
-    The k1, k2 terms enter G(y) only through eps x1' = z1c + eps h^2 y and
-    eps^2 x2' = z2c + eps^2 h y, whose slopes in y are tiny.  Linearised about the current
-    iterate they leave the one-dimensional problem  C e + k3 phi3(e) = r  (e = y - a),
-    solved by :func:`_solve_lin_pow`; the linearisation is refreshed until its Taylor
-    remainder, bounded from values already computed, moves the root by less than 1e-11
-    of the size of y (dG/dy >= eps^4/h bounds the move; far below the method's own O(h)
-    error).  Where that fails (a zero crossing of x1' or x2' within the step, a huge
-    jump) the bracketed solver :func:`_implicit_x3` is used.
-
-    ``a_prev`` (the input of the previous step, optional) gives the prediction
-    y0 = x3 + lam (a - a_prev) of the linearised tracking dynamics, so that for a smooth
-    input the first linearisation is usually already within rounding.
-    """
-    eps = P[0]
-    k1 = P[1]
-    k2 = P[2]
-    k3 = P[3]
-    a3 = P[4]
-    a2 = P[5]
-    a1 = P[6]
-    c = eps * eps * eps * eps / h
-    b1 = eps * h * h
-    b2 = eps * eps * h
-    z1c = eps * (x1 + h * x2)
-    z2c = eps * eps * x2
-    if math.isfinite(a_prev):
-        # linearised response of the tracking error to the input step: x3 follows the
-        # input by the fraction lam = s3 / (c + s3), s3 = k3 phi3'(e_prev) (tracking: lam ~ 1;
-        # above the cut-off, where eps^4/h dominates: lam ~ 0)
-        ep = x3 - a_prev
-        up = abs(ep) ** a3
-        lam = 1.0
-        if ep != 0.0:
-            s3 = k3 * a3 * up / abs(ep)
-            lam = s3 / (c + s3)
-        y0 = x3 + lam * (a - a_prev)
-        e0 = y0 - a
-        u = up * (1.0 + a3 * (abs(e0) - abs(ep)) / abs(ep)) if ep != 0.0 else -1.0
-    else:
-        y0 = x3
-        u = -1.0
-    for _ in range(4):
-        z1 = z1c + b1 * y0
-        z2 = z2c + b2 * y0
-        if z1 == 0.0 or z2 == 0.0:
-            break
-        f1 = spow(z1, a1)
-        f2 = spow(z2, a2)
-        q1 = a1 * f1 / z1          # phi1'(z1) > 0
-        q2 = a2 * f2 / z2
-        d = k1 * q1 * b1 + k2 * q2 * b2
-        r = c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (y0 - a)
-        if (y0 - a) * r <= 0.0:
-            u = -1.0            # the prediction has the wrong sign: start from the bound
-        u, e = _solve_lin_pow(c + d, k3, a3, r, u)
-        if r < 0.0:
-            e = -e
-        y = a + e
-        dy = y - y0
-        w1 = b1 * dy
-        w2 = b2 * dy
-        # |phi''(z)| = a (1 - a) |phi(z)| / z^2 (x4 for |w| <= |z|/2): Taylor remainder bound
-        if abs(w1) <= 0.5 * abs(z1) and abs(w2) <= 0.5 * abs(z2):
-            rem = 2.0 * (k1 * q1 * (1.0 - a1) * w1 * w1 / abs(z1)
-                         + k2 * q2 * (1.0 - a2) * w2 * w2 / abs(z2))
-            # dG/dy >= c: the root of the exact equation is within rem / c of y
-            if rem <= 1e-11 * c * max(abs(y), abs(a), abs(x3)):
-                return y
-        y0 = y
-    return _implicit_x3(x1, x2, x3, a, h, P)
-
-
-@nb.njit(inline='always', **_JIT)
-def implicit_substep(x1: float, x2: float, x3: float, a: float, h: float, P: np.ndarray,  # noqa: N803
-                     a_prev: float) -> tuple[float, float, float]:
-    """One backward-Euler step of length h with end-point input a: the new (x1, x2, x3).
-
-    ``a_prev`` is the input at the start of the step (used only as the solver's start).
-    """
-    if P[4] == 1.0:
-        y = _linear_x3(x1, x2, x3, a, h, P)
-    else:
-        y = implicit_x3(x1, x2, x3, a, h, P, a_prev)
-    x2n = x2 + h * y
-    return x1 + h * x2n, x2n, y
-
-
 @nb.njit(**_JIT)
 def zoh_matrices(P: np.ndarray, dt: float, phi: np.ndarray, gam: np.ndarray) -> None:  # noqa: N803
     """Exact ZOH discretisation of eq. 5 over dt: x' = phi x + gam a (in place).
@@ -345,16 +216,17 @@ def _linear_x3s(x1: float, x2: float, x3: float, a: float, h: float, eps: float,
             / (c + k1e * h * h + k2e * h + k3))
 
 
-@nb.njit(inline='always', **_JIT)
-def _linear_x3(x1: float, x2: float, x3: float, a: float, h: float,
-               P: np.ndarray) -> float:  # noqa: N803
-    """:func:`_linear_x3s` with the parameter row P."""
-    return _linear_x3s(x1, x2, x3, a, h, P[0], P[1], P[2], P[3])
-
 
 @nb.njit(inline='always', **_JIT)
 def _halley(S: np.ndarray, j: int, k3: float, p: float) -> None:  # noqa: N803
-    """One Halley step of :func:`_solve_lin_pow` on lane j (u, power, relative step in S)."""
+    """One Halley step on lane j (u, power, relative step in S).
+
+    The linearised problem is  cl e + k3 |e|^a3 sgn(e) = r; in u = |e|^a3 it is the root of
+    g(u) = cl u^(1/a3) + k3 u - |r|, convex and increasing (cl, k3 > 0, 0 < a3 < 1), one
+    pow per step (g', g'' follow from u^(1/a3)).  The error is cubed each step, so a
+    relative step below 1e-5 leaves ~1e-15, and |e| then follows from the last power by
+    :func:`_halley_e`.
+    """
     u = S[_S_U, j]
     up = u ** p
     iu = 1.0 / u
@@ -425,7 +297,12 @@ def _linearise(S: np.ndarray, j: int, x3: float, c: float, b1: float, b2: float,
 @nb.njit(inline='always', **_JIT)
 def _remainder_ok(S: np.ndarray, j: int, dy: float, x3: float, y: float, c: float,  # noqa: N803
                   b1: float, b2: float, k1: float, k2: float, a2: float, a1: float) -> bool:
-    """The Taylor-remainder test of :func:`implicit_x3` for lane j (linearisation in S)."""
+    """Taylor-remainder test of the linearisation of lane j (values in S).
+
+    |phi''(z)| = a (1 - a) |phi(z)| / z^2, at most 4x that for |w| <= |z|/2: the remainder
+    bound moves the root by at most rem / c (dG/dy >= c = eps^4/h); accepted below 1e-11 of
+    the size of y, far below the method's own O(h) error.
+    """
     w1 = b1 * dy
     w2 = b2 * dy
     z1 = S[_S_Z1, j]
@@ -447,16 +324,25 @@ def implicit_lanes(xs: np.ndarray, ox: int, a0s: np.ndarray, o0: int, a1s: np.nd
     ``a1s[o1 + j]`` (end), parameters ``PT[prow[j]]``; ``S`` is scratch of shape (NS, >= W).
     Substeps and input interpolation as :func:`advance_s`.
 
-    The nonlinear root is found by one fixed sequence of operations for every lane: the
-    prediction, the k1/k2 terms linearised at it, two or three Halley steps, the
-    linearisation refreshed at the result, one or two more Halley steps, and the
-    remainder check of :func:`implicit_x3`.  Each stage runs over all lanes before the
-    next, so the power evaluations of different lanes are independent and overlap in the
-    processor (one lane alone waits on a chain of about eight dependent ``pow`` calls).
-    A lane whose check fails (a sign change, a zero crossing of x1' or x2', no
-    convergence) is solved by the scalar :func:`implicit_x3`.  The arithmetic of a lane
-    depends neither on W nor on the other lanes: any grouping gives the same bits.  Lanes
-    with different parameter rows are taken one at a time.
+    The nonlinear root (see :func:`_implicit_x3` for the equation) is found by one fixed
+    sequence of operations for every lane:
+
+    * the prediction y0 = x3 + lam (a - a_prev) of the linearised tracking dynamics
+      (lam = s3 / (c + s3), s3 = k3 phi3'(e_prev): ~1 while tracking, ~0 above the cut-off);
+    * the k1, k2 terms, which enter only through eps x1' and eps^2 x2' with tiny slopes in
+      y, linearised at y0, leaving  cl e + k3 phi3(e) = r  for e = y - a;
+    * two or three Halley steps (:func:`_halley`);
+    * up to three rounds of: accept a converged lane whose linearisation remainder is small
+      (:func:`_remainder_ok`), else refresh the linearisation at the new point and take
+      one or two more Halley steps.
+
+    Each stage runs over all lanes before the next, so the power evaluations of different
+    lanes are independent and overlap in the processor (one lane alone waits on a chain
+    of about eight dependent ``pow`` calls).  A lane still open after that (a sign change,
+    a zero crossing of x1' or x2' within the step, no convergence; <= 2 % of the steps of
+    a 100 Hz sine) is solved by the bracketed :func:`_implicit_x3`.  The arithmetic of a
+    lane depends neither on W nor on the other lanes: any grouping gives the same bits.
+    Lanes with different parameter rows are taken one at a time.
     """
     n = substep_count(dt, max_step)
     h = dt / n
@@ -511,7 +397,7 @@ def _implicit_lanes_substep(xs: np.ndarray, ox: int, j0: int, j1: int, h: float,
     # stage 1: the prediction's power |e_prev|^a3 (independent across lanes)
     for j in range(j0, j1):
         S[_S_UP, j] = abs(xs[ox + 3 * j + 2] - S[_S_AP, j]) ** a3
-    # stage 2: prediction y0 = x3 + lam (a - a_prev) and the start u0 (as implicit_x3)
+    # stage 2: prediction y0 = x3 + lam (a - a_prev) and the start u0
     for j in range(j0, j1):
         o = ox + 3 * j
         x3 = xs[o + 2]
@@ -551,7 +437,7 @@ def _implicit_lanes_substep(xs: np.ndarray, ox: int, j0: int, j1: int, h: float,
         if r == 0.0:
             S[_S_OK, j] = 2.0
         elif (S[_S_Y0, j] - S[_S_AN, j]) * r <= 0.0 or S[_S_U, j] <= 0.0:
-            # start from the bound, above the root (as _solve_lin_pow)
+            # start from the bound min(|r|/k3, (|r|/cl)^a3), above the root
             big_r = abs(r)
             S[_S_U, j] = min(big_r / k3, (big_r / cl) ** a3)
     # stage 4: two Halley steps on the linearised problem, a third where the second moved
@@ -610,7 +496,7 @@ def _implicit_lanes_substep(xs: np.ndarray, ox: int, j0: int, j1: int, h: float,
         x1 = xs[o]
         x2 = xs[o + 1]
         x3 = xs[o + 2]
-        y = implicit_x3(x1, x2, x3, S[_S_AN, j], h, PT[row], S[_S_AP, j])
+        y = _implicit_x3(x1, x2, x3, S[_S_AN, j], h, PT[row])
         x2n = x2 + h * y
         xs[o] = x1 + h * x2n
         xs[o + 1] = x2n
@@ -624,8 +510,9 @@ def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
     """Advance (x1, x2, x3) from a sample (t0, a0) to the next (t0 + dt, a1); return it.
 
     ``z`` (length :data:`EXACT_BLOCK`) holds the exact method's matrices for the last dt, so
-    that a steady sample rate costs no matrix exponential per step.  Scalars in and out: no
-    array views on the per-sample path.
+    that a steady sample rate costs no matrix exponential per step.  Scalars in and out.
+    The implicit method goes through :func:`implicit_lanes` as a group of one lane (small
+    allocations); the per-sample paths (pipeline, streaming, batch) call that directly.
     """
     if dt <= 0.0:
         return x1, x2, x3
@@ -646,8 +533,8 @@ def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
         y1 = z[3] * x1 + z[4] * x2 + z[5] * x3 + z[10] * a0
         y2 = z[6] * x1 + z[7] * x2 + z[8] * x3 + z[11] * a0
         return y0, y1, y2
-    if method == 0 and P[4] != 1.0:
-        # the nonlinear implicit step of every caller (one lane here): same bits
+    if method == 0:
+        # the implicit step of every caller, here on one lane: the same bits
         xs = np.empty(3)
         xs[0] = x1
         xs[1] = x2
@@ -663,18 +550,8 @@ def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
         return xs[0], xs[1], xs[2]
     n = substep_count(dt, max_step)
     h = dt / n
-    if method == 1:
-        for _ in range(n):
-            x1, x2, x3 = euler_substep(x1, x2, x3, a0, h, P)
-    elif n == 1:
-        x1, x2, x3 = implicit_substep(x1, x2, x3, a1, h, P, a0)
-    else:
-        ap = a0
-        for j in range(1, n + 1):
-            w = j / n
-            an = a0 + w * (a1 - a0)
-            x1, x2, x3 = implicit_substep(x1, x2, x3, an, h, P, ap)
-            ap = an
+    for _ in range(n):
+        x1, x2, x3 = euler_substep(x1, x2, x3, a0, h, P)
     return x1, x2, x3
 
 
@@ -783,10 +660,12 @@ STREAM_HEADER = 26
 
 
 @nb.njit(**_JIT)
-def stream_step(buf: np.ndarray, a: np.ndarray, stamp_s: float) -> int:
+def stream_step(buf: np.ndarray, a: np.ndarray, stamp_s: float, prow: np.ndarray,
+                S: np.ndarray) -> int:  # noqa: N803
     """Take one sample for every axis; return 0 if taken, 1 non-finite, 2 stamp not increasing.
 
-    On a non-zero return nothing in ``buf`` changes.
+    ``prow`` (n zeros, int64) and ``S`` (NS, n) are the caller's scratch for
+    :func:`implicit_lanes`.  On a non-zero return nothing in ``buf`` changes.
     """
     n = int(buf[0])
     if not math.isfinite(stamp_s):
@@ -803,11 +682,8 @@ def stream_step(buf: np.ndarray, a: np.ndarray, stamp_s: float) -> int:
         p = buf[5:12]
         z = buf[12:26]
         if int(buf[1]) == 0:
-            pt = np.empty((1, 7))
-            for i in range(7):
-                pt[0, i] = p[i]
-            implicit_lanes(buf, STREAM_HEADER, buf, STREAM_HEADER + 3 * n, a, 0, n, dt, pt,
-                           np.zeros(n, np.int64), buf[2], np.empty((NS, n)))
+            implicit_lanes(buf, STREAM_HEADER, buf, STREAM_HEADER + 3 * n, a, 0, n, dt,
+                           p.reshape((1, 7)), prow, buf[2], S)
         else:
             for i in range(n):
                 advance(xs[i], ap[i], a[i], dt, p, int(buf[1]), buf[2], z)

@@ -137,15 +137,15 @@ def _full_reset(fs: np.ndarray, ist: np.ndarray) -> None:
 
 @nb.njit(**_JIT)
 def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz: float,
-            qw: float, hasq: bool, frame_ok: bool, P: np.ndarray, cfg: np.ndarray,  # noqa: N803
+            qw: float, hasq: bool, frame_ok: bool, PT: np.ndarray, cfg: np.ndarray,  # noqa: N803
             icfg: np.ndarray, fs: np.ndarray, ist: np.ndarray,
-            counts: np.ndarray, PT: np.ndarray, prow: np.ndarray,  # noqa: N803
+            counts: np.ndarray, prow: np.ndarray,
             S: np.ndarray) -> tuple[int, bool]:  # noqa: N803
     """Process one sample in place on the state arrays; return (status, restarted).
 
-    ``PT`` is P as a one-row table, ``prow`` three zeros and ``S`` the scratch of
-    :func:`~double_integrator_ros.core.kernels.implicit_lanes` (NS, 3): allocated once per
-    batch by the caller.
+    ``PT`` is the parameter row as a one-row table (1, 7), ``prow`` three zeros and ``S``
+    the scratch of :func:`~double_integrator_ros.core.kernels.implicit_lanes` (NS, 3),
+    all owned by the :class:`ImuPipeline` (nothing is allocated per sample).
     """
     if stamp <= 0:
         return 10, False
@@ -268,7 +268,7 @@ def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, q
             for i in range(3):
                 o = _F_X + 3 * i
                 fs[o], fs[o + 1], fs[o + 2] = kernels.advance_s(
-                    fs[o], fs[o + 1], fs[o + 2], fs[_F_APREV + i], fs[_F_AW + i], dt, P,
+                    fs[o], fs[o + 1], fs[o + 2], fs[_F_APREV + i], fs[_F_AW + i], dt, PT[0],
                     method, max_step, z)
         finite = True
         for i in range(9):
@@ -296,26 +296,17 @@ def _body_velocity(fs: np.ndarray) -> None:
 
 
 @nb.njit(**_JIT)
-def _lanes_scratch(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: N803
-    """P as a one-row table, the lane rows (three zeros) and scratch for implicit_lanes."""
-    PT = np.empty((1, 7))  # noqa: N806
-    for i in range(7):
-        PT[0, i] = P[i]
-    return PT, np.zeros(3, np.int64), np.empty((kernels.NS, 3))
-
-
-@nb.njit(**_JIT)
 def _process_batch(stamps: np.ndarray, acc: np.ndarray, quat: np.ndarray, hasq: np.ndarray,
-                   frame_ok: np.ndarray, P: np.ndarray, cfg: np.ndarray,  # noqa: N803
+                   frame_ok: np.ndarray, PT: np.ndarray, cfg: np.ndarray,  # noqa: N803
                    icfg: np.ndarray, fs: np.ndarray, ist: np.ndarray, counts: np.ndarray,
+                   prow: np.ndarray, S: np.ndarray,  # noqa: N803
                    out_status: np.ndarray, out_reset: np.ndarray, out_aw: np.ndarray,
                    out_vb: np.ndarray, out_x: np.ndarray, out_q: np.ndarray) -> None:
     """Run :func:`_sample` over a batch, writing every per-sample output."""
-    PT, prow, S = _lanes_scratch(P)  # noqa: N806
     for k in range(stamps.shape[0]):
         st, rs = _sample(stamps[k], acc[k, 0], acc[k, 1], acc[k, 2], quat[k, 0], quat[k, 1],
-                         quat[k, 2], quat[k, 3], hasq[k], frame_ok[k], P, cfg, icfg, fs, ist,
-                         counts, PT, prow, S)
+                         quat[k, 2], quat[k, 3], hasq[k], frame_ok[k], PT, cfg, icfg, fs,
+                         ist, counts, prow, S)
         counts[st] += 1
         out_status[k] = st
         out_reset[k] = rs
@@ -332,12 +323,12 @@ def _process_batch(stamps: np.ndarray, acc: np.ndarray, quat: np.ndarray, hasq: 
 @nb.njit(**_JIT)
 def _process_one(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float,
                  qz: float, qw: float, hasq: bool, frame_ok: bool,
-                 P: np.ndarray, cfg: np.ndarray, icfg: np.ndarray,  # noqa: N803
-                 fs: np.ndarray, ist: np.ndarray, counts: np.ndarray) -> int:
+                 PT: np.ndarray, cfg: np.ndarray, icfg: np.ndarray,  # noqa: N803
+                 fs: np.ndarray, ist: np.ndarray, counts: np.ndarray, prow: np.ndarray,
+                 S: np.ndarray) -> int:  # noqa: N803
     """One sample (the live node): results stay in ``fs``; returns the status code."""
-    PT, prow, S = _lanes_scratch(P)  # noqa: N806
-    st, rs = _sample(stamp, ax, ay, az, qx, qy, qz, qw, hasq, frame_ok, P, cfg, icfg, fs,
-                     ist, counts, PT, prow, S)
+    st, rs = _sample(stamp, ax, ay, az, qx, qy, qz, qw, hasq, frame_ok, PT, cfg, icfg, fs,
+                     ist, counts, prow, S)
     counts[st] += 1
     if st >= 10:
         for i in range(3):
@@ -394,7 +385,7 @@ class PipelineOutput:
 
 
 def _config_arrays(cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    row = cfg.params.as_row()
+    row = np.ascontiguousarray(cfg.params.as_row()[None, :])   # one-row table (1, 7)
     c = np.zeros(_N_C)
     c[_C_METHOD] = METHOD_CODES[cfg.method]
     c[_C_MAXSTEP] = cfg.max_step_s
@@ -432,6 +423,9 @@ class ImuPipeline:
         self._counts = np.zeros(_N_COUNTS, dtype=np.int64)
         self._cfg = validate({}) if config is None else _as_config(config)
         self._P, self._c, self._k = _config_arrays(self._cfg)
+        # implicit_lanes' lane rows and scratch for the three axes, reused by every sample
+        self._prow = np.zeros(3, dtype=np.int64)
+        self._scratch = np.empty((kernels.NS, 3))
         self._fs[_F_Q + 3] = 1.0
         self._x_view = self._fs[_F_X:_F_X + 9].reshape(3, 3)
         self._aw_view = self._fs[_F_AW:_F_AW + 3]
@@ -527,7 +521,8 @@ class ImuPipeline:
         x = np.empty((n, 3, 3))
         qo = np.empty((n, 4))
         _process_batch(stamps, acc, quat, hasq, fok, self._P, self._c, self._k, self._fs,
-                       self._ist, self._counts, status, reset, aw, vb, x, qo)
+                       self._ist, self._counts, self._prow, self._scratch, status, reset, aw,
+                       vb, x, qo)
         return PipelineOutput(stamp_ns=stamps, status=status, reset=reset,
                               accel_world_mps2=aw, velocity_body_mps=vb, state=x,
                               orientation_xyzw=qo)
@@ -542,7 +537,8 @@ class ImuPipeline:
         :attr:`orientation` (views, overwritten by the next call).
         """
         return _process_one(stamp_ns, ax, ay, az, qx, qy, qz, qw, has_orientation, frame_ok,
-                            self._P, self._c, self._k, self._fs, self._ist, self._counts)
+                            self._P, self._c, self._k, self._fs, self._ist, self._counts,
+                            self._prow, self._scratch)
 
     # --- results -------------------------------------------------------------------
     @property

@@ -293,6 +293,15 @@ def test_simulate_validates_its_input() -> None:
         simulate(PAPER, t, np.zeros(5), max_step=0)
 
 
+def _fast_x3(x1: float, x2: float, x3: float, a: float, h: float, row: np.ndarray,
+             a_prev: float) -> float:
+    """The new x3 of one implicit step by implicit_lanes (one lane, one substep)."""
+    xs = np.array([x1, x2, x3])
+    kernels.implicit_lanes(xs, 0, np.array([a_prev]), 0, np.array([a]), 0, 1, h, row[None, :],
+                           np.zeros(1, np.int64), h, np.empty((kernels.NS, 1)))
+    return float(xs[2])
+
+
 def test_fast_implicit_solve_agrees_with_the_bracketed_solver() -> None:
     """The linearised fast path and the safeguarded bracketed Newton give the same root."""
     rng = np.random.default_rng(0)
@@ -307,7 +316,7 @@ def test_fast_implicit_solve_agrees_with_the_bracketed_solver() -> None:
                 # without a prediction, with a good one and with a poor one
                 for a_prev in (np.nan, a - (ref - x3) * rng.uniform(0.9, 1.1),
                                a * rng.normal()):
-                    fast = kernels.implicit_x3(x1, x2, x3, a, h, row, a_prev)
+                    fast = _fast_x3(x1, x2, x3, a, h, row, a_prev)
                     worst = max(worst, abs(fast - ref) / (abs(ref) + abs(a) + abs(x3)))
     assert worst < 1e-9
 
