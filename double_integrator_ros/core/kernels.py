@@ -60,8 +60,8 @@ def euler_substep(x1: float, x2: float, x3: float, a: float, h: float,
 
 
 @nb.njit(**_JIT)
-def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
-                 P: np.ndarray) -> float:  # noqa: N803
+def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float, eps: float, k1: float,
+                 k2: float, k3: float, a3: float, a2: float, a1: float) -> float:
     """Solve the backward-Euler equation for the new x3 (nonlinear case).
 
     With y the new x3, the new x2 = x2 + h y and the new x1 = x1 + h x2 + h^2 y, so y is the
@@ -71,13 +71,6 @@ def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float,
     away from zero even where phi3 has its infinite slope, by Newton steps safeguarded by
     a bracket (bisection when a step leaves it).
     """
-    eps = P[0]
-    k1 = P[1]
-    k2 = P[2]
-    k3 = P[3]
-    a3 = P[4]
-    a2 = P[5]
-    a1 = P[6]
     c = eps * eps * eps * eps / h
     inv3 = 1.0 / a3
     b1 = eps * h * h          # d(eps x1')/dy
@@ -195,13 +188,18 @@ def substep_count(dt: float, max_step: float) -> int:
 
 
 # -- implicit method on a group of lanes at once (the fast path of every caller) -----------
-# Rows of the scratch array S (NS, W) of :func:`implicit_lanes`.
+# Rows of the work array S (NS, W): per lane j (column), its state, the inputs at both ends
+# of the interval, its parameters, per-substep constants and the solver's scratch.  The
+# stages below take S and nothing else: every array argument of a compiled call costs a
+# reference-count update on entry and exit, which was most of a lane's time when the
+# stages passed five arrays to each other; helpers take scalars.
 (_S_AP, _S_AN, _S_Y0, _S_U, _S_Z1, _S_Z2, _S_F1, _S_F2, _S_CL, _S_R, _S_Q1, _S_Q2, _S_UP,
- _S_DL, _S_OK) = range(15)
-#: Rows of the scratch array of :func:`implicit_lanes` (allocate ``np.empty((NS, W))``).
-NS = 15
-#: Lanes per :func:`implicit_lanes` call in :func:`run_lanes` (enough to hide the latency
-#: of one lane's chain of power evaluations; more gives nothing on this machine).
+ _S_DL, _S_OK, _S_X1, _S_X2, _S_X3, _S_A0, _S_A1, _S_EPS, _S_K1, _S_K2, _S_K3, _S_AL3,
+ _S_AL2, _S_AL1, _S_C, _S_B1, _S_B2, _S_P) = range(31)
+#: Rows of the work array of :func:`implicit_lanes` (allocate ``np.empty((NS, W))``).
+NS = 31
+#: Lanes per group in :func:`run_lanes` (enough to hide the latency of one lane's chain of
+#: power evaluations; more gives nothing on this machine).
 LANE_GROUP = 4
 
 
@@ -216,10 +214,18 @@ def _linear_x3s(x1: float, x2: float, x3: float, a: float, h: float, eps: float,
             / (c + k1e * h * h + k2e * h + k3))
 
 
-
 @nb.njit(inline='always', **_JIT)
-def _halley(S: np.ndarray, j: int, k3: float, p: float) -> None:  # noqa: N803
-    """One Halley step on lane j (u, power, relative step in S).
+def _commit(S: np.ndarray, j: int, h: float, y: float) -> None:  # noqa: N803
+    """Lane j takes the new x3 = y: x2' = x2 + h y, x1' = x1 + h x2'."""
+    x2n = S[_S_X2, j] + h * y
+    S[_S_X1, j] = S[_S_X1, j] + h * x2n
+    S[_S_X2, j] = x2n
+    S[_S_X3, j] = y
+
+
+@nb.njit(**_JIT)
+def _halley(u: float, cl: float, r: float, k3: float, p: float) -> tuple[float, float, float]:
+    """One Halley step from u: (new u, u^p, step relative to u).
 
     The linearised problem is  cl e + k3 |e|^a3 sgn(e) = r; in u = |e|^a3 it is the root of
     g(u) = cl u^(1/a3) + k3 u - |r|, convex and increasing (cl, k3 > 0, 0 < a3 < 1), one
@@ -227,11 +233,9 @@ def _halley(S: np.ndarray, j: int, k3: float, p: float) -> None:  # noqa: N803
     relative step below 1e-5 leaves ~1e-15, and |e| then follows from the last power by
     :func:`_halley_e`.
     """
-    u = S[_S_U, j]
     up = u ** p
     iu = 1.0 / u
-    cl = S[_S_CL, j]
-    g = cl * up + k3 * u - abs(S[_S_R, j])
+    g = cl * up + k3 * u - abs(r)
     t = cl * p * up * iu
     g1 = t + k3
     g2 = t * (p - 1.0) * iu
@@ -240,64 +244,34 @@ def _halley(S: np.ndarray, j: int, k3: float, p: float) -> None:  # noqa: N803
     if not un > 0.0:
         un = 0.5 * u
         du = u - un
-    S[_S_DL, j] = du * iu
-    S[_S_UP, j] = up
-    S[_S_U, j] = un
+    return un, up, du * iu
 
 
 @nb.njit(**_JIT)
-def _halley_pass(S: np.ndarray, j0: int, j1: int, k3: float, p: float,  # noqa: N803
-                 unconverged_only: bool) -> None:
-    """One Halley step on every open lane of j0..j1-1 (or on those not yet converged)."""
-    for j in range(j0, j1):
-        if S[_S_OK, j] == 1.0 and (not unconverged_only or abs(S[_S_DL, j]) > 1e-5):
-            _halley(S, j, k3, p)
-
-
-@nb.njit(**_JIT)
-def _spow_pass(S: np.ndarray, j0: int, j1: int, src: int, dst: int, a: float,  # noqa: N803
-               open_only: bool) -> bool:
-    """S[dst] = spow(S[src], a) on lanes j0..j1-1 (open lanes only); True if any was."""
-    any_open = False
-    for j in range(j0, j1):
-        if not open_only or S[_S_OK, j] == 1.0:
-            any_open = True
-            S[dst, j] = spow(S[src, j], a)
-    return any_open
-
-
-@nb.njit(inline='always', **_JIT)
-def _halley_e(S: np.ndarray, j: int, p: float) -> float:  # noqa: N803
+def _halley_e(up: float, d: float, p: float) -> float:
     """|e| after the last Halley step: (1 - d)^p times the last power, to third order."""
-    d = S[_S_DL, j]
-    return S[_S_UP, j] * (1.0 - p * d * (1.0 - 0.5 * (p - 1.0) * d
-                                         * (1.0 - (p - 2.0) / 3.0 * d)))
+    return up * (1.0 - p * d * (1.0 - 0.5 * (p - 1.0) * d * (1.0 - (p - 2.0) / 3.0 * d)))
 
 
-@nb.njit(inline='always', **_JIT)
-def _linearise(S: np.ndarray, j: int, x3: float, c: float, b1: float, b2: float,  # noqa: N803
-               k1: float, k2: float, a2: float, a1: float) -> tuple[float, float]:
-    """The k1, k2 terms of lane j linearised at S[_S_Y0] (values in S): (cl, r).
+@nb.njit(**_JIT)
+def _linearise(z1: float, z2: float, f1: float, f2: float, a: float, y0: float, x3: float,
+               c: float, b1: float, b2: float, k1: float, k2: float, a2: float,
+               a1: float) -> tuple[float, float, float, float]:
+    """The k1, k2 terms linearised at y0 (f = phi(z) there): (cl, r, phi1', phi2').
 
-    The slopes phi'(z) = a phi(z) / z go to S[_S_Q1], S[_S_Q2] (for the remainder test).
+    The slopes phi'(z) = a phi(z) / z are kept for the remainder test.
     """
-    z1 = S[_S_Z1, j]
-    z2 = S[_S_Z2, j]
-    f1 = S[_S_F1, j]
-    f2 = S[_S_F2, j]
-    a = S[_S_AN, j]
     q1 = a1 * f1 / z1
     q2 = a2 * f2 / z2
-    S[_S_Q1, j] = q1
-    S[_S_Q2, j] = q2
     d = k1 * q1 * b1 + k2 * q2 * b2
-    return c + d, c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (S[_S_Y0, j] - a)
+    return c + d, c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (y0 - a), q1, q2
 
 
-@nb.njit(inline='always', **_JIT)
-def _remainder_ok(S: np.ndarray, j: int, dy: float, x3: float, y: float, c: float,  # noqa: N803
-                  b1: float, b2: float, k1: float, k2: float, a2: float, a1: float) -> bool:
-    """Taylor-remainder test of the linearisation of lane j (values in S).
+@nb.njit(**_JIT)
+def _remainder_ok(dy: float, x3: float, y: float, a: float, z1: float, z2: float, q1: float,
+                  q2: float, c: float, b1: float, b2: float, k1: float, k2: float, a2: float,
+                  a1: float) -> bool:
+    """Taylor-remainder test of the linearisation at z1, z2 for a move dy of the root.
 
     |phi''(z)| = a (1 - a) |phi(z)| / z^2, at most 4x that for |w| <= |z|/2: the remainder
     bound moves the root by at most rem / c (dG/dy >= c = eps^4/h); accepted below 1e-11 of
@@ -305,13 +279,189 @@ def _remainder_ok(S: np.ndarray, j: int, dy: float, x3: float, y: float, c: floa
     """
     w1 = b1 * dy
     w2 = b2 * dy
-    z1 = S[_S_Z1, j]
-    z2 = S[_S_Z2, j]
     if not (abs(w1) <= 0.5 * abs(z1) and abs(w2) <= 0.5 * abs(z2)):
         return False
-    rem = 2.0 * (k1 * S[_S_Q1, j] * (1.0 - a1) * w1 * w1 / abs(z1)
-                 + k2 * S[_S_Q2, j] * (1.0 - a2) * w2 * w2 / abs(z2))
-    return rem <= 1e-11 * c * max(abs(y), abs(S[_S_AN, j]), abs(x3))
+    rem = 2.0 * (k1 * q1 * (1.0 - a1) * w1 * w1 / abs(z1)
+                 + k2 * q2 * (1.0 - a2) * w2 * w2 / abs(z2))
+    return rem <= 1e-11 * c * max(abs(y), abs(a), abs(x3))
+
+
+@nb.njit(inline='always', **_JIT)
+def _halley_lane(S: np.ndarray, j: int) -> None:  # noqa: N803
+    """One Halley step on lane j of S."""
+    S[_S_U, j], S[_S_UP, j], S[_S_DL, j] = _halley(S[_S_U, j], S[_S_CL, j], S[_S_R, j],
+                                                   S[_S_K3, j], S[_S_P, j])
+
+
+@nb.njit(inline='always', **_JIT)
+def _linearise_lane(S: np.ndarray, j: int) -> tuple[float, float]:  # noqa: N803
+    """:func:`_linearise` on lane j at S[_S_Y0] (slopes stored in S): (cl, r)."""
+    cl, r, S[_S_Q1, j], S[_S_Q2, j] = _linearise(
+        S[_S_Z1, j], S[_S_Z2, j], S[_S_F1, j], S[_S_F2, j], S[_S_AN, j], S[_S_Y0, j],
+        S[_S_X3, j], S[_S_C, j], S[_S_B1, j], S[_S_B2, j], S[_S_K1, j], S[_S_K2, j],
+        S[_S_AL2, j], S[_S_AL1, j])
+    return cl, r
+
+
+@nb.njit(**_JIT)
+def _lanes_substep(S: np.ndarray, W: int, h: float) -> None:  # noqa: N803
+    """One backward-Euler substep of length h of lanes 0..W-1 of S (inputs in AP, AN)."""
+    for j in range(W):
+        eps = S[_S_EPS, j]
+        if S[_S_AL3, j] == 1.0:
+            _commit(S, j, h, _linear_x3s(S[_S_X1, j], S[_S_X2, j], S[_S_X3, j], S[_S_AN, j],
+                                         h, eps, S[_S_K1, j], S[_S_K2, j], S[_S_K3, j]))
+            S[_S_OK, j] = 0.0
+            continue
+        S[_S_OK, j] = 1.0
+        S[_S_C, j] = eps * eps * eps * eps / h
+        S[_S_B1, j] = eps * h * h
+        S[_S_B2, j] = eps * eps * h
+        S[_S_P, j] = 1.0 / S[_S_AL3, j]
+        # stage 1: the prediction's power |e_prev|^a3 (independent across lanes)
+        S[_S_UP, j] = abs(S[_S_X3, j] - S[_S_AP, j]) ** S[_S_AL3, j]
+    # stage 2: prediction y0 = x3 + lam (a - a_prev) and the start u0
+    for j in range(W):
+        if S[_S_OK, j] != 1.0:
+            continue
+        x3 = S[_S_X3, j]
+        a = S[_S_AN, j]
+        ap = S[_S_AP, j]
+        if math.isfinite(ap):
+            ep = x3 - ap
+            up = S[_S_UP, j]
+            if ep != 0.0:
+                a3 = S[_S_AL3, j]
+                c = S[_S_C, j]
+                iep = 1.0 / abs(ep)
+                s3 = S[_S_K3, j] * a3 * up * iep
+                y0 = x3 + s3 / (c + s3) * (a - ap)
+                u = up * (1.0 + a3 * (abs(y0 - a) - abs(ep)) * iep)
+            else:
+                y0 = x3 + (a - ap)
+                u = -1.0
+        else:
+            y0 = x3
+            u = -1.0
+        S[_S_Y0, j] = y0
+        S[_S_U, j] = u
+        eps = S[_S_EPS, j]
+        S[_S_Z1, j] = eps * (S[_S_X1, j] + h * S[_S_X2, j]) + S[_S_B1, j] * y0
+        S[_S_Z2, j] = eps * eps * S[_S_X2, j] + S[_S_B2, j] * y0
+    # stage 3: the k1, k2 terms at y0, linearised
+    for j in range(W):
+        if S[_S_OK, j] == 1.0:
+            S[_S_F1, j] = spow(S[_S_Z1, j], S[_S_AL1, j])
+            S[_S_F2, j] = spow(S[_S_Z2, j], S[_S_AL2, j])
+    for j in range(W):
+        if S[_S_OK, j] != 1.0:
+            continue
+        if S[_S_Z1, j] == 0.0 or S[_S_Z2, j] == 0.0:
+            S[_S_OK, j] = 2.0          # the scalar solver
+            continue
+        cl, r = _linearise_lane(S, j)
+        S[_S_CL, j] = cl
+        S[_S_R, j] = r
+        if r == 0.0:
+            S[_S_OK, j] = 2.0
+        elif (S[_S_Y0, j] - S[_S_AN, j]) * r <= 0.0 or S[_S_U, j] <= 0.0:
+            # start from the bound min(|r|/k3, (|r|/cl)^a3), above the root
+            big_r = abs(r)
+            S[_S_U, j] = min(big_r / S[_S_K3, j], (big_r / cl) ** S[_S_AL3, j])
+    # stage 4: two Halley steps on the linearised problem, a third where the second moved
+    # u by more than 1e-5 (so that y1 is close enough to the root for the refresh below)
+    for step in range(3):
+        for j in range(W):
+            if S[_S_OK, j] == 1.0 and (step < 2 or abs(S[_S_DL, j]) > 1e-5):
+                _halley_lane(S, j)
+    # stage 5, up to three times: a converged lane whose linearisation remainder is small is
+    # done; the others get the k1, k2 terms refreshed at the new point and one or two more
+    # Halley steps.  Lanes still open after that (or flagged) take the scalar solver.
+    for rnd in range(3):
+        any_open = False
+        for j in range(W):
+            if S[_S_OK, j] != 1.0:
+                continue
+            x3 = S[_S_X3, j]
+            a = S[_S_AN, j]
+            e = _halley_e(S[_S_UP, j], S[_S_DL, j], S[_S_P, j])
+            y1 = a + (e if S[_S_R, j] > 0.0 else -e)
+            b1 = S[_S_B1, j]
+            b2 = S[_S_B2, j]
+            if abs(S[_S_DL, j]) <= 1e-5 and _remainder_ok(
+                    y1 - S[_S_Y0, j], x3, y1, a, S[_S_Z1, j], S[_S_Z2, j], S[_S_Q1, j],
+                    S[_S_Q2, j], S[_S_C, j], b1, b2, S[_S_K1, j], S[_S_K2, j], S[_S_AL2, j],
+                    S[_S_AL1, j]):
+                _commit(S, j, h, y1)
+                S[_S_OK, j] = 0.0
+                continue
+            if rnd == 2:
+                S[_S_OK, j] = 2.0
+                continue
+            any_open = True
+            eps = S[_S_EPS, j]
+            S[_S_Y0, j] = y1
+            S[_S_Z1, j] = eps * (S[_S_X1, j] + h * S[_S_X2, j]) + b1 * y1
+            S[_S_Z2, j] = eps * eps * S[_S_X2, j] + b2 * y1
+        if not any_open:
+            break
+        for j in range(W):
+            if S[_S_OK, j] == 1.0:
+                S[_S_F1, j] = spow(S[_S_Z1, j], S[_S_AL1, j])
+                S[_S_F2, j] = spow(S[_S_Z2, j], S[_S_AL2, j])
+        for j in range(W):
+            if S[_S_OK, j] != 1.0:
+                continue
+            if S[_S_Z1, j] == 0.0 or S[_S_Z2, j] == 0.0:
+                S[_S_OK, j] = 2.0
+                continue
+            cl, r = _linearise_lane(S, j)
+            if r == 0.0 or (r > 0.0) != (S[_S_R, j] > 0.0):
+                S[_S_OK, j] = 2.0
+            S[_S_CL, j] = cl
+            S[_S_R, j] = r
+        for step in range(2):
+            for j in range(W):
+                if S[_S_OK, j] == 1.0 and (step == 0 or abs(S[_S_DL, j]) > 1e-5):
+                    _halley_lane(S, j)
+    for j in range(W):
+        if S[_S_OK, j] != 0.0:
+            _commit(S, j, h, _implicit_x3(
+                S[_S_X1, j], S[_S_X2, j], S[_S_X3, j], S[_S_AN, j], h, S[_S_EPS, j],
+                S[_S_K1, j], S[_S_K2, j], S[_S_K3, j], S[_S_AL3, j], S[_S_AL2, j],
+                S[_S_AL1, j]))
+
+
+@nb.njit(**_JIT)
+def _lanes_interval(S: np.ndarray, W: int, dt: float, max_step: float) -> None:  # noqa: N803
+    """Advance lanes 0..W-1 of S over one sample interval (inputs in rows A0, A1)."""
+    n = substep_count(dt, max_step)
+    h = dt / n
+    for i in range(n):
+        w0 = i / n
+        w1 = (i + 1) / n
+        for j in range(W):
+            a0 = S[_S_A0, j]
+            a1 = S[_S_A1, j]
+            if n == 1:
+                S[_S_AP, j] = a0
+                S[_S_AN, j] = a1
+            else:
+                S[_S_AP, j] = a0 + w0 * (a1 - a0) if i > 0 else a0
+                S[_S_AN, j] = a0 + w1 * (a1 - a0)
+        _lanes_substep(S, W, h)
+
+
+@nb.njit(inline='always', **_JIT)
+def _lanes_params(S: np.ndarray, j: int, PT: np.ndarray, row: int) -> None:  # noqa: N803
+    """Lane j of S takes the parameter row PT[row]."""
+    S[_S_EPS, j] = PT[row, 0]
+    S[_S_K1, j] = PT[row, 1]
+    S[_S_K2, j] = PT[row, 2]
+    S[_S_K3, j] = PT[row, 3]
+    S[_S_AL3, j] = PT[row, 4]
+    S[_S_AL2, j] = PT[row, 5]
+    S[_S_AL1, j] = PT[row, 6]
 
 
 @nb.njit(**_JIT)
@@ -321,8 +471,8 @@ def implicit_lanes(xs: np.ndarray, ox: int, a0s: np.ndarray, o0: int, a1s: np.nd
     """Advance W lanes by one sample interval with the implicit method, in place.
 
     Lane j: state ``xs[ox + 3j : ox + 3j + 3]``, inputs ``a0s[o0 + j]`` (start) and
-    ``a1s[o1 + j]`` (end), parameters ``PT[prow[j]]``; ``S`` is scratch of shape (NS, >= W).
-    Substeps and input interpolation as :func:`advance_s`.
+    ``a1s[o1 + j]`` (end), parameters ``PT[prow[j]]``; ``S`` is the work array of shape
+    (NS, >= W).  Substeps and input interpolation as :func:`advance_s`.
 
     The nonlinear root (see :func:`_implicit_x3` for the equation) is found by one fixed
     sequence of operations for every lane:
@@ -341,166 +491,21 @@ def implicit_lanes(xs: np.ndarray, ox: int, a0s: np.ndarray, o0: int, a1s: np.nd
     of about eight dependent ``pow`` calls).  A lane still open after that (a sign change,
     a zero crossing of x1' or x2' within the step, no convergence; <= 2 % of the steps of
     a 100 Hz sine) is solved by the bracketed :func:`_implicit_x3`.  The arithmetic of a
-    lane depends neither on W nor on the other lanes: any grouping gives the same bits.
-    Lanes with different parameter rows are taken one at a time.
+    lane depends neither on W nor on the other lanes nor on their parameters: any
+    grouping gives the same bits.
     """
-    n = substep_count(dt, max_step)
-    h = dt / n
-    r0 = prow[0]
-    shared = True
-    for j in range(1, W):
-        if prow[j] != r0:
-            shared = False
-    for i in range(n):
-        w0 = i / n
-        w1 = (i + 1) / n
-        for j in range(W):
-            a0 = a0s[o0 + j]
-            a1 = a1s[o1 + j]
-            if n == 1:
-                S[_S_AP, j] = a0
-                S[_S_AN, j] = a1
-            else:
-                S[_S_AP, j] = a0 + w0 * (a1 - a0) if i > 0 else a0
-                S[_S_AN, j] = a0 + w1 * (a1 - a0)
-        if shared:
-            _implicit_lanes_substep(xs, ox, 0, W, h, PT, r0, S)
-        else:
-            for j in range(W):
-                _implicit_lanes_substep(xs, ox, j, j + 1, h, PT, prow[j], S)
-
-
-@nb.njit(**_JIT)
-def _implicit_lanes_substep(xs: np.ndarray, ox: int, j0: int, j1: int, h: float,
-                            PT: np.ndarray, row: int, S: np.ndarray) -> None:  # noqa: N803
-    """One backward-Euler substep of lanes j0..j1-1 sharing the row PT[row] (inputs in S)."""
-    eps = PT[row, 0]
-    k1 = PT[row, 1]
-    k2 = PT[row, 2]
-    k3 = PT[row, 3]
-    a3 = PT[row, 4]
-    a2 = PT[row, 5]
-    a1 = PT[row, 6]
-    if a3 == 1.0:
-        for j in range(j0, j1):
-            o = ox + 3 * j
-            y = _linear_x3s(xs[o], xs[o + 1], xs[o + 2], S[_S_AN, j], h, eps, k1, k2, k3)
-            x2n = xs[o + 1] + h * y
-            xs[o] = xs[o] + h * x2n
-            xs[o + 1] = x2n
-            xs[o + 2] = y
-        return
-    p = 1.0 / a3
-    c = eps * eps * eps * eps / h
-    b1 = eps * h * h
-    b2 = eps * eps * h
-    # stage 1: the prediction's power |e_prev|^a3 (independent across lanes)
-    for j in range(j0, j1):
-        S[_S_UP, j] = abs(xs[ox + 3 * j + 2] - S[_S_AP, j]) ** a3
-    # stage 2: prediction y0 = x3 + lam (a - a_prev) and the start u0
-    for j in range(j0, j1):
-        o = ox + 3 * j
-        x3 = xs[o + 2]
-        a = S[_S_AN, j]
-        ap = S[_S_AP, j]
-        S[_S_OK, j] = 1.0
-        if math.isfinite(ap):
-            ep = x3 - ap
-            up = S[_S_UP, j]
-            if ep != 0.0:
-                iep = 1.0 / abs(ep)
-                s3 = k3 * a3 * up * iep
-                y0 = x3 + s3 / (c + s3) * (a - ap)
-                u = up * (1.0 + a3 * (abs(y0 - a) - abs(ep)) * iep)
-            else:
-                y0 = x3 + (a - ap)
-                u = -1.0
-        else:
-            y0 = x3
-            u = -1.0
-        S[_S_Y0, j] = y0
-        S[_S_U, j] = u
-        S[_S_Z1, j] = eps * (xs[o] + h * xs[o + 1]) + b1 * y0
-        S[_S_Z2, j] = eps * eps * xs[o + 1] + b2 * y0
-    # stage 3: the k1, k2 terms at y0, linearised
-    _spow_pass(S, j0, j1, _S_Z1, _S_F1, a1, False)
-    _spow_pass(S, j0, j1, _S_Z2, _S_F2, a2, False)
-    for j in range(j0, j1):
-        z1 = S[_S_Z1, j]
-        z2 = S[_S_Z2, j]
-        if z1 == 0.0 or z2 == 0.0:
-            S[_S_OK, j] = 2.0          # the scalar solver
-            continue
-        cl, r = _linearise(S, j, xs[ox + 3 * j + 2], c, b1, b2, k1, k2, a2, a1)
-        S[_S_CL, j] = cl
-        S[_S_R, j] = r
-        if r == 0.0:
-            S[_S_OK, j] = 2.0
-        elif (S[_S_Y0, j] - S[_S_AN, j]) * r <= 0.0 or S[_S_U, j] <= 0.0:
-            # start from the bound min(|r|/k3, (|r|/cl)^a3), above the root
-            big_r = abs(r)
-            S[_S_U, j] = min(big_r / k3, (big_r / cl) ** a3)
-    # stage 4: two Halley steps on the linearised problem, a third where the second moved
-    # u by more than 1e-5 (so that y1 is close enough to the root for the refresh below)
-    _halley_pass(S, j0, j1, k3, p, False)
-    _halley_pass(S, j0, j1, k3, p, False)
-    _halley_pass(S, j0, j1, k3, p, True)
-    # stage 5, up to three times: a converged lane whose linearisation remainder is small is
-    # done; the others get the k1, k2 terms refreshed at the new point and one or two more
-    # Halley steps.  Lanes still open after that (or flagged) take the scalar solver.
-    for rnd in range(3):
-        for j in range(j0, j1):
-            if S[_S_OK, j] != 1.0:
-                continue
-            o = ox + 3 * j
-            e = _halley_e(S, j, p)
-            y1 = S[_S_AN, j] + (e if S[_S_R, j] > 0.0 else -e)
-            if abs(S[_S_DL, j]) <= 1e-5 and _remainder_ok(
-                    S, j, y1 - S[_S_Y0, j], xs[o + 2], y1, c, b1, b2, k1, k2, a2, a1):
-                x2n = xs[o + 1] + h * y1
-                xs[o] = xs[o] + h * x2n
-                xs[o + 1] = x2n
-                xs[o + 2] = y1
-                S[_S_OK, j] = 0.0
-                continue
-            if rnd == 2:
-                S[_S_OK, j] = 2.0
-                continue
-            S[_S_Y0, j] = y1
-            S[_S_Z1, j] = eps * (xs[o] + h * xs[o + 1]) + b1 * y1
-            S[_S_Z2, j] = eps * eps * xs[o + 1] + b2 * y1
-        if rnd == 2:
-            break
-        if not _spow_pass(S, j0, j1, _S_Z1, _S_F1, a1, True):
-            break
-        _spow_pass(S, j0, j1, _S_Z2, _S_F2, a2, True)
-        for j in range(j0, j1):
-            if S[_S_OK, j] != 1.0:
-                continue
-            z1 = S[_S_Z1, j]
-            z2 = S[_S_Z2, j]
-            if z1 == 0.0 or z2 == 0.0:
-                S[_S_OK, j] = 2.0
-                continue
-            cl, r = _linearise(S, j, xs[ox + 3 * j + 2], c, b1, b2, k1, k2, a2, a1)
-            if r == 0.0 or (r > 0.0) != (S[_S_R, j] > 0.0):
-                S[_S_OK, j] = 2.0
-            S[_S_CL, j] = cl
-            S[_S_R, j] = r
-        _halley_pass(S, j0, j1, k3, p, False)
-        _halley_pass(S, j0, j1, k3, p, True)
-    for j in range(j0, j1):
-        if S[_S_OK, j] == 0.0:
-            continue
-        o = ox + 3 * j
-        x1 = xs[o]
-        x2 = xs[o + 1]
-        x3 = xs[o + 2]
-        y = _implicit_x3(x1, x2, x3, S[_S_AN, j], h, PT[row])
-        x2n = x2 + h * y
-        xs[o] = x1 + h * x2n
-        xs[o + 1] = x2n
-        xs[o + 2] = y
+    for j in range(W):
+        _lanes_params(S, j, PT, prow[j])
+        S[_S_X1, j] = xs[ox + 3 * j]
+        S[_S_X2, j] = xs[ox + 3 * j + 1]
+        S[_S_X3, j] = xs[ox + 3 * j + 2]
+        S[_S_A0, j] = a0s[o0 + j]
+        S[_S_A1, j] = a1s[o1 + j]
+    _lanes_interval(S, W, dt, max_step)
+    for j in range(W):
+        xs[ox + 3 * j] = S[_S_X1, j]
+        xs[ox + 3 * j + 1] = S[_S_X2, j]
+        xs[ox + 3 * j + 2] = S[_S_X3, j]
 
 
 @nb.njit(inline='always', **_JIT)
@@ -567,25 +572,23 @@ def _run_group(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: 
                a: np.ndarray, x0: np.ndarray, max_step: float, out: np.ndarray, l0: int,
                w: int) -> None:
     """Lanes l0..l0+w-1 of :func:`run_lanes` with the implicit method, as one group."""
-    xs = np.empty(3 * w)
-    a0s = np.empty(w)
-    a1s = np.empty(w)
-    prow = np.empty(w, np.int64)
     S = np.empty((NS, w))  # noqa: N806
     for j in range(w):
-        prow[j] = lane_param[l0 + j]
+        _lanes_params(S, j, P, lane_param[l0 + j])
+        S[_S_X1, j] = x0[l0 + j, 0]
+        S[_S_X2, j] = x0[l0 + j, 1]
+        S[_S_X3, j] = x0[l0 + j, 2]
         for i in range(3):
-            xs[3 * j + i] = x0[l0 + j, i]
             out[l0 + j, 0, i] = x0[l0 + j, i]
     for k in range(1, a.shape[1]):
         for j in range(w):
-            a0s[j] = a[l0 + j, k - 1]
-            a1s[j] = a[l0 + j, k]
-        implicit_lanes(xs, 0, a0s, 0, a1s, 0, w, dts[k], P, prow, max_step, S)
+            S[_S_A0, j] = a[l0 + j, k - 1]
+            S[_S_A1, j] = a[l0 + j, k]
+        _lanes_interval(S, w, dts[k], max_step)
         for j in range(w):
-            out[l0 + j, k, 0] = xs[3 * j]
-            out[l0 + j, k, 1] = xs[3 * j + 1]
-            out[l0 + j, k, 2] = xs[3 * j + 2]
+            out[l0 + j, k, 0] = S[_S_X1, j]
+            out[l0 + j, k, 1] = S[_S_X2, j]
+            out[l0 + j, k, 2] = S[_S_X3, j]
 
 
 @nb.njit(**_JIT)
