@@ -11,6 +11,8 @@ Prints
   2. the issue-2 goal: the package's implicit batch (``kernels.run_lanes``) against a
      compiled explicit-Euler loop written here (numba, parallel over the same lanes, same
      input array, same output array), both at dt = max_step = 1 ms; ratio (goal <= 3x).
+     For reference also an Euler loop that uses the package's vector power
+     (``core.vecpow``) 4 lanes at a time, to show what part of the speed that power is.
 
 Times are wall-clock on whatever the machine is doing; only the ratios measured in the
 same run mean something.  Usage: ``.venv/bin/python bench/sweep.py [--max-steps 1e-3,5e-4]
@@ -26,7 +28,7 @@ import time
 import numba as nb
 import numpy as np
 
-from double_integrator_ros.core import IntegratorParams, analytic, kernels
+from double_integrator_ros.core import IntegratorParams, analytic, kernels, vecpow
 from double_integrator_ros.core.params import params_table
 from double_integrator_ros.core.sweep import SIGNALS, parse_freq_grid, run_sweep, wrap_deg
 
@@ -61,6 +63,53 @@ def euler_baseline(table: np.ndarray, lane_param: np.ndarray, h: float, a: np.nd
             out[lane, k, 0] = x1
             out[lane, k, 1] = x2
             out[lane, k, 2] = x3
+
+
+@nb.njit(parallel=True, cache=True)
+def euler_vector_baseline(table: np.ndarray, lane_param: np.ndarray, h: float, a: np.ndarray,
+                          out: np.ndarray) -> None:
+    """The same recursion with the package's vector power, 4 lanes per call (a reference).
+
+    Not the issue's baseline: it shows how much of the implicit method's speed is the
+    vector power, which an explicit loop written for it could use as well.
+    """
+    n_lanes = a.shape[0]
+    g = vecpow.WIDTH
+    for grp in nb.prange((n_lanes + g - 1) // g):
+        l0 = grp * g
+        w = min(g, n_lanes - l0)
+        # rows: |eps x1|, |eps^2 x2|, |x3 - a|, a1, a2, a3, and their powers
+        s = np.ones((9, g))
+        x = np.zeros((3, g))
+        pr = np.zeros((5, g))                       # eps, k1, k2, k3, eps^4
+        for j in range(w):
+            p = table[lane_param[l0 + j]]
+            pr[0, j], pr[1, j], pr[2, j], pr[3, j] = p[0], p[1], p[2], p[3]
+            pr[4, j] = p[0] ** 4
+            s[3, j], s[4, j], s[5, j] = p[6], p[5], p[4]
+            out[l0 + j, 0, 0] = 0.0
+            out[l0 + j, 0, 1] = 0.0
+            out[l0 + j, 0, 2] = 0.0
+        for k in range(1, a.shape[1]):
+            for j in range(w):
+                s[0, j] = abs(pr[0, j] * x[0, j])
+                s[1, j] = abs(pr[0, j] * pr[0, j] * x[1, j])
+                s[2, j] = abs(x[2, j] - a[l0 + j, k - 1])
+            vecpow.pow_rows(s, 0, 6, 3, w)
+            vecpow.pow_rows(s, 1, 7, 4, w)
+            vecpow.pow_rows(s, 2, 8, 5, w)
+            for j in range(w):
+                eps = pr[0, j]
+                f1 = math.copysign(s[6, j], eps * x[0, j]) if x[0, j] != 0.0 else 0.0
+                f2 = math.copysign(s[7, j], x[1, j]) if x[1, j] != 0.0 else 0.0
+                e = x[2, j] - a[l0 + j, k - 1]
+                f3 = math.copysign(s[8, j], e) if e != 0.0 else 0.0
+                d3 = -(pr[1, j] * f1 + pr[2, j] * f2 + pr[3, j] * f3) / pr[4, j]
+                x1, x2, x3 = x[0, j], x[1, j], x[2, j]
+                x[0, j], x[1, j], x[2, j] = x1 + h * x2, x2 + h * x3, x3 + h * d3
+                out[l0 + j, k, 0] = x[0, j]
+                out[l0 + j, k, 1] = x[1, j]
+                out[l0 + j, k, 2] = x[2, j]
 
 
 def fig1_params() -> list[IntegratorParams]:
@@ -157,11 +206,19 @@ def bench_issue2(freqs: np.ndarray, n: int, repeats: int) -> None:
     o0 = np.empty((2, 16, 3))
     kernels.run_lanes(table, lane_p[:2], dts[:16], a0, np.zeros((2, 3)), 0, 1e-3, o0)
     euler_baseline(table, lane_p[:2], 1e-3, a0, o0)
+    euler_vector_baseline(table, lane_p[:2], 1e-3, a0, o0)
+    ref = np.empty_like(o0)
+    euler_baseline(table, lane_p[:2], 1e-3, a0 + 1.0, ref)
+    euler_vector_baseline(table, lane_p[:2], 1e-3, a0 + 1.0, o0)
+    if not np.allclose(o0, ref, rtol=1e-12, atol=0.0):
+        raise SystemExit('the two Euler loops disagree')
     t_imp = []
     t_eul = []
+    t_vec = []
     for _ in range(repeats):
         ti = 0.0
         te = 0.0
+        tv = 0.0
         for c0 in range(0, lane_p.size, chunk):
             sl = slice(c0, min(lane_p.size, c0 + chunk))
             a = np.ascontiguousarray(np.sin(2 * np.pi * lane_f[sl, None] * t[None, :]))
@@ -173,9 +230,13 @@ def bench_issue2(freqs: np.ndarray, n: int, repeats: int) -> None:
             s = time.perf_counter()
             euler_baseline(table, np.ascontiguousarray(lane_p[sl]), 1e-3, a, out)
             te += time.perf_counter() - s
+            s = time.perf_counter()
+            euler_vector_baseline(table, np.ascontiguousarray(lane_p[sl]), 1e-3, a, out)
+            tv += time.perf_counter() - s
         t_imp.append(ti)
         t_eul.append(te)
-    ti, te = min(t_imp), min(t_eul)
+        t_vec.append(tv)
+    ti, te, tv = min(t_imp), min(t_eul), min(t_vec)
     print(f'issue 2: Fig. 1 grid simulation only ({lane_p.size} lanes x {n} samples, '
           f'dt = max_step = 1 ms), best of {repeats}:')
     print(f'    explicit-Euler numba loop (baseline): {te:.2f} s '
@@ -184,6 +245,9 @@ def bench_issue2(freqs: np.ndarray, n: int, repeats: int) -> None:
           f'({ti / (lane_p.size * n) * 1e9:.0f} ns/sample)')
     print(f'    ratio implicit / explicit Euler = {ti / te:.2f}x  (goal <= 3x: '
           f'{"met" if ti / te <= 3.0 else "NOT met"})')
+    pw = 'glibc vector pow' if vecpow.VECTOR else f'scalar pow ({vecpow.FALLBACK_REASON})'
+    print(f'    for reference, explicit Euler with the same power ({pw}, {vecpow.WIDTH} lanes'
+          f' per call): {tv:.2f} s; implicit / that = {ti / tv:.2f}x')
 
 
 def main() -> None:

@@ -32,6 +32,8 @@ def _numba_cache_dir() -> None:
         data = path.read_bytes()
         if b'nb.njit' in data or b'numba' in data:
             digest.update(path.relative_to(here).as_posix().encode() + b'\0' + data)
+    # the one switch that changes compiled code without changing a source (core.vecpow)
+    digest.update(b'vecpow=' + os.environ.get('DOUBLE_INTEGRATOR_VECTOR_POW', '').encode())
     base = Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache')
     os.environ['NUMBA_CACHE_DIR'] = str(base / 'double_integrator_ros' / 'numba'
                                         / digest.hexdigest()[:16])

@@ -173,7 +173,7 @@ class DoubleIntegrator:
         self._buf[0] = n
         self._buf[2] = DEFAULT_MAX_STEP_S
         self._prow = np.zeros(n, dtype=np.int64)      # implicit_lanes scratch, reused
-        self._scratch = np.empty((kernels.NS, n))
+        self._scratch = kernels.work_array(n)
         self._xview = self._buf[hdr:hdr + 3 * n].reshape(n, 3)
         self._readonly = self._xview.view()
         self._readonly.flags.writeable = False

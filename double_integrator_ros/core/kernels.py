@@ -5,7 +5,10 @@ function, the sweep and the ROS pipeline all call :func:`advance` or, for the im
 method, :func:`implicit_lanes` on a group of lanes (the axes of one sample, or several
 frequencies; :func:`advance` uses it with one lane), so they produce the same
 floating-point numbers for the same input.  No ``fastmath``: results are IEEE
-reproducible between the scalar (streaming) and the batched/parallel paths.
+reproducible between the scalar (streaming) and the batched/parallel paths.  The implicit
+method takes its powers from :mod:`~double_integrator_ros.core.vecpow` (glibc's vector
+``pow`` where available, else libm's): every path of one build gives the same bits, and
+the two builds differ in the last bit of a power.
 
 Parameter rows are ``P = [eps, k1, k2, k3, a3, a2, a1]`` (see ``IntegratorParams.as_row``).
 
@@ -26,6 +29,8 @@ import math
 
 import numba as nb
 import numpy as np
+
+from .vecpow import padded, pow_rows
 
 _JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 
@@ -188,19 +193,31 @@ def substep_count(dt: float, max_step: float) -> int:
 
 
 # -- implicit method on a group of lanes at once (the fast path of every caller) -----------
-# Rows of the work array S (NS, W): per lane j (column), its state, the inputs at both ends
-# of the interval, its parameters, per-substep constants and the solver's scratch.  The
-# stages below take S and nothing else: every array argument of a compiled call costs a
-# reference-count update on entry and exit, which was most of a lane's time when the
-# stages passed five arrays to each other; helpers take scalars.
+# Rows of the work array S (NS, >= padded(W)): per lane j (column), its state, the inputs
+# at both ends of the interval, its parameters, constants of the substep length and the
+# solver's scratch.  The stages take S and nothing else: every array argument of a
+# compiled call costs a reference-count update on entry and exit, which was most of a
+# lane's time when the stages passed five arrays to each other; helpers take scalars.
 (_S_AP, _S_AN, _S_Y0, _S_U, _S_Z1, _S_Z2, _S_F1, _S_F2, _S_CL, _S_R, _S_Q1, _S_Q2, _S_UP,
  _S_DL, _S_OK, _S_X1, _S_X2, _S_X3, _S_A0, _S_A1, _S_EPS, _S_K1, _S_K2, _S_K3, _S_AL3,
- _S_AL2, _S_AL1, _S_C, _S_B1, _S_B2, _S_P) = range(31)
-#: Rows of the work array of :func:`implicit_lanes` (allocate ``np.empty((NS, W))``).
-NS = 31
-#: Lanes per group in :func:`run_lanes` (enough to hide the latency of one lane's chain of
-#: power evaluations; more gives nothing on this machine).
-LANE_GROUP = 4
+ _S_AL2, _S_AL1, _S_H, _S_C, _S_B1, _S_B2, _S_P, _S_P3, _S_KA, _S_IZ1, _S_IZ2, _S_T,
+ _S_PW) = range(38)
+#: Rows of the work array of :func:`implicit_lanes` (make it with :func:`work_array`).
+NS = 38
+#: Lanes per group in :func:`run_lanes`: two vector power calls per stage, enough to
+#: hide the latency of one lane's chain of powers (4 was ~10 % slower here, 16 no faster).
+LANE_GROUP = 8
+
+
+def work_array(n: int) -> np.ndarray:
+    """A work array for :func:`implicit_lanes` on up to n lanes.
+
+    Its columns are padded for :mod:`~double_integrator_ros.core.vecpow` (the spare
+    columns hold harmless ones).
+    """
+    S = np.ones((NS, padded(n)))  # noqa: N806
+    S[_S_H] = np.nan
+    return S
 
 
 @nb.njit(inline='always', **_JIT)
@@ -224,53 +241,55 @@ def _commit(S: np.ndarray, j: int, h: float, y: float) -> None:  # noqa: N803
 
 
 @nb.njit(**_JIT)
-def _halley(u: float, cl: float, r: float, k3: float, p: float) -> tuple[float, float, float]:
-    """One Halley step from u: (new u, u^p, step relative to u).
+def _halley(u: float, up: float, cl: float, r: float, k3: float,
+            p: float) -> tuple[float, float]:
+    """One Halley step from u, given up = u^p: (new u, step relative to u).
 
     The linearised problem is  cl e + k3 |e|^a3 sgn(e) = r; in u = |e|^a3 it is the root of
     g(u) = cl u^(1/a3) + k3 u - |r|, convex and increasing (cl, k3 > 0, 0 < a3 < 1), one
-    pow per step (g', g'' follow from u^(1/a3)).  The error is cubed each step, so a
-    relative step below 1e-5 leaves ~1e-15, and |e| then follows from the last power by
-    :func:`_halley_e`.
+    power per step (g', g'' follow from u^(1/a3); with T = u g' - k3 u and G = u g' the
+    relative step is 2 g G / (2 G^2 - g T (p - 1)), one division).  The error is cubed each
+    step, so a relative step below 1e-5 leaves ~1e-15, and |e| then follows from the last
+    power by :func:`_halley_e`.
     """
-    up = u ** p
-    iu = 1.0 / u
+    t = cl * p * up
     g = cl * up + k3 * u - abs(r)
-    t = cl * p * up * iu
-    g1 = t + k3
-    g2 = t * (p - 1.0) * iu
-    du = 2.0 * g * g1 / (2.0 * g1 * g1 - g * g2)
-    un = u - du
+    gu = t + k3 * u
+    dl = 2.0 * g * gu / (2.0 * gu * gu - g * t * (p - 1.0))
+    un = u - dl * u
     if not un > 0.0:
         un = 0.5 * u
-        du = u - un
-    return un, up, du * iu
+        dl = 0.5
+    return un, dl
 
 
 @nb.njit(**_JIT)
-def _halley_e(up: float, d: float, p: float) -> float:
-    """|e| after the last Halley step: (1 - d)^p times the last power, to third order."""
-    return up * (1.0 - p * d * (1.0 - 0.5 * (p - 1.0) * d * (1.0 - (p - 2.0) / 3.0 * d)))
+def _halley_e(up: float, d: float, p: float, p3: float) -> float:
+    """|e| after the last Halley step: (1 - d)^p times the last power, to third order.
+
+    p3 = (p - 2) / 3, a constant of the lane.
+    """
+    return up * (1.0 - p * d * (1.0 - 0.5 * (p - 1.0) * d * (1.0 - p3 * d)))
 
 
 @nb.njit(**_JIT)
-def _linearise(z1: float, z2: float, f1: float, f2: float, a: float, y0: float, x3: float,
+def _linearise(iz1: float, iz2: float, f1: float, f2: float, a: float, y0: float, x3: float,
                c: float, b1: float, b2: float, k1: float, k2: float, a2: float,
                a1: float) -> tuple[float, float, float, float]:
-    """The k1, k2 terms linearised at y0 (f = phi(z) there): (cl, r, phi1', phi2').
+    """The k1, k2 terms linearised at y0 (f = phi(z) there, iz = 1/z): (cl, r, q1, q2).
 
-    The slopes phi'(z) = a phi(z) / z are kept for the remainder test.
+    The slopes q = phi'(z) = a phi(z) / z are kept for the remainder test.
     """
-    q1 = a1 * f1 / z1
-    q2 = a2 * f2 / z2
+    q1 = a1 * f1 * iz1
+    q2 = a2 * f2 * iz2
     d = k1 * q1 * b1 + k2 * q2 * b2
     return c + d, c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (y0 - a), q1, q2
 
 
 @nb.njit(**_JIT)
-def _remainder_ok(dy: float, x3: float, y: float, a: float, z1: float, z2: float, q1: float,
-                  q2: float, c: float, b1: float, b2: float, k1: float, k2: float, a2: float,
-                  a1: float) -> bool:
+def _remainder_ok(dy: float, x3: float, y: float, a: float, z1: float, z2: float, iz1: float,
+                  iz2: float, q1: float, q2: float, c: float, b1: float, b2: float, k1: float,
+                  k2: float, a2: float, a1: float) -> bool:
     """Taylor-remainder test of the linearisation at z1, z2 for a move dy of the root.
 
     |phi''(z)| = a (1 - a) |phi(z)| / z^2, at most 4x that for |w| <= |z|/2: the remainder
@@ -281,45 +300,102 @@ def _remainder_ok(dy: float, x3: float, y: float, a: float, z1: float, z2: float
     w2 = b2 * dy
     if not (abs(w1) <= 0.5 * abs(z1) and abs(w2) <= 0.5 * abs(z2)):
         return False
-    rem = 2.0 * (k1 * q1 * (1.0 - a1) * w1 * w1 / abs(z1)
-                 + k2 * q2 * (1.0 - a2) * w2 * w2 / abs(z2))
+    rem = 2.0 * (k1 * q1 * (1.0 - a1) * w1 * w1 * abs(iz1)
+                 + k2 * q2 * (1.0 - a2) * w2 * w2 * abs(iz2))
     return rem <= 1e-11 * c * max(abs(y), abs(a), abs(x3))
 
 
 @nb.njit(inline='always', **_JIT)
-def _halley_lane(S: np.ndarray, j: int) -> None:  # noqa: N803
-    """One Halley step on lane j of S."""
-    S[_S_U, j], S[_S_UP, j], S[_S_DL, j] = _halley(S[_S_U, j], S[_S_CL, j], S[_S_R, j],
-                                                   S[_S_K3, j], S[_S_P, j])
+def _halley_stage(S: np.ndarray, W: int, every: bool) -> None:  # noqa: N803
+    """One Halley step on every open lane (or on the open lanes not yet converged).
+
+    The powers are taken for all lanes (one vector pass) when any lane steps.
+    """
+    due = False
+    for j in range(W):
+        if S[_S_OK, j] == 1.0 and (every or abs(S[_S_DL, j]) > 1e-5):
+            due = True
+    if not due:
+        return
+    pow_rows(S, _S_U, _S_PW, _S_P, W)
+    for j in range(W):
+        if S[_S_OK, j] == 1.0 and (every or abs(S[_S_DL, j]) > 1e-5):
+            up = S[_S_PW, j]
+            S[_S_U, j], S[_S_DL, j] = _halley(S[_S_U, j], up, S[_S_CL, j], S[_S_R, j],
+                                              S[_S_K3, j], S[_S_P, j])
+            S[_S_UP, j] = up
 
 
 @nb.njit(inline='always', **_JIT)
-def _linearise_lane(S: np.ndarray, j: int) -> tuple[float, float]:  # noqa: N803
-    """:func:`_linearise` on lane j at S[_S_Y0] (slopes stored in S): (cl, r)."""
-    cl, r, S[_S_Q1, j], S[_S_Q2, j] = _linearise(
-        S[_S_Z1, j], S[_S_Z2, j], S[_S_F1, j], S[_S_F2, j], S[_S_AN, j], S[_S_Y0, j],
-        S[_S_X3, j], S[_S_C, j], S[_S_B1, j], S[_S_B2, j], S[_S_K1, j], S[_S_K2, j],
-        S[_S_AL2, j], S[_S_AL1, j])
-    return cl, r
+def _k12_stage(S: np.ndarray, W: int, first: bool) -> None:  # noqa: N803
+    """The k1, k2 terms of every open lane at S[_S_Y0] (via Z1, Z2), linearised.
+
+    A lane with z1 or z2 at zero, or whose right-hand side r is zero or (on a refresh)
+    changed sign, goes to the scalar solver (OK = 2).
+    """
+    for j in range(W):
+        S[_S_T, j] = abs(S[_S_Z1, j])
+        S[_S_PW, j] = abs(S[_S_Z2, j])
+    pow_rows(S, _S_T, _S_F1, _S_AL1, W)
+    pow_rows(S, _S_PW, _S_F2, _S_AL2, W)
+    for j in range(W):
+        if S[_S_OK, j] != 1.0:
+            continue
+        z1 = S[_S_Z1, j]
+        z2 = S[_S_Z2, j]
+        if z1 == 0.0 or z2 == 0.0:
+            S[_S_OK, j] = 2.0
+            continue
+        f1 = S[_S_F1, j] if z1 > 0.0 else -S[_S_F1, j]
+        f2 = S[_S_F2, j] if z2 > 0.0 else -S[_S_F2, j]
+        iz1 = 1.0 / z1
+        iz2 = 1.0 / z2
+        S[_S_IZ1, j] = iz1
+        S[_S_IZ2, j] = iz2
+        cl, r, S[_S_Q1, j], S[_S_Q2, j] = _linearise(
+            iz1, iz2, f1, f2, S[_S_AN, j], S[_S_Y0, j], S[_S_X3, j], S[_S_C, j],
+            S[_S_B1, j], S[_S_B2, j], S[_S_K1, j], S[_S_K2, j], S[_S_AL2, j], S[_S_AL1, j])
+        if first:
+            if r == 0.0:
+                S[_S_OK, j] = 2.0
+            elif (S[_S_Y0, j] - S[_S_AN, j]) * r <= 0.0 or S[_S_U, j] <= 0.0:
+                # start from the bound min(|r|/k3, (|r|/cl)^a3), above the root
+                big_r = abs(r)
+                S[_S_U, j] = min(big_r / S[_S_K3, j], (big_r / cl) ** S[_S_AL3, j])
+        elif r == 0.0 or (r > 0.0) != (S[_S_R, j] > 0.0):
+            S[_S_OK, j] = 2.0
+        S[_S_CL, j] = cl
+        S[_S_R, j] = r
 
 
 @nb.njit(**_JIT)
 def _lanes_substep(S: np.ndarray, W: int, h: float) -> None:  # noqa: N803
     """One backward-Euler substep of length h of lanes 0..W-1 of S (inputs in AP, AN)."""
+    n_open = 0
     for j in range(W):
-        eps = S[_S_EPS, j]
         if S[_S_AL3, j] == 1.0:
             _commit(S, j, h, _linear_x3s(S[_S_X1, j], S[_S_X2, j], S[_S_X3, j], S[_S_AN, j],
-                                         h, eps, S[_S_K1, j], S[_S_K2, j], S[_S_K3, j]))
+                                         h, S[_S_EPS, j], S[_S_K1, j], S[_S_K2, j],
+                                         S[_S_K3, j]))
             S[_S_OK, j] = 0.0
             continue
         S[_S_OK, j] = 1.0
-        S[_S_C, j] = eps * eps * eps * eps / h
-        S[_S_B1, j] = eps * h * h
-        S[_S_B2, j] = eps * eps * h
-        S[_S_P, j] = 1.0 / S[_S_AL3, j]
-        # stage 1: the prediction's power |e_prev|^a3 (independent across lanes)
-        S[_S_UP, j] = abs(S[_S_X3, j] - S[_S_AP, j]) ** S[_S_AL3, j]
+        n_open += 1
+        if S[_S_H, j] != h:                 # constants of the substep length
+            eps = S[_S_EPS, j]
+            p = 1.0 / S[_S_AL3, j]
+            S[_S_H, j] = h
+            S[_S_C, j] = eps * eps * eps * eps / h
+            S[_S_B1, j] = eps * h * h
+            S[_S_B2, j] = eps * eps * h
+            S[_S_P, j] = p
+            S[_S_P3, j] = (p - 2.0) / 3.0
+            S[_S_KA, j] = S[_S_K3, j] * S[_S_AL3, j]
+        S[_S_T, j] = abs(S[_S_X3, j] - S[_S_AP, j])
+    if n_open == 0:
+        return
+    # stage 1: the prediction's power |e_prev|^a3
+    pow_rows(S, _S_T, _S_UP, _S_AL3, W)
     # stage 2: prediction y0 = x3 + lam (a - a_prev) and the start u0
     for j in range(W):
         if S[_S_OK, j] != 1.0:
@@ -331,12 +407,11 @@ def _lanes_substep(S: np.ndarray, W: int, h: float) -> None:  # noqa: N803
             ep = x3 - ap
             up = S[_S_UP, j]
             if ep != 0.0:
-                a3 = S[_S_AL3, j]
                 c = S[_S_C, j]
                 iep = 1.0 / abs(ep)
-                s3 = S[_S_K3, j] * a3 * up * iep
+                s3 = S[_S_KA, j] * up * iep
                 y0 = x3 + s3 / (c + s3) * (a - ap)
-                u = up * (1.0 + a3 * (abs(y0 - a) - abs(ep)) * iep)
+                u = up * (1.0 + S[_S_AL3, j] * (abs(y0 - a) - abs(ep)) * iep)
             else:
                 y0 = x3 + (a - ap)
                 u = -1.0
@@ -348,50 +423,31 @@ def _lanes_substep(S: np.ndarray, W: int, h: float) -> None:  # noqa: N803
         eps = S[_S_EPS, j]
         S[_S_Z1, j] = eps * (S[_S_X1, j] + h * S[_S_X2, j]) + S[_S_B1, j] * y0
         S[_S_Z2, j] = eps * eps * S[_S_X2, j] + S[_S_B2, j] * y0
-    # stage 3: the k1, k2 terms at y0, linearised
-    for j in range(W):
-        if S[_S_OK, j] == 1.0:
-            S[_S_F1, j] = spow(S[_S_Z1, j], S[_S_AL1, j])
-            S[_S_F2, j] = spow(S[_S_Z2, j], S[_S_AL2, j])
-    for j in range(W):
-        if S[_S_OK, j] != 1.0:
-            continue
-        if S[_S_Z1, j] == 0.0 or S[_S_Z2, j] == 0.0:
-            S[_S_OK, j] = 2.0          # the scalar solver
-            continue
-        cl, r = _linearise_lane(S, j)
-        S[_S_CL, j] = cl
-        S[_S_R, j] = r
-        if r == 0.0:
-            S[_S_OK, j] = 2.0
-        elif (S[_S_Y0, j] - S[_S_AN, j]) * r <= 0.0 or S[_S_U, j] <= 0.0:
-            # start from the bound min(|r|/k3, (|r|/cl)^a3), above the root
-            big_r = abs(r)
-            S[_S_U, j] = min(big_r / S[_S_K3, j], (big_r / cl) ** S[_S_AL3, j])
-    # stage 4: two Halley steps on the linearised problem, a third where the second moved
-    # u by more than 1e-5 (so that y1 is close enough to the root for the refresh below)
-    for step in range(3):
-        for j in range(W):
-            if S[_S_OK, j] == 1.0 and (step < 2 or abs(S[_S_DL, j]) > 1e-5):
-                _halley_lane(S, j)
-    # stage 5, up to three times: a converged lane whose linearisation remainder is small is
-    # done; the others get the k1, k2 terms refreshed at the new point and one or two more
-    # Halley steps.  Lanes still open after that (or flagged) take the scalar solver.
+    # stages 3-5, in up to three rounds: the k1, k2 terms at y0 linearised (in rounds 2 and
+    # 3 refreshed at the new point); Halley steps on the linearised problem, three in the
+    # first round and two after, the last only where the one before moved u by more than
+    # 1e-5; then a converged lane whose linearisation remainder is small is done.  Lanes
+    # still open after three rounds (or flagged) take the scalar solver.  (One call site
+    # per stage: numba inlines them, and each site costs compile time.)
     for rnd in range(3):
+        _k12_stage(S, W, rnd == 0)
+        n_steps = 3 if rnd == 0 else 2
+        for step in range(n_steps):
+            _halley_stage(S, W, step < n_steps - 1)
         any_open = False
         for j in range(W):
             if S[_S_OK, j] != 1.0:
                 continue
             x3 = S[_S_X3, j]
             a = S[_S_AN, j]
-            e = _halley_e(S[_S_UP, j], S[_S_DL, j], S[_S_P, j])
+            e = _halley_e(S[_S_UP, j], S[_S_DL, j], S[_S_P, j], S[_S_P3, j])
             y1 = a + (e if S[_S_R, j] > 0.0 else -e)
             b1 = S[_S_B1, j]
             b2 = S[_S_B2, j]
             if abs(S[_S_DL, j]) <= 1e-5 and _remainder_ok(
-                    y1 - S[_S_Y0, j], x3, y1, a, S[_S_Z1, j], S[_S_Z2, j], S[_S_Q1, j],
-                    S[_S_Q2, j], S[_S_C, j], b1, b2, S[_S_K1, j], S[_S_K2, j], S[_S_AL2, j],
-                    S[_S_AL1, j]):
+                    y1 - S[_S_Y0, j], x3, y1, a, S[_S_Z1, j], S[_S_Z2, j], S[_S_IZ1, j],
+                    S[_S_IZ2, j], S[_S_Q1, j], S[_S_Q2, j], S[_S_C, j], b1, b2, S[_S_K1, j],
+                    S[_S_K2, j], S[_S_AL2, j], S[_S_AL1, j]):
                 _commit(S, j, h, y1)
                 S[_S_OK, j] = 0.0
                 continue
@@ -405,25 +461,6 @@ def _lanes_substep(S: np.ndarray, W: int, h: float) -> None:  # noqa: N803
             S[_S_Z2, j] = eps * eps * S[_S_X2, j] + b2 * y1
         if not any_open:
             break
-        for j in range(W):
-            if S[_S_OK, j] == 1.0:
-                S[_S_F1, j] = spow(S[_S_Z1, j], S[_S_AL1, j])
-                S[_S_F2, j] = spow(S[_S_Z2, j], S[_S_AL2, j])
-        for j in range(W):
-            if S[_S_OK, j] != 1.0:
-                continue
-            if S[_S_Z1, j] == 0.0 or S[_S_Z2, j] == 0.0:
-                S[_S_OK, j] = 2.0
-                continue
-            cl, r = _linearise_lane(S, j)
-            if r == 0.0 or (r > 0.0) != (S[_S_R, j] > 0.0):
-                S[_S_OK, j] = 2.0
-            S[_S_CL, j] = cl
-            S[_S_R, j] = r
-        for step in range(2):
-            for j in range(W):
-                if S[_S_OK, j] == 1.0 and (step == 0 or abs(S[_S_DL, j]) > 1e-5):
-                    _halley_lane(S, j)
     for j in range(W):
         if S[_S_OK, j] != 0.0:
             _commit(S, j, h, _implicit_x3(
@@ -454,7 +491,7 @@ def _lanes_interval(S: np.ndarray, W: int, dt: float, max_step: float) -> None: 
 
 @nb.njit(inline='always', **_JIT)
 def _lanes_params(S: np.ndarray, j: int, PT: np.ndarray, row: int) -> None:  # noqa: N803
-    """Lane j of S takes the parameter row PT[row]."""
+    """Lane j of S takes the parameter row PT[row] (its substep constants are redone)."""
     S[_S_EPS, j] = PT[row, 0]
     S[_S_K1, j] = PT[row, 1]
     S[_S_K2, j] = PT[row, 2]
@@ -462,6 +499,7 @@ def _lanes_params(S: np.ndarray, j: int, PT: np.ndarray, row: int) -> None:  # n
     S[_S_AL3, j] = PT[row, 4]
     S[_S_AL2, j] = PT[row, 5]
     S[_S_AL1, j] = PT[row, 6]
+    S[_S_H, j] = math.nan
 
 
 @nb.njit(**_JIT)
@@ -471,8 +509,8 @@ def implicit_lanes(xs: np.ndarray, ox: int, a0s: np.ndarray, o0: int, a1s: np.nd
     """Advance W lanes by one sample interval with the implicit method, in place.
 
     Lane j: state ``xs[ox + 3j : ox + 3j + 3]``, inputs ``a0s[o0 + j]`` (start) and
-    ``a1s[o1 + j]`` (end), parameters ``PT[prow[j]]``; ``S`` is the work array of shape
-    (NS, >= W).  Substeps and input interpolation as :func:`advance_s`.
+    ``a1s[o1 + j]`` (end), parameters ``PT[prow[j]]``; ``S`` is a :func:`work_array` for at
+    least W lanes.  Substeps and input interpolation as :func:`advance_s`.
 
     The nonlinear root (see :func:`_implicit_x3` for the equation) is found by one fixed
     sequence of operations for every lane:
@@ -486,9 +524,10 @@ def implicit_lanes(xs: np.ndarray, ox: int, a0s: np.ndarray, o0: int, a1s: np.nd
       (:func:`_remainder_ok`), else refresh the linearisation at the new point and take
       one or two more Halley steps.
 
-    Each stage runs over all lanes before the next, so the power evaluations of different
-    lanes are independent and overlap in the processor (one lane alone waits on a chain
-    of about eight dependent ``pow`` calls).  A lane still open after that (a sign change,
+    Each stage runs over all lanes before the next, and its powers are one call of
+    :func:`~double_integrator_ros.core.vecpow.pow_rows` for all of them (glibc's vector
+    power, 4 lanes per instruction stream, where available): one lane alone would wait on
+    a chain of about eight dependent powers.  A lane still open after that (a sign change,
     a zero crossing of x1' or x2' within the step, no convergence; <= 2 % of the steps of
     a 100 Hz sine) is solved by the bracketed :func:`_implicit_x3`.  The arithmetic of a
     lane depends neither on W nor on the other lanes nor on their parameters: any
@@ -551,7 +590,7 @@ def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
         for i in range(7):
             pt[0, i] = P[i]
         implicit_lanes(xs, 0, a0s, 0, a0s, 1, 1, dt, pt, np.zeros(1, np.int64), max_step,
-                       np.empty((NS, 1)))
+                       np.ones((NS, padded(1))))
         return xs[0], xs[1], xs[2]
     n = substep_count(dt, max_step)
     h = dt / n
@@ -572,7 +611,8 @@ def _run_group(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: 
                a: np.ndarray, x0: np.ndarray, max_step: float, out: np.ndarray, l0: int,
                w: int) -> None:
     """Lanes l0..l0+w-1 of :func:`run_lanes` with the implicit method, as one group."""
-    S = np.empty((NS, w))  # noqa: N806
+    S = np.ones((NS, padded(w)))  # noqa: N806
+    S[_S_H] = math.nan
     for j in range(w):
         _lanes_params(S, j, P, lane_param[l0 + j])
         S[_S_X1, j] = x0[l0 + j, 0]
@@ -616,7 +656,7 @@ def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N
     P: (M, 7) parameter table; lane_param: (L,) row of P for each lane; dts: (N,) sample
     intervals (dts[0] unused); a: (L, N) input; x0: (L, 3); out: (L, N, 3) states, with
     out[:, 0] = x0 (the state at the first sample).  The implicit method takes groups of
-    :data:`LANE_GROUP` lanes per :func:`implicit_lanes` call (the same bits as one lane at
+    :data:`LANE_GROUP` lanes per :func:`implicit_lanes` stage (the same bits as one lane at
     a time).
     """
     L = a.shape[0]  # noqa: N806
@@ -627,32 +667,6 @@ def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N
         return
     for lane in nb.prange(L):
         _run_lane(P[lane_param[lane]], dts, a, x0, method, max_step, out, lane)
-
-
-@nb.njit(**_JIT)
-def step_axes(x: np.ndarray, P: np.ndarray, a0: np.ndarray, a1: np.ndarray,  # noqa: N803
-              dt: float, method: int, max_step: float, z: np.ndarray) -> None:
-    """Advance every axis (row of x, shape (n, 3)) by one sample interval, in place.
-
-    All axes share the parameter row P and so the exact method's matrices.
-    """
-    n = x.shape[0]
-    if method == 0 and dt > 0.0:
-        xs = np.empty(3 * n)
-        for i in range(n):
-            for j in range(3):
-                xs[3 * i + j] = x[i, j]
-        pt = np.empty((1, 7))
-        for i in range(7):
-            pt[0, i] = P[i]
-        implicit_lanes(xs, 0, a0, 0, a1, 0, n, dt, pt, np.zeros(n, np.int64), max_step,
-                       np.empty((NS, n)))
-        for i in range(n):
-            for j in range(3):
-                x[i, j] = xs[3 * i + j]
-        return
-    for i in range(n):
-        advance(x[i], a0[i], a1[i], dt, P, method, max_step, z)
 
 
 # -- streaming state in one flat buffer (one cheap call per sample from Python) -----------

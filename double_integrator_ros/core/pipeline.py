@@ -144,7 +144,7 @@ def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, q
     """Process one sample in place on the state arrays; return (status, restarted).
 
     ``PT`` is the parameter row as a one-row table (1, 7), ``prow`` three zeros and ``S``
-    the scratch of :func:`~double_integrator_ros.core.kernels.implicit_lanes` (NS, 3),
+    the work array of :func:`~double_integrator_ros.core.kernels.implicit_lanes` (3 lanes),
     all owned by the :class:`ImuPipeline` (nothing is allocated per sample).
     """
     if stamp <= 0:
@@ -425,7 +425,7 @@ class ImuPipeline:
         self._P, self._c, self._k = _config_arrays(self._cfg)
         # implicit_lanes' lane rows and scratch for the three axes, reused by every sample
         self._prow = np.zeros(3, dtype=np.int64)
-        self._scratch = np.empty((kernels.NS, 3))
+        self._scratch = kernels.work_array(3)
         self._fs[_F_Q + 3] = 1.0
         self._x_view = self._fs[_F_X:_F_X + 9].reshape(3, 3)
         self._aw_view = self._fs[_F_AW:_F_AW + 3]

@@ -298,7 +298,7 @@ def _fast_x3(x1: float, x2: float, x3: float, a: float, h: float, row: np.ndarra
     """The new x3 of one implicit step by implicit_lanes (one lane, one substep)."""
     xs = np.array([x1, x2, x3])
     kernels.implicit_lanes(xs, 0, np.array([a_prev]), 0, np.array([a]), 0, 1, h, row[None, :],
-                           np.zeros(1, np.int64), h, np.empty((kernels.NS, 1)))
+                           np.zeros(1, np.int64), h, kernels.work_array(1))
     return float(xs[2])
 
 
@@ -349,11 +349,11 @@ def test_grouped_implicit_lanes_match_one_lane_at_a_time_and_the_bracketed_root(
         dt = 10 ** rng.uniform(-4, -2)
         grouped = xs.copy()
         kernels.implicit_lanes(grouped, 0, a0, 0, a1, 0, w, dt, table, prow, 1.0,
-                               np.empty((kernels.NS, w)))
+                               kernels.work_array(w))
         for j in range(w):
             one = xs[3 * j:3 * j + 3].copy()
             kernels.implicit_lanes(one, 0, a0[j:j + 1], 0, a1[j:j + 1], 0, 1, dt, table,
-                                   prow[j:j + 1], 1.0, np.empty((kernels.NS, 1)))
+                                   prow[j:j + 1], 1.0, kernels.work_array(1))
             assert one.tobytes() == grouped[3 * j:3 * j + 3].tobytes()
             row = table[prow[j]]
             x1, x2, x3 = xs[3 * j:3 * j + 3]
