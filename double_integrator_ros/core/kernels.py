@@ -209,14 +209,16 @@ NS = 38
 LANE_GROUP = 8
 
 
+@nb.njit(**_JIT)
 def work_array(n: int) -> np.ndarray:
     """A work array for :func:`implicit_lanes` on up to n lanes.
 
     Its columns are padded for :mod:`~double_integrator_ros.core.vecpow` (the spare
-    columns hold harmless ones).
+    columns hold harmless ones); no lane has parameters or substep constants yet.
     """
     S = np.ones((NS, padded(n)))  # noqa: N806
-    S[_S_H] = np.nan
+    S[_S_EPS] = math.nan
+    S[_S_H] = math.nan
     return S
 
 
@@ -491,15 +493,18 @@ def _lanes_interval(S: np.ndarray, W: int, dt: float, max_step: float) -> None: 
 
 @nb.njit(inline='always', **_JIT)
 def _lanes_params(S: np.ndarray, j: int, PT: np.ndarray, row: int) -> None:  # noqa: N803
-    """Lane j of S takes the parameter row PT[row] (its substep constants are redone)."""
-    S[_S_EPS, j] = PT[row, 0]
-    S[_S_K1, j] = PT[row, 1]
-    S[_S_K2, j] = PT[row, 2]
-    S[_S_K3, j] = PT[row, 3]
-    S[_S_AL3, j] = PT[row, 4]
-    S[_S_AL2, j] = PT[row, 5]
-    S[_S_AL1, j] = PT[row, 6]
-    S[_S_H, j] = math.nan
+    """Lane j of S takes the parameter row PT[row].
+
+    Its substep constants are redone only if a parameter changed: the node's and the
+    streaming object's work arrays keep them from one sample to the next.
+    """
+    changed = False
+    for i in range(7):
+        if S[_S_EPS + i, j] != PT[row, i]:
+            S[_S_EPS + i, j] = PT[row, i]
+            changed = True
+    if changed:
+        S[_S_H, j] = math.nan
 
 
 @nb.njit(**_JIT)
@@ -590,7 +595,7 @@ def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
         for i in range(7):
             pt[0, i] = P[i]
         implicit_lanes(xs, 0, a0s, 0, a0s, 1, 1, dt, pt, np.zeros(1, np.int64), max_step,
-                       np.ones((NS, padded(1))))
+                       work_array(1))
         return xs[0], xs[1], xs[2]
     n = substep_count(dt, max_step)
     h = dt / n
@@ -611,8 +616,7 @@ def _run_group(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: 
                a: np.ndarray, x0: np.ndarray, max_step: float, out: np.ndarray, l0: int,
                w: int) -> None:
     """Lanes l0..l0+w-1 of :func:`run_lanes` with the implicit method, as one group."""
-    S = np.ones((NS, padded(w)))  # noqa: N806
-    S[_S_H] = math.nan
+    S = work_array(w)  # noqa: N806
     for j in range(w):
         _lanes_params(S, j, P, lane_param[l0 + j])
         S[_S_X1, j] = x0[l0 + j, 0]
@@ -681,8 +685,9 @@ def stream_step(buf: np.ndarray, a: np.ndarray, stamp_s: float, prow: np.ndarray
                 S: np.ndarray) -> int:  # noqa: N803
     """Take one sample for every axis; return 0 if taken, 1 non-finite, 2 stamp not increasing.
 
-    ``prow`` (n zeros, int64) and ``S`` (NS, n) are the caller's scratch for
-    :func:`implicit_lanes`.  On a non-zero return nothing in ``buf`` changes.
+    ``prow`` (n zeros, int64) and ``S`` (a :func:`work_array` for n lanes) belong to the
+    caller and are passed to :func:`implicit_lanes`.  On a non-zero return nothing in
+    ``buf`` changes.
     """
     n = int(buf[0])
     if not math.isfinite(stamp_s):
