@@ -25,7 +25,6 @@
   <!-- numba's own code generator: core/vecpow.py calls glibc's vector pow through it -->
   <exec_depend>python3-llvmlite</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <!-- Not in rosdep, installed with pip at the versions pinned in requirements.txt: the bag
        code (double_integrator_ros/bag) imports rosbags and, directly, its dependencies apsw,

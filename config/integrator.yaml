@@ -1,5 +1,5 @@
 # Parameters of integrator_node (double_integrator_ros), generated from the table in
-# double_integrator_ros/settings.py by `python -m double_integrator_ros.settings`.
+# double_integrator_ros/settings/integrator.py by `python -m double_integrator_ros.settings`.
 # Use: ros2 run double_integrator_ros integrator_node --ros-args --params-file <this>
 # The replay tool reads the same file (replay BAG --params <this>).
 # Topics (relative, remappable): in imu/data (sensor_msgs/Imu); out

@@ -50,7 +50,6 @@ ROSDEP_KEYS = {
     'numba': 'python3-numba',
     'llvmlite': 'python3-llvmlite',
     'matplotlib': 'python3-matplotlib',
-    'yaml': 'python3-yaml',
     'tqdm': 'python3-tqdm',
 }
 # imports without a rosdep key, installed with pip: import name -> pip distribution (the
@@ -65,7 +64,6 @@ PIP_NAMES = {
     'numba': 'numba',
     'llvmlite': 'llvmlite',
     'matplotlib': 'matplotlib',
-    'yaml': 'PyYAML',
     'tqdm': 'tqdm',
     **PIP_ONLY,
 }

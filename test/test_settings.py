@@ -7,40 +7,53 @@ import pytest
 
 from double_integrator_ros import settings
 from double_integrator_ros.core.errors import ConfigError
-from double_integrator_ros.settings import PARAMS, SPECS, load_params_yaml, render_yaml, validate
+from double_integrator_ros.settings import (
+    INTEGRATOR_PARAMS,
+    SWEEP_PARAMS,
+    load_params_yaml,
+    parse_value,
+    validate,
+    validate_sweep,
+)
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'integrator.yaml'
 
 
 def test_defaults_validate_to_paper_parameters():
-    cfg = validate()
+    s = validate()
+    cfg = s.pipeline
     assert cfg.params.epsilon == 0.2 and cfg.params.alpha3 == 0.3
     assert cfg.method == 'implicit' and cfg.world_frame == 'enu'
     assert cfg.gravity_mps2 == 9.80665
     assert cfg.x0 == ((0.0, 0.0, 0.0),) * 3
-    assert set(cfg.values) == set(SPECS)
+    assert set(s.values) == set(INTEGRATOR_PARAMS.names)
+    assert (s.odom_frame, s.base_frame, s.imu_queue_depth) == ('odom', 'base_link', 50)
+    assert s.fast_path and s.publish_odometry and s.publish_vectors
+    assert (s.diagnostics_period_s, s.log_throttle_s) == (1.0, 5.0)
 
 
-def test_every_spec_is_complete():
-    for spec in PARAMS:
+@pytest.mark.parametrize('table', [INTEGRATOR_PARAMS, SWEEP_PARAMS])
+def test_every_spec_is_complete(table):
+    check = validate if table is INTEGRATOR_PARAMS else validate_sweep
+    for spec in table:
         assert spec.type in settings.TYPES
         assert spec.description
-        validate({spec.name: spec.default})  # the default is valid on its own
+        check({spec.name: spec.default})  # the default is valid on its own
         if spec.low is not None and spec.high is not None:
             assert spec.low < spec.high
 
 
 def test_partial_dict_and_base():
     cfg = validate({'epsilon': 0.1})
-    assert cfg.params.epsilon == 0.1
+    assert cfg.pipeline.params.epsilon == 0.1
     cfg2 = validate({'k3': 2.0}, base=cfg.values)
-    assert cfg2.params.epsilon == 0.1 and cfg2.params.k3 == 2.0
-    assert cfg2.replace(k1=0.2).params.k1 == 0.2
+    assert cfg2.pipeline.params.epsilon == 0.1 and cfg2.pipeline.params.k3 == 2.0
+    assert cfg2.replace(k1=0.2).pipeline.params.k1 == 0.2
 
 
 def test_initial_state_layout():
     cfg = validate({'initial_position': [1, 2, 3], 'initial_velocity': [4, 5, 6]})
-    assert cfg.x0 == ((1.0, 4.0, 0.0), (2.0, 5.0, 0.0), (3.0, 6.0, 0.0))
+    assert cfg.pipeline.x0 == ((1.0, 4.0, 0.0), (2.0, 5.0, 0.0), (3.0, 6.0, 0.0))
 
 
 @pytest.mark.parametrize(('params', 'match'), [
@@ -73,23 +86,33 @@ def test_invalid_values_are_named(params, match):
 
 
 def test_ros_standard_params_are_ignored():
-    assert validate({'use_sim_time': True}).params.epsilon == 0.2
+    assert validate({'use_sim_time': True}).pipeline.params.epsilon == 0.2
 
 
 def test_shipped_yaml_matches_table():
-    assert CONFIG.read_text(encoding='utf-8') == render_yaml(), (
+    assert CONFIG.read_text(encoding='utf-8') == INTEGRATOR_PARAMS.render_yaml(), (
         'config/integrator.yaml is out of date: python -m double_integrator_ros.settings '
         'config/integrator.yaml')
 
 
+def test_render_cli_writes_the_file(tmp_path, capsys):
+    from double_integrator_ros.settings.__main__ import main
+
+    assert main([str(tmp_path / 'i.yaml')]) == 0
+    assert (tmp_path / 'i.yaml').read_text(encoding='utf-8') == CONFIG.read_text(
+        encoding='utf-8')
+    assert main(['--node', 'sweep_node']) == 0
+    assert capsys.readouterr().out == SWEEP_PARAMS.render_yaml()
+
+
 def test_shipped_yaml_loads_to_defaults():
     values = load_params_yaml(CONFIG)
-    assert set(values) == set(SPECS)
+    assert set(values) == set(INTEGRATOR_PARAMS.names)
     assert validate(values).values == validate().values
 
 
 def test_yaml_comments_give_unit_and_default():
-    text = render_yaml()
+    text = INTEGRATOR_PARAMS.render_yaml()
     assert '# === Integrator' in text
     comments = ' '.join(line.strip().lstrip('#').strip() for line in text.splitlines())
     assert '[double; m/s^2; (0, 100]; default 9.80665]' in comments
@@ -103,7 +126,7 @@ def test_load_params_yaml_sections(tmp_path):
                  'other_node:\n  ros__parameters:\n    epsilon: 0.5\n', encoding='utf-8')
     values = load_params_yaml(p)
     assert values == {'use_sim_time': True, 'epsilon': 0.1, 'k1': 0.2}
-    assert validate(values).params.epsilon == 0.1
+    assert validate(values).pipeline.params.epsilon == 0.1
     assert load_params_yaml(p, node_name='other_node')['epsilon'] == 0.5
 
 
@@ -137,3 +160,106 @@ def test_load_params_yaml_errors(tmp_path, text, match):
 def test_load_params_yaml_missing_file(tmp_path):
     with pytest.raises(ConfigError, match=r'cannot read parameter file'):
         load_params_yaml(tmp_path / 'nope.yaml')
+
+
+# --- issue 14 item 8: frame ids are TF frame ids ------------------------------------------
+
+@pytest.mark.parametrize(('params', 'match'), [
+    ({'odom_frame': ''}, r"odom_frame must not be empty"),
+    ({'base_frame': ''}, r"base_frame must not be empty"),
+    ({'odom_frame': 'x' * 1_000_000}, r"odom_frame must be at most 256 characters.*"
+                                      r"odom_frame='xxx.*\(1000000 characters\)"),
+    ({'base_frame': 'b' * 257}, r'base_frame must be at most 256 characters'),
+    ({'imu_frame': 'i' * 257}, r'imu_frame must be at most 256 characters'),
+    ({'odom_frame': '/odom'}, r"odom_frame must not start with '/'.*odom_frame='/odom'"),
+    ({'imu_frame': '/imu'}, r"imu_frame must not start with '/'"),
+    ({'base_frame': 'base link'}, r"base_frame must be a TF frame id.*'base link'"),
+    ({'odom_frame': 'odöm'}, r"odom_frame must be a TF frame id"),
+    ({'imu_frame': 'imu\n'}, r"imu_frame must be a TF frame id"),
+])
+def test_frame_ids_are_validated(params, match):
+    with pytest.raises(ConfigError, match=match):
+        validate(params)
+
+
+def test_valid_frame_ids_and_empty_imu_frame():
+    s = validate({'imu_frame': '', 'odom_frame': 'robot_1/odom', 'base_frame': 'a.b-c_9'})
+    assert s.pipeline.imu_frame == '' and s.odom_frame == 'robot_1/odom'
+    assert validate({'base_frame': 'b' * 256}).base_frame == 'b' * 256
+
+
+def test_sweep_frame_id_is_validated():
+    assert validate_sweep({'frame_id': ''})['frame_id'] == ''
+    with pytest.raises(ConfigError, match=r"frame_id must not start with '/'"):
+        validate_sweep({'frame_id': '/imu'})
+
+
+# --- issue 14 item 9: values parse as YAML 1.2 --------------------------------------------
+
+@pytest.mark.parametrize(('text', 'value'), [
+    ('2e-1', 0.2), ('1E3', 1000.0), ('.5', 0.5), ('-3', -3), ('2.0e-1', 0.2),
+    ('true', True), ('false', False), ("'abc'", 'abc'), ('abc', 'abc'), ('', ''),
+    ('[1, 2, 3]', [1, 2, 3]), ("'2e-1'", '2e-1'), ('{', '{'),
+])
+def test_parse_value_is_yaml_1_2(text, value):
+    got = parse_value(text)
+    assert got == value and type(got) is type(value)
+
+
+def test_replay_param_accepts_2e_minus_1():
+    from double_integrator_ros.cli.replay import node_parameters
+
+    values = node_parameters(None, ['epsilon=2e-1', 'max_gap=1E0', 'k1=.05'])
+    assert values == {'epsilon': 0.2, 'max_gap': 1.0, 'k1': 0.05}
+    assert validate(values).pipeline.params.epsilon == 0.2
+
+
+def test_params_file_numbers_are_yaml_1_2(tmp_path):
+    p = tmp_path / 'p.yaml'
+    p.write_text('integrator_node:\n  ros__parameters:\n    epsilon: 2e-1\n    k1: 1E-1\n',
+                 encoding='utf-8')
+    assert load_params_yaml(p) == {'epsilon': 0.2, 'k1': 0.1}
+
+
+# --- the table machinery ----------------------------------------------------------------
+
+def test_usage_lists_every_parameter():
+    text = INTEGRATOR_PARAMS.usage(['usage: x'])
+    assert text.startswith('usage: x\n')
+    for spec in INTEGRATOR_PARAMS:
+        assert f'  {spec.name}' in text
+    assert 'gravity [m/s^2] = 9.80665 ((0, 100]): magnitude of gravity' in text
+
+
+def test_sweep_table_yaml_round_trip():
+    values = load_params_yaml_text(SWEEP_PARAMS.render_yaml(), 'sweep_node')
+    assert values == SWEEP_PARAMS.defaults()
+    assert validate_sweep(values) == validate_sweep()
+
+
+def load_params_yaml_text(text, node):
+    import tempfile
+    from pathlib import Path as P
+
+    with tempfile.TemporaryDirectory() as d:
+        f = P(d) / 'p.yaml'
+        f.write_text(text, encoding='utf-8')
+        return load_params_yaml(f, node_name=node)
+
+
+@pytest.mark.parametrize(('params', 'match'), [
+    ({'axis': 'w'}, r"axis must be one of x, y, z, got 'w'"),
+    ({'window': 0}, r'window must be in \[1, 1000\] samples, got window=0'),
+    ({'freqs': '3:-1:1'}, r'frequency grid step must be > 0'),
+    ({'target_node': ' '}, r'target_node must name the node under test'),
+    ({'between': 'settle', 'start': 'ideal'}, r"between='settle' never resets"),
+    ({'amplitude': 'a'}, r'amplitude must be a number'),
+])
+def test_sweep_invalid_values_are_named(params, match):
+    with pytest.raises(ConfigError, match=match):
+        validate_sweep(params)
+
+
+def test_sweep_grid_as_number_or_list():
+    assert validate_sweep({'freqs': 5})['freqs'] == '5'
+    assert validate_sweep({'freqs': [1, 2.5]})['freqs'] == '1.0,2.5'

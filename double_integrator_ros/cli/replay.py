@@ -137,18 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _parse_value(text: str) -> Any:
-    import yaml
-
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError:
-        return text
-
-
 def node_parameters(params_file: Path | None, assignments: Sequence[str]) -> dict[str, Any]:
-    """Node parameters from the YAML file, then ``NAME=VALUE`` assignments (YAML values)."""
-    from ..settings import load_params_yaml
+    """Node parameters from the YAML file, then ``NAME=VALUE`` assignments (YAML 1.2)."""
+    from ..settings import load_params_yaml, parse_value
 
     values: dict[str, Any] = {}
     if params_file is not None:
@@ -158,7 +149,7 @@ def node_parameters(params_file: Path | None, assignments: Sequence[str]) -> dic
         if not sep or not name.strip():
             msg = f'--param must be NAME=VALUE, got {item!r}'
             raise ConfigError(msg)
-        values[name.strip()] = _parse_value(text)
+        values[name.strip()] = parse_value(text)
     return values
 
 
@@ -222,22 +213,23 @@ class ReplayRun:
 
     output: Any          # core.pipeline.PipelineOutput (concatenated)
     counters: dict[str, int]
-    config: Any          # settings.PipelineConfig
+    config: Any          # settings.IntegratorSettings
 
 
 def run_pipeline(imu: Any, config: Any, progress: bool = False) -> ReplayRun:
     """Feed every IMU sample through :class:`ImuPipeline` (chunked; chunk-invariant)."""
     from ..core.pipeline import ImuPipeline, PipelineOutput
 
-    pipe = ImuPipeline(config)
+    pc = config.pipeline
+    pipe = ImuPipeline(pc)
     n = len(imu)
     fok = None
-    if config.imu_frame:
+    if pc.imu_frame:
         if imu.mixed_frames:
-            msg = (f'imu_frame={config.imu_frame!r} is set but the IMU messages mix frames '
+            msg = (f'imu_frame={pc.imu_frame!r} is set but the IMU messages mix frames '
                    f'{list(imu.frame_ids)!r}; the replay checks one frame per topic only')
             raise InputError(msg)
-        fok = np.full(n, imu.frame_id == config.imu_frame)
+        fok = np.full(n, imu.frame_id == pc.imu_frame)
     parts = []
     bar = _progress(n, 'integrate', progress)
     for s in range(0, n, CHUNK):
@@ -299,7 +291,7 @@ def encode_outputs(run: ReplayRun, imu: Any) -> list[tuple[str, str, npt.NDArray
     x = out.state[keep]
     q = np.zeros((keep.size, 4))
     q[:, 3] = 1.0
-    if cfg.use_orientation:
+    if cfg.pipeline.use_orientation:
         # the pipeline's normalised orientation, same formula and order of operations
         hq = np.asarray(imu.has_orientation)[keep]
         qi = np.asarray(imu.orientation_xyzw, dtype=np.float64)[keep][hq]
@@ -320,12 +312,12 @@ def encode_outputs(run: ReplayRun, imu: Any) -> list[tuple[str, str, npt.NDArray
     topics: list[tuple[str, str, npt.NDArray, Any]] = []
     # encoded a chunk at a time while the bag is written: the messages of a long bag
     # (Odometry is 720 bytes) never sit in memory all at once
-    if cfg['publish_odometry']:
+    if cfg.publish_odometry:
         topics.append((TOPIC_ODOMETRY, mc.ODOMETRY_TYPE, stamps, rows(
             odom.size, lambda lo, hi: odom.encode_many(
                 stamps[lo:hi], x[lo:hi, :, 0], q[lo:hi], linear=vel_body[lo:hi],
                 as_array=True))))
-    if cfg['publish_vectors']:
+    if cfg.publish_vectors:
         topics += [
             (TOPIC_VELOCITY, mc.VECTOR3_STAMPED_TYPE, stamps, rows(
                 vec.size, lambda lo, hi: vec.encode_many(stamps[lo:hi], x[lo:hi, :, 1],
@@ -405,7 +397,7 @@ def run_evaluation(run: ReplayRun, truth: TruthArrays, t0_ns: int,
                    args: argparse.Namespace) -> Evaluation:
     """Every baseline and integrator row on the pipeline's own world acceleration."""
     out = run.output
-    cfg = run.config
+    cfg = run.config.pipeline
     integ = np.asarray(out.has_estimate)
     t = (out.stamp_ns[integ] - t0_ns) * 1e-9
     a = out.accel_world_mps2[integ]
@@ -530,7 +522,7 @@ def replay(args: argparse.Namespace) -> dict[str, Any]:
                              'the comparison with the ground-truth world frame is only '
                              'meaningful if both frames coincide')
             ev = run_evaluation(run, truth, inp.t0_ns, args)
-            _, skipped = build_grid(args, cfg.params)
+            _, skipped = build_grid(args, cfg.pipeline.params)
             report['evaluation'] = ev.to_json()
             report['evaluation']['grid_skipped'] = skipped
             report['ground_truth'] = {'frame_id': getattr(inp.gt, 'frame_id', ''),
@@ -539,7 +531,7 @@ def replay(args: argparse.Namespace) -> dict[str, Any]:
             from ..plots import replay as plots
 
             if ev is not None:
-                plots.write_all(ev, truth, tmp, cfg.world_frame)
+                plots.write_all(ev, truth, tmp, cfg.pipeline.world_frame)
             else:
                 o = run.output
                 k = np.asarray(o.has_estimate)

@@ -34,17 +34,16 @@ the restarting sample and, without orientation, starts a new still period.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Any
 
 import numba as nb
 import numpy as np
 import numpy.typing as npt
 
-from ..settings import PipelineConfig, validate
 from . import kernels
+from .config import PipelineConfig
 from .errors import InputError
 from .frames import QUAT_NORM_TOL, gravity_sign, rotate_scalar
 from .params import METHOD_CODES
@@ -402,9 +401,10 @@ def _config_arrays(cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray, np.ndar
     return row, c, k
 
 
-#: Parameters whose change restarts the estimate (the meaning of the state changes).
-RESTART_PARAMS = ('world_frame', 'use_orientation', 'no_orientation', 'still_period',
-                  'still_max_std')
+#: Fields of :class:`PipelineConfig` whose change restarts the estimate (the meaning of the
+#: state changes).
+RESTART_FIELDS = ('world_frame', 'use_orientation', 'no_orientation', 'still_period_s',
+                  'still_max_std_mps2')
 
 
 class ImuPipeline:
@@ -413,15 +413,15 @@ class ImuPipeline:
     Parameters
     ----------
     config
-        A :class:`~double_integrator_ros.settings.PipelineConfig`, or a parameter dict by
-        the table's names (validated), or None for the defaults.
+        The validated configuration (:class:`~double_integrator_ros.core.config.
+        PipelineConfig`); None: its defaults.
     """
 
-    def __init__(self, config: PipelineConfig | Mapping[str, Any] | None = None) -> None:
+    def __init__(self, config: PipelineConfig | None = None) -> None:
         self._fs = np.zeros(_N_F)
         self._ist = np.zeros(_N_I, dtype=np.int64)
         self._counts = np.zeros(_N_COUNTS, dtype=np.int64)
-        self._cfg = validate({}) if config is None else _as_config(config)
+        self._cfg = PipelineConfig() if config is None else _checked(config)
         self._P, self._c, self._k = _config_arrays(self._cfg)
         # implicit_lanes' lane rows and scratch for the three axes, reused by every sample
         self._prow = np.zeros(3, dtype=np.int64)
@@ -439,15 +439,15 @@ class ImuPipeline:
         """The current validated configuration."""
         return self._cfg
 
-    def configure(self, config: PipelineConfig | Mapping[str, Any]) -> bool:
+    def configure(self, config: PipelineConfig) -> bool:
         """Apply a new configuration; return True if it restarted the estimate.
 
         Gains, method, max_step, gravity, limits and the initial state apply to the next
         sample with the state kept (the initial state is used at the next restart); a
-        change of any of :data:`RESTART_PARAMS` restarts the estimate.
+        change of any of :data:`RESTART_FIELDS` restarts the estimate.
         """
-        new = _as_config(config)
-        restart = any(new[n] != self._cfg[n] for n in RESTART_PARAMS)
+        new = _checked(config)
+        restart = any(getattr(new, n) != getattr(self._cfg, n) for n in RESTART_FIELDS)
         self._cfg = new
         self._P, self._c, self._k = _config_arrays(new)
         self._fs[_F_CACHE + 1] = 0.0
@@ -597,10 +597,11 @@ class ImuPipeline:
         return out
 
 
-def _as_config(config: PipelineConfig | Mapping[str, Any]) -> PipelineConfig:
-    if isinstance(config, PipelineConfig):
-        return config
-    return validate(config)
+def _checked(config: PipelineConfig) -> PipelineConfig:
+    if not isinstance(config, PipelineConfig):
+        msg = f'ImuPipeline needs a core.config.PipelineConfig, got {type(config).__name__}'
+        raise TypeError(msg)
+    return config
 
 
 def _bool_array(name: str, value: npt.ArrayLike | None, n: int,

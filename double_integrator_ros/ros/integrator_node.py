@@ -37,7 +37,7 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, QoSPublisherMatchedInfo
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -47,8 +47,9 @@ from std_srvs.srv import Trigger
 from .. import msgcodec
 from ..core.errors import ConfigError, InputError
 from ..core.pipeline import ImuPipeline, SampleStatus
-from ..settings import NODE_NAME, SPECS, PipelineConfig, validate
+from ..settings import INTEGRATOR_PARAMS, NODE_NAME, IntegratorSettings, validate
 from .parameters import current_values, declare_table
+from .spin import spin
 
 #: Odometry covariance convention: the integrator provides no uncertainty, so every
 #: diagonal entry is -1 ("unknown", as REP-145 marks a missing orientation) and the
@@ -80,17 +81,17 @@ class IntegratorNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        values = declare_table(self)
-        self._cfg: PipelineConfig = validate(values)    # ConfigError: bad --ros-args values
-        self._pipeline = ImuPipeline(self._cfg)
+        values = declare_table(self, INTEGRATOR_PARAMS)
+        self._cfg: IntegratorSettings = validate(values)  # ConfigError: bad --ros-args values
+        self._pipeline = ImuPipeline(self._cfg.pipeline)
         # compile (or load from numba's cache) the per-sample kernel now, on a throwaway
         # pipeline, so that the first IMU message is not held up by the JIT
-        ImuPipeline(self._cfg).process_one(1, 0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, 1.0,
+        ImuPipeline(self._cfg.pipeline).process_one(1, 0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, 1.0,
                                            True, True)
-        self._pending: PipelineConfig | None = None
+        self._pending: IntegratorSettings | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
-        self.fast_path: bool = bool(self._cfg['fast_path'])
+        self.fast_path: bool = self._cfg.fast_path
 
         # Outputs are volatile: a topic nobody subscribes to is not encoded or published
         # (each raw publish costs ~7 us of CPU in rmw_fastrtps even without readers). The
@@ -110,7 +111,7 @@ class IntegratorNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
         self._build_encoders()
         in_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
-                            depth=int(self._cfg['imu_queue_depth']),
+                            depth=self._cfg.imu_queue_depth,
                             reliability=qos_profile_sensor_data.reliability,
                             durability=qos_profile_sensor_data.durability)
         if self.fast_path:
@@ -132,23 +133,24 @@ class IntegratorNode(Node):
         self._counts_at_period = self._pipeline.counters()
         self._log_last: dict[str, float] = {}
         self._log_suppressed: dict[str, int] = {}
-        self._diag_timer = self.create_timer(self._cfg['diagnostics_period'], self._on_diag,
+        self._diag_timer = self.create_timer(self._cfg.diagnostics_period_s, self._on_diag,
                                              clock=self._steady)
+        pc = self._cfg.pipeline
         self.get_logger().info(
             f'integrating imu/data ({"raw + msgcodec" if self.fast_path else "deserialised"}),'
-            f' world_frame={self._cfg.world_frame}, epsilon={self._cfg.params.epsilon}, '
-            f'alpha3={self._cfg.params.alpha3}, method={self._cfg.method}')
+            f' world_frame={pc.world_frame}, epsilon={pc.params.epsilon}, '
+            f'alpha3={pc.params.alpha3}, method={pc.method}')
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
         """Validate a change of table parameters as a whole (combinations included)."""
         changes = {p.name: (list(p.value) if isinstance(p.value, (list, tuple)) or
                             type(p.value).__name__ == 'array' else p.value)
-                   for p in params if p.name in SPECS}
+                   for p in params if p.name in INTEGRATOR_PARAMS}
         if not changes:
             return SetParametersResult(successful=True)
         try:
-            cfg = validate(changes, base=current_values(self))
+            cfg = validate(changes, base=current_values(self, INTEGRATOR_PARAMS))
         except ConfigError as err:
             return SetParametersResult(successful=False, reason=str(err))
         self._pending = cfg
@@ -158,15 +160,15 @@ class IntegratorNode(Node):
         cfg, self._pending = self._pending, None
         if cfg is None:
             return
-        restarted = self._pipeline.configure(cfg)
+        restarted = self._pipeline.configure(cfg.pipeline)
         old, self._cfg = self._cfg, cfg
         if (old.odom_frame, old.base_frame) != (cfg.odom_frame, cfg.base_frame):
             self._build_encoders()
         self._update_want()
-        if old['diagnostics_period'] != cfg['diagnostics_period']:
+        if old.diagnostics_period_s != cfg.diagnostics_period_s:
             self._diag_timer.cancel()
             self.destroy_timer(self._diag_timer)
-            self._diag_timer = self.create_timer(cfg['diagnostics_period'], self._on_diag,
+            self._diag_timer = self.create_timer(cfg.diagnostics_period_s, self._on_diag,
                                              clock=self._steady)
         names = ', '.join(f'{p.name}={p.value!r}' for p in params)
         self.get_logger().info(f'parameters set: {names}'
@@ -184,8 +186,8 @@ class IntegratorNode(Node):
         self._update_want()
 
     def _update_want(self) -> None:
-        odom = bool(self._cfg.values['publish_odometry'])
-        vec = bool(self._cfg.values['publish_vectors'])
+        odom = self._cfg.publish_odometry
+        vec = self._cfg.publish_vectors
         m = self._matched
         self._want = (odom and m[0] > 0, vec and m[1] > 0, vec and m[2] > 0, vec and m[3] > 0)
 
@@ -238,7 +240,7 @@ class IntegratorNode(Node):
             if gap > self._period_max_gap_ns:
                 self._period_max_gap_ns = gap
         self._last_rx_stamp = stamp_ns
-        want = self._cfg.imu_frame
+        want = self._cfg.pipeline.imu_frame
         code = self._pipeline.process_one(stamp_ns, ax, ay, az, qx, qy, qz, qw, has_q,
                                           not want or frame_id == want)
         status = code % 100
@@ -310,7 +312,7 @@ class IntegratorNode(Node):
     def _log_throttled(self, key: str, text: str, level: str = 'warn') -> None:
         now = time.monotonic()
         last = self._log_last.get(key)
-        if last is not None and now - last < self._cfg['log_throttle']:
+        if last is not None and now - last < self._cfg.log_throttle_s:
             self._log_suppressed[key] = self._log_suppressed.get(key, 0) + 1
             return
         more = self._log_suppressed.pop(key, 0)
@@ -332,7 +334,8 @@ class IntegratorNode(Node):
                             f'stamp {stamp_ns} ns{extra}', level)
 
     def _log_restart(self, status: SampleStatus, stamp_ns: int) -> None:
-        why = {SampleStatus.RESET_GAP: f'stamp gap longer than max_gap={self._cfg.max_gap_s} s',
+        gap = self._cfg.pipeline.max_gap_s
+        why = {SampleStatus.RESET_GAP: f'stamp gap longer than max_gap={gap} s',
                SampleStatus.RESET_TIME_JUMP: 'time jumped backwards (bag loop or sim time)',
                SampleStatus.RESET_NONFINITE: 'the state became non-finite'}[status]
         self._log_throttled(status.name, f'estimate restarted at stamp {stamp_ns} ns: {why}')
@@ -345,7 +348,7 @@ class IntegratorNode(Node):
         counts = self._pipeline.counters()
         delta = {k: v - self._counts_at_period.get(k, 0) for k, v in counts.items()}
         rate = self._period_received / elapsed
-        cfg = self._cfg
+        cfg = self._cfg.pipeline
         level, text = DiagnosticStatus.OK, 'integrating'
         rejected_now = delta['rejected']
         if self._period_received == 0:
@@ -404,46 +407,16 @@ class IntegratorNode(Node):
         self._pub_diag.publish(msg)
 
 
-def spin(node: Node, fast: bool | None = None) -> None:
-    """Spin ``node`` on the EventsExecutor (fast path) or the default executor.
-
-    rclpy 7.1.6's EventsExecutor never returns from a blocking ``spin()`` on SIGINT or
-    SIGTERM (the signal is not delivered to Python and the context shutdown does not wake
-    it: checked with a bare node), so it is spun in ``spin_once`` calls bounded by 0.25 s,
-    between which Python sees the signal. The default executor uses ``rclpy.spin``.
-    """
-    fast = getattr(node, 'fast_path', False) if fast is None else fast
-    if not fast:
-        rclpy.spin(node, executor=SingleThreadedExecutor(context=node.context))
-        return
-    from rclpy.experimental import EventsExecutor
-
-    executor = EventsExecutor(context=node.context)
-    executor.add_node(node)
-    try:
-        while node.context.ok():
-            executor.spin_once(timeout_sec=0.25)
-    finally:
-        executor.remove_node(node)
-        executor.shutdown()
-
-
 def usage() -> str:
     """Help text: interfaces and every parameter with unit, range and default."""
-    lines = ['usage: integrator_node [-h] [--ros-args -p NAME:=VALUE ... '
-             '--params-file FILE -r imu/data:=TOPIC]', '',
-             'IMU in (imu/data, sensor_msgs/Imu), velocity and position out:',
-             '  integrator/odometry (nav_msgs/Odometry), integrator/velocity, '
-             'integrator/acceleration', '  (geometry_msgs/Vector3Stamped), integrator/position '
-             '(geometry_msgs/PointStamped),', '  /diagnostics; service integrator/reset '
-             '(std_srvs/Trigger).', '', 'parameters:']
-    for spec in SPECS.values():
-        ro = ', read-only' if spec.read_only else ''
-        unit = f' [{spec.unit}]' if spec.unit else ''
-        note = ', '.join(t for t in (spec.range_text(), ro.lstrip(', ')) if t)
-        note = f' ({note})' if note else ''
-        lines.append(f'  {spec.name}{unit} = {spec.default!r}{note}: {spec.description}')
-    return '\n'.join(lines)
+    return INTEGRATOR_PARAMS.usage([
+        'usage: integrator_node [-h] [--ros-args -p NAME:=VALUE ... '
+        '--params-file FILE -r imu/data:=TOPIC]', '',
+        'IMU in (imu/data, sensor_msgs/Imu), velocity and position out:',
+        '  integrator/odometry (nav_msgs/Odometry), integrator/velocity, '
+        'integrator/acceleration', '  (geometry_msgs/Vector3Stamped), integrator/position '
+        '(geometry_msgs/PointStamped),', '  /diagnostics; service integrator/reset '
+        '(std_srvs/Trigger).', '', 'parameters:'])
 
 
 def main(args: list[str] | None = None) -> int:
@@ -458,7 +431,7 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = IntegratorNode()
-        spin(node)
+        spin(node, events=node.fast_path)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as err:

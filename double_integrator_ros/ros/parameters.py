@@ -1,9 +1,9 @@
-"""The parameter table of :mod:`double_integrator_ros.settings` as ROS 2 parameters.
+"""A parameter table (:class:`~double_integrator_ros.settings.ParamTable`) as ROS 2 parameters.
 
-Every entry is declared once with a ``ParameterDescriptor`` (description with unit,
-range and default, ``FloatingPointRange`` where both bounds are finite, read-only flag).
-Strict bounds, choices and combinations (eq. 4) are checked by
-:func:`double_integrator_ros.settings.validate` in the node's on-set callback.
+Every entry is declared once with a ``ParameterDescriptor`` (description with unit and
+default, ``FloatingPointRange``/``IntegerRange`` where both bounds are finite, the other
+constraints as text, read-only flag). Strict bounds, choices, frame ids and combinations
+(eq. 4) are checked by the node's ``validate`` in its on-set callback.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.msg import ParameterType as PT  # noqa: N817
 from rclpy.node import Node
 
-from ..settings import PARAMS, ParamSpec
+from ..settings import ParamSpec, ParamTable
 
 _ROS_TYPES = {'double': PT.PARAMETER_DOUBLE, 'int': PT.PARAMETER_INTEGER,
               'bool': PT.PARAMETER_BOOL, 'string': PT.PARAMETER_STRING,
@@ -24,11 +24,12 @@ _ROS_TYPES = {'double': PT.PARAMETER_DOUBLE, 'int': PT.PARAMETER_INTEGER,
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """The ROS descriptor of one table entry."""
     unit = f' [{spec.unit}]' if spec.unit not in ('', '1') else ''
-    rng = spec.range_text()
     d = ParameterDescriptor(
-        name=spec.name, type=_ROS_TYPES[spec.type],
-        description=f'{spec.description}{unit} (default {spec.default!r})',
-        additional_constraints=rng, read_only=spec.read_only)
+        name=spec.name, description=f'{spec.description}{unit} (default {spec.default!r})',
+        additional_constraints=spec.constraints_text(), read_only=spec.read_only,
+        dynamic_typing=spec.dynamic_typing)
+    if not spec.dynamic_typing:
+        d.type = _ROS_TYPES[spec.type]
     if spec.low is not None and spec.high is not None:
         if spec.type == 'double':
             d.floating_point_range = [FloatingPointRange(
@@ -39,25 +40,17 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
-def _ros_default(spec: ParamSpec) -> Any:
-    if spec.type == 'double[]':
-        return [float(v) for v in spec.default]
-    if spec.type == 'double':
-        return float(spec.default)
-    return spec.default
+def declare_table(node: Node, table: ParamTable) -> dict[str, Any]:
+    """Declare every parameter of ``table`` on ``node``; return the values it starts with."""
+    for spec in table:
+        node.declare_parameter(spec.name, spec.default_value(), descriptor(spec))
+    return current_values(node, table)
 
 
-def declare_table(node: Node) -> dict[str, Any]:
-    """Declare every table parameter on ``node``; return the values it starts with."""
-    for spec in PARAMS:
-        node.declare_parameter(spec.name, _ros_default(spec), descriptor(spec))
-    return current_values(node)
-
-
-def current_values(node: Node) -> dict[str, Any]:
-    """The node's current values of the table parameters (arrays as lists)."""
+def current_values(node: Node, table: ParamTable) -> dict[str, Any]:
+    """The node's current values of the parameters of ``table`` (arrays as lists)."""
     out: dict[str, Any] = {}
-    for spec in PARAMS:
+    for spec in table:
         value = node.get_parameter(spec.name).value
         out[spec.name] = list(value) if spec.type == 'double[]' else value
     return out

@@ -48,14 +48,9 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -66,20 +61,18 @@ from std_srvs.srv import Trigger
 from .. import msgcodec
 from ..core.errors import ConfigError, IntegratorError
 from ..core.params import IntegratorParams, check_max_step, check_method
-from ..core.sweep import ESTIMATORS, parse_freq_grid
 from ..core.sweep_plan import (
-    AXES,
-    BETWEEN,
     SampleTracker,
     SweepPlan,
     fit_records,
     resolve_start,
     start_states,
 )
+from ..settings import SWEEP_PARAMS, validate_sweep
+from .parameters import declare_table
+from .spin import spin
 
-NODE_NAME = 'sweep_node'
-PACINGS: tuple[str, ...] = ('lockstep', 'realtime')
-START_CHOICES: tuple[str, ...] = ('zero', 'ideal', 'periodic', 'auto')
+NODE_NAME = SWEEP_PARAMS.node_name
 #: Output topics, in the order of the state columns x1, x2, x3.
 OUTPUT_TOPICS: tuple[str, ...] = ('integrator/position', 'integrator/velocity',
                                   'integrator/acceleration')
@@ -90,110 +83,6 @@ TARGET_PARAMS: tuple[str, ...] = ('epsilon', 'k1', 'k2', 'k3', 'alpha3', 'method
                                   'initial_acceleration', 'imu_frame')
 _INITIAL = ('initial_position', 'initial_velocity', 'initial_acceleration')
 _STAMP = struct.Struct('<iI')
-
-
-@dataclass(frozen=True)
-class _Spec:
-    name: str
-    default: Any
-    description: str
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] = ()
-
-
-#: The sweep node's parameters (all read-only: a sweep is configured once, at start).
-SPECS: tuple[_Spec, ...] = (
-    _Spec('target_node', 'integrator_node',
-          'name of the node under test (its parameter services; topics and the reset '
-          'service are the relative names imu/data, integrator/*, remappable)'),
-    _Spec('freqs', '0.5,1,2,5,10',
-          "frequency grid in Hz: 'start:step:stop' (inclusive) or a comma list"),
-    _Spec('amplitude', 1.0, 'sine amplitude A_m in m/s^2', 1e-9, 1e4),
-    _Spec('axis', 'x', 'world axis of the sine (x and y are bit-exact; z adds and removes '
-          'gravity, exact to float rounding)', choices=AXES),
-    _Spec('sample_period_ns', 1_000_000,
-          'sample period in integer ns; the node sees dt = sample_period_ns * 1e-9 s',
-          1_000, 1_000_000_000),
-    _Spec('n_samples', 5000, 'samples per frequency (the offline sweep\'s n_samples)',
-          16, 100_000_000),
-    _Spec('pacing', 'lockstep', 'lockstep (next sample when outputs are back, bounded '
-          'window) or realtime (wall-clock rate)', choices=PACINGS),
-    _Spec('window', 1, 'lockstep: largest number of samples in flight; keep it below the '
-          "depth of the node's sensor-data subscription (its imu_queue_depth) to avoid "
-          'drops', 1, 1000),
-    _Spec('between', 'reset', 'between frequencies: reset (integrator/reset service) or '
-          'settle (no reset; the steady estimator discards settle_fraction)',
-          choices=BETWEEN),
-    _Spec('estimator', 'steady', 'steady or paper (eqs. 14-21), as the offline sweep',
-          choices=ESTIMATORS),
-    _Spec('start', 'zero', "start state of each frequency: zero (the node's reset state, "
-          "which must then be zero on the axis), ideal, periodic (linear only) or auto "
-          "(the offline sweep's default for the estimator); non-zero starts set the node's "
-          'initial_* parameters before each reset', choices=START_CHOICES),
-    _Spec('harmonics', 5, 'steady: harmonics fitted', 1, 50),
-    _Spec('settle_fraction', -1.0, 'steady: fraction of each record discarded before the '
-          'fit; negative selects the offline default (0 for a periodic start, else 0.5)',
-          -1.0, 0.999),
-    _Spec('timeout', 2.0, 'a frequency without progress for this long (s, wall clock) '
-          'ends; its missing outputs count as lost', 0.05, 600.0),
-    _Spec('retries', 2, 'lockstep + reset: runs of a frequency with losses repeated',
-          0, 100),
-    _Spec('wait_for_node', 30.0, 'how long to wait for the node under test (s)', 0.0,
-          3600.0),
-    _Spec('frame_id', '', "header.frame_id of the published Imu messages; empty: the node's "
-          "imu_frame if it sets one (it rejects other frames), else 'imu_link'"),
-    _Spec('output_dir', 'sweep_out', 'folder for sweep.csv, bode.png, samples.csv, '
-          'summary.json (created)'),
-    _Spec('plot', True, 'write bode.png'),
-)
-
-
-def _descriptor(spec: _Spec) -> ParameterDescriptor:
-    text = spec.description
-    if spec.choices:
-        text += f' (one of {", ".join(spec.choices)})'
-    # the grid may come as a number or a list from the command line (-p freqs:=5)
-    d = ParameterDescriptor(description=text, read_only=True,
-                            dynamic_typing=spec.name == 'freqs')
-    if isinstance(spec.default, bool):
-        return d
-    if isinstance(spec.default, int) and spec.low is not None:
-        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
-                                        step=1)]
-    elif isinstance(spec.default, float) and spec.low is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
-                                                     to_value=float(spec.high), step=0.0)]
-    return d
-
-
-def validate_settings(values: dict[str, Any]) -> dict[str, Any]:
-    """Check the sweep node's parameter values; raise ConfigError naming the bad one."""
-    out = dict(values)
-    grid = out['freqs']
-    if isinstance(grid, (list, tuple)) or hasattr(grid, 'tolist'):
-        grid = ','.join(repr(float(v)) for v in grid)
-    out['freqs'] = str(grid)
-    parse_freq_grid(out['freqs'])           # a bad grid fails here, before any discovery
-    for spec in SPECS:
-        v = out[spec.name]
-        if spec.choices and v not in spec.choices:
-            msg = f'{spec.name} must be one of {", ".join(spec.choices)}, got {v!r}'
-            raise ConfigError(msg)
-        if spec.low is not None and not (spec.low <= v <= spec.high):
-            msg = f'{spec.name} must be in [{spec.low:g}, {spec.high:g}], got {v!r}'
-            raise ConfigError(msg)
-    if not str(out['target_node']).strip():
-        msg = f"target_node must name the node under test, got {out['target_node']!r}"
-        raise ConfigError(msg)
-    if not str(out['output_dir']).strip():
-        msg = f"output_dir must be a folder path, got {out['output_dir']!r}"
-        raise ConfigError(msg)
-    if out['between'] == 'settle' and out['start'] != 'zero':
-        msg = (f"start={out['start']!r} sets the state at a reset, but between='settle' "
-               f'never resets; use start=zero')
-        raise ConfigError(msg)
-    return out
 
 
 @dataclass
@@ -220,10 +109,9 @@ class SweepNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        for spec in SPECS:
-            self.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        values = declare_table(self, SWEEP_PARAMS)
         self.add_on_set_parameters_callback(self._on_set)
-        self.cfg = validate_settings({s.name: self.get_parameter(s.name).value for s in SPECS})
+        self.cfg = validate_sweep(values)
         self.finished: Future = Future()
         self.exit_code = 1
         self._encoder = msgcodec.ImuEncoder(str(self.cfg['frame_id']) or 'imu_link')
@@ -262,7 +150,7 @@ class SweepNode(Node):
     # --- parameters ------------------------------------------------------------------
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:
-            if p.name in {s.name for s in SPECS}:
+            if p.name in SWEEP_PARAMS:
                 return SetParametersResult(
                     successful=False,
                     reason=f'{p.name} is fixed for the run (got {p.value!r}); restart the '
@@ -690,41 +578,9 @@ def _msg_class(kind: str) -> Any:
 
 def usage() -> str:
     """Help text: the command line and every parameter with its default."""
-    lines = ['usage: sweep_node [-h | --print-yaml] [--ros-args -p NAME:=VALUE ...]', '',
-             __doc__.split('\n\n')[0], '', 'parameters (all read-only):']
-    for spec in SPECS:
-        lines.append(f'  {spec.name} (default {spec.default!r}): {_descriptor(spec).description}')
-    return '\n'.join(lines)
-
-
-def render_yaml() -> str:
-    """``config/sweep.yaml``: every parameter with its meaning and default (commented)."""
-    import textwrap
-    lines = [
-        '# Parameters of sweep_node (double_integrator_ros), generated from SPECS in',
-        '# double_integrator_ros/ros/sweep_node.py (render_yaml); a test keeps them equal.',
-        '# Use: ros2 run double_integrator_ros sweep_node --ros-args --params-file <this>',
-        '# It sweeps a running integrator_node: publishes imu/data (sensor_msgs/Imu), records',
-        '# integrator/position, integrator/velocity, integrator/acceleration, calls',
-        '# integrator/reset and reads/sets the parameters of target_node. Writes sweep.csv,',
-        '# bode.png, bode_relative.png, quality.png, samples.csv, summary.json, records.npy.',
-        f'{NODE_NAME}:', '  ros__parameters:']
-    for spec in SPECS:
-        text = _descriptor(spec).description + f' [default {spec.default!r}]'
-        lines += ['    # ' + w for w in textwrap.wrap(text, 91)]
-        v = spec.default
-        value = ('true' if v else 'false') if isinstance(v, bool) else (
-            f"'{v}'" if isinstance(v, str) else repr(v))
-        lines.append(f'    {spec.name}: {value}')
-    return '\n'.join(lines) + '\n'
-
-
-def _executor() -> Any:
-    try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    except ImportError:     # older rclpy: the plain executor
-        return SingleThreadedExecutor()
+    return SWEEP_PARAMS.usage([
+        'usage: sweep_node [-h | --print-yaml] [--ros-args -p NAME:=VALUE ...]', '',
+        __doc__.split('\n\n')[0], '', 'parameters (all read-only):'])
 
 
 def main(args: list[str] | None = None) -> int:
@@ -735,18 +591,14 @@ def main(args: list[str] | None = None) -> int:
         print(usage())
         return 0
     if '--print-yaml' in user:
-        print(render_yaml(), end='')
+        print(SWEEP_PARAMS.render_yaml(), end='')
         return 0
     rclpy.init(args=args)
     node = None
     code = 1
     try:
         node = SweepNode()
-        executor = _executor()
-        executor.add_node(node)
-        # short slices: the events executor does not return on a signal by itself
-        while rclpy.ok() and not node.finished.done():
-            executor.spin_until_future_complete(node.finished, timeout_sec=0.2)
+        spin(node, events=True, until=node.finished)
         code = node.exit_code if node.finished.done() else 130
     except (ConfigError, InvalidParameterTypeException, InvalidParameterValueException) as err:
         rclpy.logging.get_logger(NODE_NAME).error(f'bad parameters: {err}')

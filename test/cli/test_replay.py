@@ -78,8 +78,8 @@ def test_replay_outputs_and_identity_with_pipeline(small_bag: Path, tmp_path: Pa
     assert _leftovers(tmp_path) == []
     # the output bag holds exactly what ImuPipeline gives for the same samples
     imu = read_imu(small_bag)
-    ref = ImuPipeline(validate({})).process(imu.stamp_ns, imu.linear_acceleration_mps2,
-                                            imu.orientation_xyzw, imu.has_orientation)
+    ref = ImuPipeline(validate().pipeline).process(
+        imu.stamp_ns, imu.linear_acceleration_mps2, imu.orientation_xyzw, imu.has_orientation)
     keep = ref.has_estimate
     st, raw = read_raw(out / 'bag', R.TOPIC_POSITION)
     pos = decode_point_stamped_many(raw)
@@ -217,7 +217,8 @@ def test_parameters_by_node_names(small_bag: Path, tmp_path: Path,
     p = m['node_parameters']
     assert (p['epsilon'], p['alpha3'], p['method'], p['k1']) == (0.3, 1.0, 'exact', 0.2)
     imu = read_imu(small_bag)
-    ref = ImuPipeline(validate({'epsilon': 0.3, 'alpha3': 1.0, 'method': 'exact', 'k1': 0.2}))
+    cfg = validate({'epsilon': 0.3, 'alpha3': 1.0, 'method': 'exact', 'k1': 0.2})
+    ref = ImuPipeline(cfg.pipeline)
     r = ref.process(imu.stamp_ns, imu.linear_acceleration_mps2, imu.orientation_xyzw,
                     imu.has_orientation)
     pos = decode_point_stamped_many(read_raw(out / 'bag', R.TOPIC_POSITION)[1]).position_m

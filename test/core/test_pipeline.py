@@ -1,12 +1,15 @@
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from double_integrator_ros.core import frames, kernels
-from double_integrator_ros.core.errors import ConfigError, InputError
+from double_integrator_ros.core.config import PipelineConfig
+from double_integrator_ros.core.errors import InputError
+from double_integrator_ros.core.params import IntegratorParams
 from double_integrator_ros.core.pipeline import ImuPipeline, PipelineOutput, SampleStatus
-from double_integrator_ros.settings import validate
 
 S = SampleStatus
 T0 = 1_685_620_800_000_000_000  # a Unix-epoch stamp (ns), as in the shipped bags
@@ -40,10 +43,12 @@ def _core_batch(cfg, stamps, a_world):
 
 
 @pytest.mark.parametrize('world', ['enu', 'ned'])
-@pytest.mark.parametrize('params', [{}, {'alpha3': 1.0, 'method': 'exact'},
-                                    {'method': 'euler', 'max_step': 5e-4}])
+@pytest.mark.parametrize('params', [{}, {'params': IntegratorParams(alpha3=1.0),
+                                         'method': 'exact'},
+                                    {'method': 'euler', 'max_step_s': 5e-4}])
 def test_known_profile_equals_core_batch(world, params):
-    cfg = validate({'world_frame': world, 'initial_velocity': [0.5, -0.2, 0.1], **params})
+    x0 = ((0.0, 0.5, 0.0), (0.0, -0.2, 0.0), (0.0, 0.1, 0.0))   # initial velocity only
+    cfg = PipelineConfig(world_frame=world, x0=x0, **params)
     stamps, f_body, q, a_world = _profile(400, world)
     out = ImuPipeline(cfg).process(stamps, f_body, q)
     assert out.status[0] == S.START and np.all(out.status[1:] == S.OK)
@@ -66,14 +71,14 @@ def test_still_tilted_imu_stays_at_rest(world):
     f_body = frames.rotate(q, frames.specific_force_at_rest(world, 9.80665), inverse=True)
     n = 400
     stamps = T0 + np.arange(n, dtype=np.int64) * DT_NS
-    out = ImuPipeline({'world_frame': world}).process(stamps, np.tile(f_body, (n, 1)),
+    out = ImuPipeline(PipelineConfig(world_frame=world)).process(stamps, np.tile(f_body, (n, 1)),
                                                       np.tile(q, (n, 1)))
     assert np.all(out.has_estimate)
     np.testing.assert_allclose(out.state, 0.0, atol=1e-12)
     # the wrong convention would integrate 2 g: the sign matters
     other = 'ned' if world == 'enu' else 'enu'
-    wrong = ImuPipeline({'world_frame': other}).process(stamps, np.tile(f_body, (n, 1)),
-                                                        np.tile(q, (n, 1)))
+    wrong = ImuPipeline(PipelineConfig(world_frame=other)).process(
+        stamps, np.tile(f_body, (n, 1)), np.tile(q, (n, 1)))
     assert abs(wrong.accel_world_mps2[-1, 2]) == pytest.approx(2 * 9.80665)
 
 
@@ -177,13 +182,14 @@ def test_each_bad_input_is_rejected_and_leaves_state(bad, status):
 
 
 def test_frame_ok_helper():
-    p = ImuPipeline({'imu_frame': 'imu_link'})
+    p = ImuPipeline(PipelineConfig(imu_frame='imu_link'))
     assert p.frame_ok(['imu_link', 'other']).tolist() == [True, False]
     assert ImuPipeline().frame_ok(['anything']).tolist() == [True]
 
 
 def test_gap_and_time_jump_restart_from_initial_state():
-    p = ImuPipeline({'max_gap': 0.1, 'initial_position': [1.0, 2.0, 3.0]})
+    p = ImuPipeline(PipelineConfig(max_gap_s=0.1, x0=((1.0, 0.0, 0.0), (2.0, 0.0, 0.0),
+                                                      (3.0, 0.0, 0.0))))
     st = [T0, T0 + DT_NS, T0 + DT_NS + 200_000_000, T0 + 3 * DT_NS + 200_000_000,
           T0 - 10**9, T0 - 10**9 + DT_NS]
     out = _run(p, st, [[1.0, 0, 9.80665]] * 6, [I4] * 6)
@@ -196,7 +202,7 @@ def test_gap_and_time_jump_restart_from_initial_state():
 
 
 def test_orientation_appearing_is_rejected_until_restart():
-    p = ImuPipeline({'no_orientation': 'estimate', 'still_period': 0.01})
+    p = ImuPipeline(PipelineConfig(no_orientation='estimate', still_period_s=0.01))
     out = _run(p, [T0, T0 + DT_NS, T0 + 2 * DT_NS, T0 + 3 * DT_NS], [G] * 4, [I4] * 4,
                [True, True, False, True])
     assert out.status.tolist() == [S.START, S.OK, S.REJECT_ORIENTATION_CHANGED, S.OK]
@@ -213,8 +219,7 @@ def test_no_orientation_refuse_never_integrates_gravity():
 
 
 def test_no_orientation_estimate_still_period_then_sensor_frame():
-    cfg = {'no_orientation': 'estimate', 'still_period': 0.1}
-    p = ImuPipeline(cfg)
+    p = ImuPipeline(PipelineConfig(no_orientation='estimate', still_period_s=0.1))
     rng = np.random.default_rng(0)
     bias = np.array([0.3, -9.7, 0.2])          # sensor mounted sideways
     n_still = 21                               # 0.1 s at 200 Hz
@@ -234,8 +239,8 @@ def test_no_orientation_estimate_still_period_then_sensor_frame():
 
 
 def test_no_orientation_noisy_still_period_restarts():
-    p = ImuPipeline({'no_orientation': 'estimate', 'still_period': 0.05,
-                     'still_max_std': 0.1})
+    p = ImuPipeline(PipelineConfig(no_orientation='estimate', still_period_s=0.05,
+                                   still_max_std_mps2=0.1))
     f = np.tile(G, (30, 1))
     f[::2, 0] = 2.0   # shaking: std 1 m/s^2
     out = _run(p, T0 + np.arange(30) * DT_NS, f)
@@ -247,14 +252,23 @@ def test_configure_gains_keep_state_restart_params_reset():
     p = ImuPipeline()
     _run(p, [T0, T0 + DT_NS], [[1.0, 0, 9.80665]] * 2, [I4] * 2)
     before = p.state.copy()
-    assert p.configure(p.config.replace(epsilon=0.1, method='euler', max_step=1e-5)) is False
+    assert p.configure(replace(p.config, params=IntegratorParams(epsilon=0.1),
+                               method='euler', max_step_s=1e-5)) is False
     assert np.array_equal(p.state, before) and p.integrating
     out = _run(p, [T0 + 2 * DT_NS], [[1.0, 0, 9.80665]], [I4])
     assert out.status[0] == S.OK
-    assert p.configure(p.config.replace(world_frame='ned')) is True
+    assert p.configure(replace(p.config, world_frame='ned')) is True
     assert not p.integrating and p.last_stamp_ns is None
-    with pytest.raises(ConfigError, match=r'epsilon must be in'):
-        p.configure({'epsilon': 2.0})
+
+
+@pytest.mark.parametrize('config', [{'epsilon': 0.1}, None])
+def test_only_a_pipeline_config_is_accepted(config):
+    # a parameter dict is the settings' business (settings.validate builds the config)
+    with pytest.raises(TypeError, match=r'ImuPipeline needs a core.config.PipelineConfig'):
+        ImuPipeline().configure(config)
+    if config is not None:
+        with pytest.raises(TypeError, match=r'got dict'):
+            ImuPipeline(config)
 
 
 def test_reset_restarts_and_counts():
@@ -271,7 +285,7 @@ def test_reset_restarts_and_counts():
 
 def test_state_stays_finite_under_garbage():
     rng = np.random.default_rng(11)
-    p = ImuPipeline({'max_accel': 1e6})
+    p = ImuPipeline(PipelineConfig(max_accel_mps2=1e6))
     n = 3000
     stamps = T0 + np.cumsum(rng.integers(-3 * DT_NS, 4 * DT_NS, n))
     stamps[rng.random(n) < 0.05] = 0

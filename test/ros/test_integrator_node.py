@@ -188,7 +188,7 @@ def test_known_profile_equals_batch_pipeline(launch, ros, world, fast, orientati
     pub, out = connect(ros)
     samples = profile(120, world, orientation)
     cfg = validate(params)
-    expected = samples.expected(ImuPipeline(cfg))
+    expected = samples.expected(ImuPipeline(cfg.pipeline))
     if not orientation:
         assert (expected.status == S.STILL).sum() > 20   # a real still period first
     assert expected.has_estimate.sum() > 60
@@ -226,7 +226,7 @@ def test_bad_inputs_time_jump_and_diagnostics(launch, ros):
     node = launch('integrator_node', params)
     pub, out = connect(ros)
     samples = _messy_samples()
-    pipeline = ImuPipeline(validate(params))
+    pipeline = ImuPipeline(validate(params).pipeline)
     expected = samples.expected(pipeline)
     statuses = set(expected.status.tolist())
     assert {S.REJECT_NONFINITE, S.REJECT_STAMP, S.REJECT_DUPLICATE, S.REJECT_OUT_OF_ORDER,
@@ -269,7 +269,7 @@ def test_parameters_and_reset_service(launch, ros):
     node = launch('integrator_node', params)
     pub, out = connect(ros)
     cfg_a = validate(params)
-    pipeline = ImuPipeline(cfg_a)
+    pipeline = ImuPipeline(cfg_a.pipeline)
     s1 = profile(30, seed=1)
     e1 = s1.expected(pipeline)
     drive(ros, pub, out, s1, e1, node)
@@ -282,7 +282,12 @@ def test_parameters_and_reset_service(launch, ros):
            ({'epsilon': 1.5}, r'1.5'),
            ({'method': 'rk4'}, r"'rk4'"),
            ({'world_frame': 'ned'}, r'read-only'),
-           ({'initial_position': [1.0, 2.0]}, r'initial_position')]
+           ({'initial_position': [1.0, 2.0]}, r'initial_position'),
+           # issue 14 item 8: frame ids are TF frame ids, refused at run time too
+           ({'odom_frame': ''}, 'odom_frame must not be empty'),
+           ({'base_frame': ''}, 'base_frame must not be empty'),
+           ({'odom_frame': 'x' * 1_000_000}, 'odom_frame must be at most 256 characters'),
+           ({'base_frame': '/base_link'}, "base_frame='/base_link'")]
     for change, needle in bad:
         result = ros.set_parameters_atomically(NODE, **change)
         assert not result.successful, change
@@ -291,8 +296,8 @@ def test_parameters_and_reset_service(launch, ros):
     from rcl_interfaces.srv import DescribeParameters
 
     req = DescribeParameters.Request()
-    req.names = ['epsilon', 'world_frame', 'k1', 'imu_queue_depth']
-    eps, world, k1, depth = ros.call(DescribeParameters, f'/{NODE}/describe_parameters',
+    req.names = ['epsilon', 'world_frame', 'k1', 'imu_queue_depth', 'odom_frame']
+    eps, world, k1, depth, odom = ros.call(DescribeParameters, f'/{NODE}/describe_parameters',
                                      req).descriptors
     assert 'epsilon = 1/R' in eps.description and not eps.read_only
     assert (eps.floating_point_range[0].from_value, eps.floating_point_range[0].to_value) == (
@@ -300,6 +305,8 @@ def test_parameters_and_reset_service(launch, ros):
     assert world.read_only and world.additional_constraints == 'one of enu, ned'
     assert not k1.floating_point_range and k1.additional_constraints == '(0, inf)'
     assert depth.integer_range[0].to_value == 10000 and depth.read_only
+    assert odom.additional_constraints.startswith('TF frame id')
+    assert ros.get_parameters(NODE, 'odom_frame', 'base_frame') == ['odom', 'base_link']
     # one by one (the SetParameters service), each value is checked against the others
     (res,) = ros.set_parameters(NODE, k2=0.001)
     assert not res.successful and 'k2=0.001' in res.reason and 'eq. 4' in res.reason
@@ -309,8 +316,8 @@ def test_parameters_and_reset_service(launch, ros):
     results = ros.set_parameters(NODE, epsilon=0.1, k2=0.2)
     assert all(r.successful for r in results), [r.reason for r in results]
     assert ros.get_parameters(NODE, 'epsilon', 'k2') == [0.1, 0.2]
-    pipeline.configure(cfg_a.replace(epsilon=0.1))
-    pipeline.configure(pipeline.config.replace(k2=0.2))
+    pipeline.configure(cfg_a.replace(epsilon=0.1).pipeline)
+    pipeline.configure(cfg_a.replace(epsilon=0.1, k2=0.2).pipeline)
     s2 = profile(30, seed=2, t0=int(s1.stamps[-1]) + DT_NS)
     e2 = s2.expected(pipeline)
     drive(ros, pub, out, s2, e2, node, start=30)
@@ -338,6 +345,22 @@ def test_invalid_startup_parameters_exit_with_reason(ros_env, tmp_path):
         p.stop()
     assert p.proc.returncode == 2
     assert 'k2 must be >' in p.output() and 'k2=0.001' in p.output()
+
+
+@pytest.mark.parametrize(('arg', 'needle'), [
+    ("base_frame:=''", 'base_frame must not be empty'),
+    ('odom_frame:=/odom', "odom_frame must not start with '/'"),
+])
+def test_invalid_frame_at_start_exits_with_reason(ros_env, tmp_path, arg, needle):
+    from conftest import RosProcess
+
+    p = RosProcess('integrator_node', ['-p', arg], ros_env, tmp_path)
+    try:
+        p.proc.wait(timeout=30)
+    finally:
+        p.stop()
+    assert p.proc.returncode == 2, p.output()
+    assert needle in p.output()
 
 
 @pytest.mark.parametrize('fast', [True, False])

@@ -158,6 +158,7 @@ def _run_failing(env: dict[str, str], params: dict) -> tuple[int, str]:
     ('freqs', "'3:-1:1'", "frequency grid step must be > 0, got -1.0 in '3:-1:1'"),
     ('window', '0', 'Parameter window out of range'),
     ('amplitude', '2', "'amplitude' to '2' of type 'INTEGER', expecting type 'DOUBLE'"),
+    ('frame_id', '/imu', "frame_id must not start with '/' (tf2 refuses it)"),
 ])
 def test_bad_parameters_exit_2_with_the_reason(ros_env: dict[str, str], tmp_path: Path,
                                                param: str, value: str, match: str) -> None:
@@ -175,12 +176,12 @@ def test_no_node_under_test_is_a_clear_error(ros_env: dict[str, str],
 
 
 def test_shipped_config_is_the_parameter_table() -> None:
-    from double_integrator_ros.ros.sweep_node import SPECS, render_yaml
+    from double_integrator_ros.settings import SWEEP_PARAMS, load_params_yaml
     path = Path(__file__).resolve().parents[2] / 'config' / 'sweep.yaml'
-    assert path.read_text(encoding='utf-8') == render_yaml()
-    import yaml
-    values = yaml.safe_load(render_yaml())['sweep_node']['ros__parameters']
-    assert values == {s.name: s.default for s in SPECS}
+    assert path.read_text(encoding='utf-8') == SWEEP_PARAMS.render_yaml(), (
+        'config/sweep.yaml is out of date: python -m double_integrator_ros.settings '
+        '--node sweep_node config/sweep.yaml')
+    assert load_params_yaml(path, 'sweep_node') == SWEEP_PARAMS.defaults()
 
 
 def test_a_second_node_on_the_topics_is_refused(launch: Callable, ros_env: dict[str, str],

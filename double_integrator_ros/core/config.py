@@ -1,0 +1,120 @@
+"""What the IMU pipeline needs to run, validated in the core (ROS-free).
+
+:class:`PipelineConfig` is the pipeline's own configuration: the integrator parameters and
+discretisation, the frame and gravity conventions, the per-sample checks and the initial
+state. The parameter table of ``integrator_node``
+(:mod:`double_integrator_ros.settings`) builds one from the node's parameters; the core
+never sees the table, ROS names or node-only settings (output frames, queue depths, logs).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .errors import ConfigError
+from .frames import WORLD_FRAMES
+from .integrator import DEFAULT_MAX_STEP_S
+from .params import IntegratorParams, check_max_step, check_method
+
+#: What the pipeline does with a message without orientation (``no_orientation``).
+NO_ORIENTATION_MODES: tuple[str, ...] = ('refuse', 'estimate')
+
+Vector3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """A validated configuration of :class:`~double_integrator_ros.core.pipeline.ImuPipeline`.
+
+    Attributes
+    ----------
+    params
+        Gains and exponent of eqs. 1, 3 (eq. 4 checked by :class:`IntegratorParams`).
+    method
+        Discretisation, one of :data:`~double_integrator_ros.core.params.METHODS`.
+    max_step_s
+        Longest integration substep in s.
+    world_frame
+        ``'enu'`` or ``'ned'`` (REP-103): axes of the orientation reference and outputs.
+    gravity_mps2
+        Magnitude of gravity removed from the world-frame specific force, m/s^2.
+    use_orientation
+        Use the IMU orientation when present; False treats every sample as without one.
+    no_orientation
+        Without orientation: ``'refuse'`` the sample or ``'estimate'`` gravity over a still
+        period (:data:`NO_ORIENTATION_MODES`).
+    still_period_s, still_max_std_mps2
+        ``no_orientation='estimate'``: length of the still period (s) and the largest
+        per-axis standard deviation of the specific force accepted as still (m/s^2).
+    imu_frame
+        Expected ``header.frame_id`` of the samples; ``''`` accepts any.
+    max_gap_s
+        A stamp gap (or backward jump) longer than this restarts the estimate, s.
+    max_accel_mps2
+        Samples whose specific-force magnitude exceeds this are rejected, m/s^2.
+    x0
+        Initial state per world axis (x, y, z), each ``(x1 m, x2 m/s, x3 m/s^2)``.
+
+    Raises
+    ------
+    ConfigError
+        From the constructor: an invalid combination (``exact`` with alpha3 != 1, forward
+        Euler with an unstable ``max_step``) or a value out of its domain.
+    """
+
+    params: IntegratorParams = IntegratorParams()
+    method: str = 'implicit'
+    max_step_s: float = DEFAULT_MAX_STEP_S
+    world_frame: str = 'enu'
+    gravity_mps2: float = 9.80665
+    use_orientation: bool = True
+    no_orientation: str = 'refuse'
+    still_period_s: float = 1.0
+    still_max_std_mps2: float = 0.5
+    imu_frame: str = ''
+    max_gap_s: float = 0.5
+    max_accel_mps2: float = 200.0
+    x0: tuple[Vector3, Vector3, Vector3] = ((0.0, 0.0, 0.0),) * 3
+
+    def __post_init__(self) -> None:
+        """Check the combinations and domains; the constructor raises ConfigError."""
+        if not isinstance(self.params, IntegratorParams):
+            msg = f'params must be an IntegratorParams, got {self.params!r}'
+            raise ConfigError(msg)
+        check_method(self.method, self.params)
+        object.__setattr__(self, 'max_step_s', check_max_step(self.max_step_s))
+        if self.method == 'euler':
+            limit = self.params.euler_stability_limit_s()
+            if not self.max_step_s < limit:
+                msg = (f"method 'euler' is unstable for max_step >= 2 epsilon^4 / k3 = "
+                       f'{limit:.6g} s, got max_step={self.max_step_s!r} '
+                       f'(epsilon={self.params.epsilon!r}, k3={self.params.k3!r})')
+                raise ConfigError(msg)
+        if self.world_frame not in WORLD_FRAMES:
+            msg = (f'world_frame must be one of {", ".join(WORLD_FRAMES)}, '
+                   f'got {self.world_frame!r}')
+            raise ConfigError(msg)
+        if self.no_orientation not in NO_ORIENTATION_MODES:
+            msg = (f'no_orientation must be one of {", ".join(NO_ORIENTATION_MODES)}, '
+                   f'got {self.no_orientation!r}')
+            raise ConfigError(msg)
+        for name in ('gravity_mps2', 'still_period_s', 'still_max_std_mps2', 'max_gap_s',
+                     'max_accel_mps2'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and value > 0.0):
+                msg = f'{name} must be a finite number > 0, got {value!r}'
+                raise ConfigError(msg)
+        if not isinstance(self.imu_frame, str):
+            msg = f'imu_frame must be a string, got {self.imu_frame!r}'
+            raise ConfigError(msg)
+        msg = f'x0 must be 3 finite (x1, x2, x3) rows, one per world axis, got {self.x0!r}'
+        try:
+            rows = tuple(tuple(float(v) for v in row) for row in self.x0)
+        except (TypeError, ValueError) as err:
+            raise ConfigError(msg) from err
+        if len(rows) != 3 or any(len(r) != 3 for r in rows) or not all(
+                math.isfinite(v) for r in rows for v in r):
+            raise ConfigError(msg)
+        object.__setattr__(self, 'x0', rows)

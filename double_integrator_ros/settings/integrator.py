@@ -1,0 +1,219 @@
+"""The parameter table of ``integrator_node`` and what it builds (ROS-free).
+
+One table serves three users, so they can never disagree:
+
+* the live node declares every entry once as a ROS 2 parameter with a descriptor
+  (:mod:`double_integrator_ros.ros.parameters`) and validates changes with :func:`validate`;
+* the offline replay tool takes the same names (:func:`~.yamlio.load_params_yaml` reads the
+  node's ROS 2 parameter YAML) and builds the same :class:`IntegratorSettings`;
+* ``config/integrator.yaml`` is rendered from the table (``python -m
+  double_integrator_ros.settings``; a test checks the shipped file against it).
+
+:func:`validate` returns an :class:`IntegratorSettings`: the core's
+:class:`~double_integrator_ros.core.config.PipelineConfig` (what the pipeline needs) plus the
+node-only settings (output frames, publishing, queue depth, diagnostics, logs, fast path).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..core.config import NO_ORIENTATION_MODES, PipelineConfig
+from ..core.frames import WORLD_FRAMES
+from ..core.params import METHODS, IntegratorParams
+from .table import ParamSpec, ParamTable
+
+NODE_NAME = 'integrator_node'
+
+_P = ParamSpec
+_CORE = PipelineConfig()    # the pipeline's defaults live in the core
+_DEFAULT = _CORE.params
+
+
+def _x0_column(j: int) -> tuple[float, float, float]:
+    x0 = _CORE.x0
+    return (x0[0][j], x0[1][j], x0[2][j])
+
+
+_SPECS = (
+    # --- integrator (paper eqs. 1, 3, 4, 5, 7) ---
+    _P('epsilon', 'double', _DEFAULT.epsilon, '1',
+       'epsilon = 1/R of eq. 1: time scale of the integrator (smaller = faster tracking, '
+       'wider pass band)', 0.0, 1.0, open_low=True, open_high=True, group='integrator'),
+    _P('k1', 'double', _DEFAULT.k1, '1', 'gain k1 of eq. 1 (> 0, eq. 4)',
+       0.0, None, open_low=True, group='integrator'),
+    _P('k2', 'double', _DEFAULT.k2, '1',
+       'gain k2 of eq. 1; eq. 4 needs k2 > epsilon^(3 alpha3) k1 / k3', 0.0, None,
+       open_low=True, group='integrator'),
+    _P('k3', 'double', _DEFAULT.k3, '1', 'gain k3 of eq. 1 (> 0, eq. 4)',
+       0.0, None, open_low=True, group='integrator'),
+    _P('alpha3', 'double', _DEFAULT.alpha3, '1',
+       'exponent alpha3 of eq. 3 in (0, 1]; 1 selects the linear integrator of eq. 5',
+       0.0, 1.0, open_low=True, group='integrator'),
+    _P('method', 'string', _CORE.method, '',
+       'discretisation: implicit (backward Euler, unconditionally stable), euler '
+       "(forward Euler, the paper's recursion; needs max_step < 2 epsilon^4 / k3), "
+       'exact (zero-order hold, linear alpha3 = 1 only)', choices=METHODS, group='integrator'),
+    _P('max_step', 'double', _CORE.max_step_s, 's',
+       'longest integration substep; a sample interval is split into substeps no longer '
+       'than this', 0.0, 1.0, open_low=True, group='integrator'),
+    # --- frames and gravity (REP-103, REP-145) ---
+    _P('world_frame', 'string', _CORE.world_frame, '',
+       'axes convention of the IMU orientation reference and of all world-frame outputs '
+       '(REP-103): enu (z up) or ned (z down)', choices=WORLD_FRAMES, read_only=True,
+       group='frames'),
+    _P('gravity', 'double', _CORE.gravity_mps2, 'm/s^2',
+       'magnitude of gravity removed from the world-frame specific force (REP-145: the '
+       'IMU reports specific force including gravity)', 0.0, 100.0, open_low=True,
+       group='frames'),
+    _P('use_orientation', 'bool', _CORE.use_orientation, '',
+       'use the IMU orientation when present (orientation_covariance[0] != -1); false '
+       'treats every message as having no orientation', read_only=True, group='frames'),
+    _P('no_orientation', 'string', _CORE.no_orientation, '',
+       'without orientation: refuse (reject the message, throttled diagnostic; never '
+       'integrate raw gravity) or estimate (estimate a gravity/bias vector over an initial '
+       'still period and integrate in the fixed sensor frame; valid only if the sensor '
+       'does not rotate)', choices=NO_ORIENTATION_MODES, read_only=True, group='frames'),
+    _P('still_period', 'double', _CORE.still_period_s, 's',
+       'no_orientation=estimate: length of the initial still period over which the '
+       'gravity/bias vector is averaged', 0.0, 600.0, open_low=True, read_only=True,
+       group='frames'),
+    _P('still_max_std', 'double', _CORE.still_max_std_mps2, 'm/s^2',
+       'no_orientation=estimate: largest per-axis standard deviation of the specific '
+       'force accepted as "still"; a noisier period is discarded and collection restarts',
+       0.0, 100.0, open_low=True, read_only=True, group='frames'),
+    _P('imu_frame', 'string', _CORE.imu_frame, '',
+       'expected header.frame_id of the IMU messages; messages from another frame are '
+       'rejected (empty: accept any)', group='frames', frame='optional'),
+    _P('odom_frame', 'string', 'odom', '',
+       'frame_id of every output (REP-105 odom: the world frame the estimate lives in)',
+       group='frames', frame='required'),
+    _P('base_frame', 'string', 'base_link', '',
+       'child_frame_id of integrator/odometry (the body frame of twist.linear, REP-105)',
+       group='frames', frame='required'),
+    # --- input checks and resets ---
+    _P('max_gap', 'double', _CORE.max_gap_s, 's',
+       'a stamp gap longer than this restarts the estimate instead of integrating across '
+       'it; a stamp this much older than the last one is a time jump backwards (bag loop, '
+       'use_sim_time restart) and also restarts, a smaller step back is out of order and '
+       'rejected', 0.0, 3600.0, open_low=True, group='input'),
+    _P('imu_queue_depth', 'int', 50, 'messages',
+       'depth of the imu/data subscription queue: qos_profile_sensor_data (best effort, '
+       'volatile) with this depth (5 = the profile as is); a deeper queue rides out '
+       'scheduling hiccups at high IMU rates (cf. robot_localization imu0_queue_size)',
+       1, 10000, read_only=True, group='input'),
+    _P('max_accel', 'double', _CORE.max_accel_mps2, 'm/s^2',
+       'messages whose specific-force magnitude exceeds this are rejected as absurd',
+       0.0, 1e6, open_low=True, group='input'),
+    # --- initial state (used at start and after every restart) ---
+    _P('initial_position', 'double[]', _x0_column(0), 'm',
+       'initial x1 per world axis (x, y, z) at the first sample after a (re)start',
+       group='initial'),
+    _P('initial_velocity', 'double[]', _x0_column(1), 'm/s',
+       'initial x2 per world axis (x, y, z)', group='initial'),
+    _P('initial_acceleration', 'double[]', _x0_column(2), 'm/s^2',
+       'initial x3 (tracked acceleration) per world axis (x, y, z)', group='initial'),
+    # --- publishing ---
+    _P('publish_odometry', 'bool', True, '', 'publish integrator/odometry',
+       group='output'),
+    _P('publish_vectors', 'bool', True, '',
+       'publish integrator/velocity, integrator/position and integrator/acceleration',
+       group='output'),
+    _P('diagnostics_period', 'double', 1.0, 's', 'period of the /diagnostics status',
+       0.01, 3600.0, group='output'),
+    _P('log_throttle', 'double', 5.0, 's',
+       'minimum time between two log lines about the same bad-input class',
+       0.0, 3600.0, group='output'),
+    _P('fast_path', 'bool', True, '',
+       'raw (serialized) subscription decoded by msgcodec, pre-encoded raw publishing and '
+       'the EventsExecutor; false: deserialised messages and the default executor',
+       read_only=True, group='output'),
+)
+
+
+_GROUP_TITLES = {
+    'integrator': 'Integrator (paper eqs. 1, 3, 4, 5, 7); changes apply at run time, state kept',
+    'frames': 'Frames and gravity (REP-103, REP-105, REP-145)',
+    'input': 'Input checks and automatic restarts',
+    'initial': 'Initial state (at start and after every restart)',
+    'output': 'Outputs',
+}
+
+_HEADER = (
+    'Parameters of integrator_node (double_integrator_ros), generated from the table in',
+    'double_integrator_ros/settings/integrator.py by `python -m double_integrator_ros.settings`.',
+    'Use: ros2 run double_integrator_ros integrator_node --ros-args --params-file <this>',
+    'The replay tool reads the same file (replay BAG --params <this>).',
+    'Topics (relative, remappable): in imu/data (sensor_msgs/Imu); out',
+    'integrator/odometry, integrator/velocity, integrator/position,',
+    'integrator/acceleration, /diagnostics; service integrator/reset (std_srvs/Trigger).',
+)
+
+#: THE parameter table of integrator_node, in declaration (and YAML) order.
+INTEGRATOR_PARAMS = ParamTable(NODE_NAME, _SPECS, header=_HEADER, group_titles=_GROUP_TITLES)
+
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    """A complete, validated parameter set of integrator_node (what :func:`validate` returns).
+
+    ``pipeline`` is what :class:`~double_integrator_ros.core.pipeline.ImuPipeline` runs
+    with; the other fields are used by the node and the replay tool only. ``values`` holds
+    every parameter of the table by name in its canonical type (for reports and changes).
+    """
+
+    values: Mapping[str, Any] = field(repr=False)
+    pipeline: PipelineConfig
+    odom_frame: str
+    base_frame: str
+    imu_queue_depth: int
+    publish_odometry: bool
+    publish_vectors: bool
+    diagnostics_period_s: float
+    log_throttle_s: float
+    fast_path: bool
+
+    def replace(self, **changes: Any) -> IntegratorSettings:
+        """A new validated parameter set with some parameters changed (by table name)."""
+        return validate(changes, base=self.values)
+
+
+def validate(params: Mapping[str, Any] | None = None, *,
+             base: Mapping[str, Any] | None = None) -> IntegratorSettings:
+    """Validate a full or partial parameter dict of integrator_node.
+
+    Parameters
+    ----------
+    params
+        Parameter values by table name; missing ones come from ``base`` or the defaults.
+        Names in :data:`~.table.ROS_STANDARD_PARAMS` (``use_sim_time``) are ignored.
+    base
+        Values to start from (e.g. the node's current parameters); default the table's.
+
+    Raises
+    ------
+    ConfigError
+        Unknown name, wrong type, value out of range, an invalid frame id, or an invalid
+        combination (eq. 4, ``exact`` with alpha3 != 1, forward Euler with an unstable
+        ``max_step``); the message names the parameter and the value.
+    """
+    v = INTEGRATOR_PARAMS.validate(params, base=base)
+    ip = IntegratorParams(epsilon=v['epsilon'], k1=v['k1'], k2=v['k2'], k3=v['k3'],
+                          alpha3=v['alpha3'])
+    x0 = tuple((v['initial_position'][i], v['initial_velocity'][i],
+                v['initial_acceleration'][i]) for i in range(3))
+    pipeline = PipelineConfig(
+        params=ip, method=v['method'], max_step_s=v['max_step'],
+        world_frame=v['world_frame'], gravity_mps2=v['gravity'],
+        use_orientation=v['use_orientation'], no_orientation=v['no_orientation'],
+        still_period_s=v['still_period'], still_max_std_mps2=v['still_max_std'],
+        imu_frame=v['imu_frame'], max_gap_s=v['max_gap'], max_accel_mps2=v['max_accel'],
+        x0=x0)
+    return IntegratorSettings(
+        values=v, pipeline=pipeline, odom_frame=v['odom_frame'], base_frame=v['base_frame'],
+        imu_queue_depth=v['imu_queue_depth'], publish_odometry=v['publish_odometry'],
+        publish_vectors=v['publish_vectors'], diagnostics_period_s=v['diagnostics_period'],
+        log_throttle_s=v['log_throttle'], fast_path=v['fast_path'])
+

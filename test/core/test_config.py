@@ -1,0 +1,45 @@
+"""core.config.PipelineConfig: the pipeline's own configuration, validated in the core."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from double_integrator_ros.core.config import PipelineConfig
+from double_integrator_ros.core.errors import ConfigError
+from double_integrator_ros.core.params import IntegratorParams
+
+
+def test_defaults_are_the_papers_and_the_tables():
+    from double_integrator_ros.settings import validate
+
+    cfg = PipelineConfig()
+    assert cfg.params == IntegratorParams() and cfg.method == 'implicit'
+    assert cfg.x0 == ((0.0, 0.0, 0.0),) * 3
+    assert validate().pipeline == cfg        # the table's defaults come from here
+
+
+def test_x0_rows_become_float_tuples():
+    cfg = PipelineConfig(x0=[[1, 2, 3], [4, 5, 6], [7, 8, 9]])
+    assert cfg.x0 == ((1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (7.0, 8.0, 9.0))
+
+
+@pytest.mark.parametrize(('kwargs', 'match'), [
+    ({'params': {'epsilon': 0.2}}, r'params must be an IntegratorParams'),
+    ({'method': 'rk4'}, r"method must be one of implicit, euler, exact, got 'rk4'"),
+    ({'method': 'exact'}, r"'exact'.*alpha3 = 1, got alpha3=0.3"),
+    ({'method': 'euler', 'max_step_s': 0.01}, r"'euler' is unstable.*max_step=0.01"),
+    ({'max_step_s': 0.0}, r'max_step must be > 0 s'),
+    ({'world_frame': 'nwu'}, r"world_frame must be one of enu, ned, got 'nwu'"),
+    ({'no_orientation': 'ignore'}, r"no_orientation must be one of refuse, estimate"),
+    ({'gravity_mps2': -9.8}, r'gravity_mps2 must be a finite number > 0, got -9.8'),
+    ({'max_gap_s': math.nan}, r'max_gap_s must be a finite number > 0, got nan'),
+    ({'still_period_s': True}, r'still_period_s must be a finite number > 0, got True'),
+    ({'imu_frame': None}, r'imu_frame must be a string, got None'),
+    ({'x0': ((0.0, 0.0),) * 3}, r'x0 must be 3 finite \(x1, x2, x3\) rows'),
+    ({'x0': ((math.inf, 0.0, 0.0),) + ((0.0, 0.0, 0.0),) * 2}, r'x0 must be 3 finite'),
+])
+def test_invalid_configs_are_refused_with_the_value(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        PipelineConfig(**kwargs)
