@@ -28,15 +28,14 @@
   <exec_depend>python3-tqdm</exec_depend>
   <!-- Not in rosdep, installed with pip at the versions pinned in requirements.txt: the bag
        code (double_integrator_ros/bag) imports rosbags and, directly, its dependencies apsw,
-       ruamel.yaml and lz4, and zstandard for zstd-compressed MCAP chunks:
+       ruamel.yaml and lz4, and zstandard for zstd-compressed MCAP chunks; ruamel.yaml is
+       also the one YAML library of the parameter files (double_integrator_ros/settings):
          pip install rosbags zstandard
        test/test_package.py checks that every import of the package is declared here. -->
 
-  <!-- The ament_python template's test dependencies; the suite lints with ruff
-       (test/test_lint.py, flake8 + pep257 equivalent rules in pyproject.toml). -->
-  <test_depend>ament_copyright</test_depend>
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
+  <!-- No ament_copyright / ament_flake8 / ament_pep257: nothing ran them. The linter is
+       ruff, run by the test suite (test/test_lint.py) with the flake8 + pep257 equivalent
+       rules of pyproject.toml [tool.ruff]. -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

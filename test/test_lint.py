@@ -32,7 +32,8 @@ def _has_future_annotations(tree: ast.Module) -> bool:
 
 
 def test_future_annotations_in_modules_with_code() -> None:
-    # STYLE.md: `from __future__ import annotations` wherever functions or classes are defined
+    # docs/ARCHITECTURE.md (Conventions: typing): `from __future__ import annotations`
+    # wherever functions or classes are defined
     missing = []
     for path in sorted((REPO / 'double_integrator_ros').rglob('*.py')):
         tree = ast.parse(path.read_text(encoding='utf-8'), filename=str(path))
