@@ -2,8 +2,9 @@
 
 A fresh interpreter gets a meta-path finder, first in ``sys.meta_path``, that refuses rclpy,
 the rosidl runtime, every message package, rosbags and mcap; then it imports every module of
-``double_integrator_ros.core`` (found by walking the directory, so new modules are covered
-without editing this test), ``settings`` and ``msgcodec``.
+``double_integrator_ros.core`` and ``double_integrator_ros.settings`` (found by walking the
+directories, so new modules are covered without editing this test) and ``msgcodec``. Which
+layer may import which is checked from the source in ``test_layering.py``.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ PKG = 'double_integrator_ros'
 BLOCKED = ('rclpy', 'sensor_msgs', 'nav_msgs', 'geometry_msgs', 'std_msgs', 'std_srvs',
            'diagnostic_msgs', 'builtin_interfaces', 'rosbags', 'mcap', 'mcap_ros2')
 BLOCKED_PREFIXES = ('rosidl', 'rcl', 'rmw', 'ament_')
-ROS_FREE_MODULES = (f'{PKG}.settings', f'{PKG}.msgcodec')
+ROS_FREE_MODULES = (f'{PKG}.msgcodec',)
 
 _CHILD = r'''
 import importlib
@@ -66,9 +67,9 @@ print(json.dumps({'errors': errors, 'preloaded': preloaded, 'leaked': leaked,
 
 
 def _core_modules() -> list[str]:
-    core = REPO / PKG / 'core'
     names = []
-    for path in sorted(core.rglob('*.py')):
+    for path in sorted([*(REPO / PKG / 'core').rglob('*.py'),
+                        *(REPO / PKG / 'settings').rglob('*.py')]):
         parts = path.relative_to(REPO).with_suffix('').parts
         if parts[-1] == '__init__':
             parts = parts[:-1]
@@ -87,7 +88,8 @@ def _run_blocked(modules: list[str]) -> dict:
 
 def test_core_modules_are_found() -> None:
     modules = _core_modules()
-    for name in ('core', 'core.errors', 'core.params', 'core.kernels', 'core.integrator'):
+    for name in ('core', 'core.errors', 'core.params', 'core.kernels', 'core.integrator',
+                 'core.config', 'settings', 'settings.table', 'settings.yamlio'):
         assert f'{PKG}.{name}' in modules
 
 
