@@ -51,9 +51,11 @@ STAMP = struct.Struct('<iI')
 def run_echo(mode: str) -> int:
     """A bare echo subscriber: imu/data -> echo/imu."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from sensor_msgs.msg import Imu
+
+    from double_integrator_ros.ros.spin import spin
 
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -61,18 +63,10 @@ def run_echo(mode: str) -> int:
     node = rclpy.create_node(f'echo_{mode}')
     pub = node.create_publisher(Imu, 'echo/imu', qos)
     try:
-        if mode == 'plain':
-            node.create_subscription(Imu, 'imu/data', pub.publish, qos_profile_sensor_data)
-            rclpy.spin(node, executor=SingleThreadedExecutor())
-        else:
-            from rclpy.experimental import EventsExecutor
-
-            node.create_subscription(Imu, 'imu/data', pub.publish, qos_profile_sensor_data,
-                                     raw=True)
-            ex = EventsExecutor()
-            ex.add_node(node)
-            while rclpy.ok():      # bounded slices: a blocking spin ignores SIGINT (7.1.6)
-                ex.spin_once(timeout_sec=0.25)
+        # the node's own executor and spin loop (ros/spin.py), for the same overheads
+        node.create_subscription(Imu, 'imu/data', pub.publish, qos_profile_sensor_data,
+                                 raw=mode != 'plain')
+        spin(node, events=mode != 'plain')
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
