@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-import scipy.linalg
+import scipy.signal
 
 from . import kernels
 from .errors import ConfigError, InputError
@@ -98,9 +98,11 @@ def denominator(params: IntegratorParams) -> FloatArray:
 def continuous_response(params: IntegratorParams, freq_hz: npt.ArrayLike) -> ComplexArray:
     """Eq. 12 at ``s = j 2 pi f``: ``X_j/A = s^(j-1) k3 / D(s)``, shape ``f.shape + (3,)``."""
     p = _linear(params)
-    s = 2j * np.pi * _freqs(freq_hz)
-    d = np.polyval(denominator(p), s)
-    return np.stack([p.k3 / d, p.k3 * s / d, p.k3 * s * s / d], axis=-1)
+    f = _freqs(freq_hz)
+    w = (2.0 * np.pi * f).ravel()
+    den = denominator(p)
+    hs = [scipy.signal.freqs(np.r_[p.k3, np.zeros(j)], den, worN=w)[1] for j in range(3)]
+    return np.stack(hs, axis=-1).reshape(f.shape + (3,))
 
 
 def ideal_response(freq_hz: npt.ArrayLike) -> ComplexArray:
@@ -147,11 +149,9 @@ def discrete_matrices(params: IntegratorParams, dt_s: float, method: str = 'impl
     a, b = state_space(p)
     eye = np.eye(3)
     if method == 'exact':
-        m = np.zeros((4, 4))
-        m[:3, :3] = a * dt
-        m[:3, 3] = b * dt
-        e = scipy.linalg.expm(m)
-        return e[:3, :3], e[:3, 3].copy(), np.zeros(3)
+        phi, g0 = scipy.signal.cont2discrete((a, b[:, None], np.eye(3), np.zeros((3, 1))),
+                                             dt, method='zoh')[:2]
+        return phi, np.ascontiguousarray(g0[:, 0]), np.zeros(3)
     n = substeps(dt, h_max)
     h = dt / n
     g0 = np.zeros(3)

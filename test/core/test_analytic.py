@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from double_integrator_ros.core import ConfigError, InputError, IntegratorParams, kernels
 from double_integrator_ros.core import analytic as an
@@ -31,6 +32,18 @@ def test_eq12_limits() -> None:
     assert h0[0] == pytest.approx(LIN.k3 / (LIN.k1 * LIN.epsilon))
     rel = an.continuous_response(LIN, 5.0) / an.ideal_response(5.0)
     np.testing.assert_allclose(rel, 1.0, atol=0.06)
+
+
+@pytest.mark.parametrize('dt', [1e-3, 0.0137, 0.2])
+def test_exact_map_is_the_zoh_closed_form(dt: float) -> None:
+    # Phi = expm(A dt), G0 = A^-1 (Phi - I) B (A is invertible: k1 eps != 0)
+    a, b = an.state_space(LIN)
+    phi, g0, g1 = an.discrete_matrices(LIN, dt, 'exact')
+    want = scipy.linalg.expm(a * dt)
+    np.testing.assert_allclose(phi, want, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(g0, np.linalg.solve(a, (want - np.eye(3)) @ b), rtol=1e-7,
+                               atol=1e-14)
+    assert np.all(g1 == 0.0)
 
 
 @pytest.mark.parametrize(('method', 'max_step'), CASES)
