@@ -30,6 +30,7 @@ from pathlib import Path
 
 from double_integrator_ros.core.params import IntegratorParams
 from double_integrator_ros.core.sweep_plan import SweepPlan, offline_sweep
+from double_integrator_ros.csvio import write_sweep_csv
 
 BIN = Path(sys.executable).parent
 FIG1 = [(a3, r) for a3 in (0.3, 0.5, 1.0) for r in (3.0, 4.0, 5.0)]
@@ -106,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         out = out_root / f'a{p.alpha3:g}_R{p.R:g}'
         s = _end_to_end(p, args, out)
         ref_csv = out / 'offline.csv'
-        ref.to_csv(ref_csv)
+        write_sweep_csv(ref, ref_csv)
         same = (out / 'sweep.csv').read_bytes() == ref_csv.read_bytes()
         identical += same
         e2e_wall += s['process_wall_s']

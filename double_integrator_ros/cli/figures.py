@@ -44,6 +44,7 @@ from ..core.signals import (
     slow_mode_time_constant_s,
 )
 from ..core.sweep import SweepResult, run_sweep, wrap_deg
+from ..csvio import write_sweep_csv
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -376,7 +377,7 @@ def _one_figure(name: str, title: str, params: list[IntegratorParams], amps: lis
                           n_samples=plan.paper_samples, method='euler',
                           max_step=PAPER_H_S, estimator='paper')
     t_paper = time.perf_counter() - t0
-    paper.to_csv(out / f'{name}_paper.csv')
+    write_sweep_csv(paper, out / f'{name}_paper.csv')
     t1 = time.perf_counter()
     cs = converged_sweep(params, amps, plan)
     t_conv = time.perf_counter() - t1

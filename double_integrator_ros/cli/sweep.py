@@ -24,7 +24,8 @@ from pathlib import Path
 
 from ..core.errors import IntegratorError
 from ..core.params import METHODS, IntegratorParams
-from ..core.sweep import ESTIMATORS, STARTS, parse_freq_grid, run_sweep
+from ..core.sweep import ESTIMATORS, STARTS, SweepOptions, parse_freq_grid, run_sweep
+from ..csvio import write_sweep_csv
 
 PROGRESS_WORK = 2e7   # lane-samples above which the progress bar is on by default
 
@@ -121,11 +122,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         work = len(plist) * len(amps) * freqs.size * args.samples
         progress = args.progress if args.progress is not None else work > PROGRESS_WORK
         t0 = time.perf_counter()
-        res = run_sweep(plist, amps, freqs, dt_s=args.dt, n_samples=args.samples,
-                        method=args.method, max_step=args.max_step,
-                        estimator=args.estimator, harmonics=args.harmonics,
-                        trend=args.trend, start=args.start,
-                        settle_fraction=args.settle_fraction, progress=progress)
+        options = SweepOptions(dt_s=args.dt, n_samples=args.samples, method=args.method,
+                               max_step=args.max_step, estimator=args.estimator,
+                               harmonics=args.harmonics, trend=args.trend, start=args.start,
+                               settle_fraction=args.settle_fraction, progress=progress)
+        res = run_sweep(plist, amps, freqs, options)
         elapsed = time.perf_counter() - t0
         lanes = len(plist) * len(amps) * freqs.size
         print(f'sweep: {len(plist)} parameter set(s) x {len(amps)} amplitude(s) x '
@@ -145,7 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.out is not None:
             out: Path = args.out
             out.mkdir(parents=True, exist_ok=True)
-            res.to_csv(out / 'sweep.csv')
+            write_sweep_csv(res, out / 'sweep.csv')
             written = [out / 'sweep.csv']
             if not args.no_plots:
                 from ..plots.bode import plot_bode, plot_describing_map, plot_quality

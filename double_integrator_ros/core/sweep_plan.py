@@ -14,10 +14,11 @@ and so that the offline reference uses the very same numbers:
 ``SampleTracker``
     Lockstep / realtime bookkeeping of one frequency: what was sent, which output arrived
     on which topic, the window in flight, lost, late, duplicate and stray messages.
-``fit_records``
-    The fits of :func:`~double_integrator_ros.core.sweep.run_sweep` (same estimators, same
-    windows, same transient columns) applied to recorded states; returns a
-    :class:`~double_integrator_ros.core.sweep.SweepResult` (same CSV, same Bode plot).
+``SweepPlan.lanes``
+    The lanes of the schedule (:class:`~double_integrator_ros.core.sweep.LanePlan`): start
+    choice, start states and settling exactly as ``run_sweep`` sets them up; the node fits
+    its records of them with :func:`~double_integrator_ros.core.sweep.fit_records`, the
+    fits of ``run_sweep`` (same estimators, same windows, same transient columns, same CSV).
 ``offline_records`` / ``offline_sweep``
     The offline computation of the very same samples: one batched
     :func:`~double_integrator_ros.core.kernels.run_lanes` call (``between='reset'``: one lane
@@ -48,25 +49,20 @@ initial state is set to the offline start state before each reset, and the resul
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from . import analytic, kernels
+from . import kernels
 from .errors import ConfigError
 from .frames import WORLD_FRAMES, gravity_vector
 from .params import IntegratorParams, check_max_step, check_method, params_table
-from .sweep import (
-    ESTIMATORS,
-    STARTS,
-    SweepResult,
-    fit_lanes_into,
-    parse_freq_grid,
-    run_sweep,
-)
+from .sweep import LanePlan, SweepOptions, SweepResult, parse_freq_grid, run_sweep
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -154,6 +150,24 @@ class SweepPlan:
         # the float grid of run_sweep: t = arange(n) * dt
         object.__setattr__(self, '_t', np.arange(self.n_samples, dtype=np.float64) * self.dt_s)
 
+    # --- lanes -----------------------------------------------------------------------
+    def options(self, options: SweepOptions | None = None, **fields: Any) -> SweepOptions:
+        """Sweep settings for this schedule: ``options`` / ``fields`` with its dt and N.
+
+        ``dt_s = dt_ns * 1e-9`` and ``n_samples`` are the plan's (do not pass them).
+        """
+        return dataclasses.replace(options or SweepOptions(), **fields, dt_s=self.dt_s,
+                                   n_samples=self.n_samples)
+
+    def lanes(self, params: IntegratorParams, options: SweepOptions | None = None,
+              **fields: Any) -> LanePlan:
+        """The lanes (one per frequency) of ``params`` on this schedule.
+
+        Start states, settling and fits exactly as :func:`run_sweep` sets them up.
+        """
+        return LanePlan.build(params, [self.amplitude], self.freq_hz,
+                              self.options(options, **fields))
+
     # --- schedule --------------------------------------------------------------------
     @property
     def dt_s(self) -> float:
@@ -237,6 +251,8 @@ class SampleTracker:
         self.window = _check_int('window', window, 1)
         self.sent = 0
         self.got = np.zeros((self.n, self.n_topics), dtype=np.bool_)
+        self.sent_ns = np.zeros(self.n, dtype=np.int64)     # clock of the caller
+        self.done_ns = np.zeros(self.n, dtype=np.int64)     # when its last output came
         self._count = np.zeros(self.n, dtype=np.int64)
         self._last_idx = np.full(self.n_topics, -1, dtype=np.int64)
         self.done_prefix = 0      # samples 0..done_prefix-1 all complete
@@ -249,16 +265,19 @@ class SampleTracker:
         """Lockstep: whether the next sample may be sent (window not full, samples left)."""
         return self.sent < self.n and self.sent - self.done_prefix < self.window
 
-    def mark_sent(self) -> int:
-        """Record that the next sample was sent; return its index."""
+    def mark_sent(self, now_ns: int) -> int:
+        """Record that the next sample was sent at ``now_ns``; return its index."""
         if self.sent >= self.n:
             msg = f'all {self.n} samples were already sent'
             raise ConfigError(msg)
+        self.sent_ns[self.sent] = now_ns
         self.sent += 1
         return self.sent - 1
 
-    def receive(self, topic: int, idx: int) -> bool:
-        """Record an output of sample ``idx`` on ``topic``; True if it completed a sample.
+    def receive(self, topic: int, idx: int, now_ns: int) -> bool:
+        """Record an output of sample ``idx`` on ``topic`` at ``now_ns``.
+
+        Returns True if it completed a sample.
 
         ``idx = -1`` (not a sample of this frequency) or a sample not sent yet counts as
         stray; a second copy as duplicate; an index below the last one seen on the same
@@ -279,6 +298,7 @@ class SampleTracker:
         if self._count[idx] < self.n_topics:
             return False
         self.complete += 1
+        self.done_ns[idx] = now_ns
         while self.done_prefix < self.n and self._count[self.done_prefix] == self.n_topics:
             self.done_prefix += 1
         return True
@@ -293,6 +313,33 @@ class SampleTracker:
         """Samples sent whose outputs did not all arrive (so far)."""
         return self.sent - self.complete
 
+    def problems(self, record_finite: bool) -> list[str]:
+        """Why the record of this frequency must not be fitted (empty: it may be).
+
+        A lost or unsent sample, a duplicate output (a second source: the record may mix
+        two nodes), or a non-finite output.
+        """
+        out = []
+        if not self.finished:
+            out.append(f'{self.lost} lost, {self.n - self.sent} unsent samples')
+        if self.duplicates:
+            out.append(f'{self.duplicates} duplicate outputs')
+        if not record_finite:
+            out.append('non-finite outputs')
+        return out
+
+    def timing(self, wall_s: float) -> dict[str, float]:
+        """Rate (complete samples per s of ``wall_s``) and latency statistics (ms).
+
+        The latency of a complete sample is its last output's time minus its send time.
+        """
+        done = self._count == self.n_topics
+        lat = (self.done_ns[done] - self.sent_ns[done]) * 1e-6
+        return {'wall_s': wall_s, 'rate_hz': self.complete / wall_s if wall_s > 0 else math.nan,
+                'latency_median_ms': float(np.median(lat)) if lat.size else math.nan,
+                'latency_p99_ms': float(np.percentile(lat, 99)) if lat.size else math.nan,
+                'latency_max_ms': float(lat.max()) if lat.size else math.nan}
+
     def summary(self) -> dict[str, int]:
         """Counts for the report: sent, complete, lost, out_of_order, duplicates, stray."""
         return {'sent': self.sent, 'complete': self.complete, 'lost': self.lost,
@@ -301,41 +348,8 @@ class SampleTracker:
 
 
 # ---------------------------------------------------------------------------------------
-# start states, offline records, fits
+# lanes, offline records
 # ---------------------------------------------------------------------------------------
-def resolve_start(params: IntegratorParams, estimator: str, start: str | None) -> str:
-    """The start state ``run_sweep`` uses for these settings (``None``: its default)."""
-    if estimator not in ESTIMATORS:
-        msg = f'estimator must be one of {", ".join(ESTIMATORS)}, got {estimator!r}'
-        raise ConfigError(msg)
-    s = start or ('zero' if estimator == 'paper' else
-                  ('periodic' if params.is_linear else 'ideal'))
-    if s not in STARTS:
-        msg = f'start must be one of {", ".join(STARTS)}, got {start!r}'
-        raise ConfigError(msg)
-    if s == 'periodic' and not params.is_linear:
-        msg = (f"start 'periodic' needs a linear parameter set (alpha3 = 1), "
-               f'got alpha3={params.alpha3!r}')
-        raise ConfigError(msg)
-    return s
-
-
-def start_states(params: IntegratorParams, plan: SweepPlan, start: str, method: str,
-                 max_step: float) -> FloatArray:
-    """Start state ``[x1, x2, x3]`` of each frequency (F, 3), as ``run_sweep`` builds it."""
-    x0 = np.zeros((plan.n_freqs, 3))
-    amps = np.full(plan.n_freqs, plan.amplitude)
-    if start == 'periodic':
-        x0[:] = analytic.periodic_state(params, plan.freq_hz, amps, plan.dt_s, method,
-                                        max_step)
-    elif start == 'ideal':
-        x0[:, 1] = -amps / (2.0 * np.pi * plan.freq_hz)
-    elif start != 'zero':
-        msg = f'start must be one of {", ".join(STARTS)}, got {start!r}'
-        raise ConfigError(msg)
-    return x0
-
-
 def offline_records(params: IntegratorParams, plan: SweepPlan, *, method: str = 'implicit',
                     max_step: float = 1e-3, x0: npt.ArrayLike | None = None,
                     seen: bool = True) -> FloatArray:
@@ -367,112 +381,15 @@ def offline_records(params: IntegratorParams, plan: SweepPlan, *, method: str = 
     return out.reshape(f, n, 3)
 
 
-def fit_records(params: IntegratorParams, plan: SweepPlan, records: npt.ArrayLike, *,
-                method: str = 'implicit', max_step: float = 1e-3, estimator: str = 'steady',
-                harmonics: int = 5, trend: bool = False, start: str = 'zero',
-                settle_fraction: float | None = None,
-                valid: npt.ArrayLike | None = None) -> SweepResult:
-    """Fit recorded states exactly as :func:`run_sweep` fits its simulated ones.
-
-    Parameters
-    ----------
-    params, plan
-        The node's parameter set and the schedule the records follow.
-    records
-        ``(F, N, 3)`` states ``[x1 m, x2 m/s, x3 m/s^2]`` of the excited axis, sample k of
-        frequency i at ``records[i, k]``.
-    method, max_step
-        The node's discretisation (CSV columns and the discrete analytic response).
-    estimator, harmonics, trend, settle_fraction
-        As :func:`run_sweep`; ``settle_fraction`` defaults to 0 for ``start='periodic'``,
-        1/2 otherwise (``steady``; ignored by ``paper``).
-    start
-        The start state the records began from (``zero``, ``ideal``, ``periodic``), which
-        also selects the default settle fraction as in ``run_sweep``.
-    valid
-        ``(F,)`` booleans; frequencies marked False (lost samples) get NaN everywhere and
-        are never fitted.
-
-    Returns
-    -------
-    SweepResult
-        Shape ``(1, 1, F, 3)``; with ``between='reset'`` and the same records it is
-        identical to ``run_sweep(params, [A], freqs, dt_s=plan.dt_s, ...)``.
-    """
-    resolve_start(params, estimator, start)        # validates estimator and start
-    est = estimator
-    check_method(method, params)
-    h = check_max_step(max_step)
-    y = np.ascontiguousarray(records, dtype=np.float64)
-    f, n = plan.n_freqs, plan.n_samples
-    if y.shape != (f, n, 3):
-        msg = f'records must have shape ({f}, {n}, 3), got {y.shape}'
-        raise ConfigError(msg)
-    ok = (np.ones(f, dtype=np.bool_) if valid is None
-          else np.asarray(valid, dtype=np.bool_).reshape(f))
-    if settle_fraction is not None:
-        sf = float(settle_fraction)
-        if not (math.isfinite(sf) and 0.0 <= sf < 1.0):
-            msg = f'settle_fraction must be in [0, 1), got {settle_fraction!r}'
-            raise ConfigError(msg)
-    else:
-        sf = 0.0 if start == 'periodic' else 0.5
-    res = {k: np.full((f, 3), np.nan) for k in
-           ('gain_db', 'phase_deg', 'thd', 'r2', 'resid_rms', 'offset', 'tr_db', 'tr_deg')}
-    n_fit = np.zeros((f, 3), dtype=np.int64)
-    hamp = np.full((f, 3, harmonics), np.nan)
-    sel = np.flatnonzero(ok)
-    if sel.size and not np.all(np.isfinite(y[sel])):
-        msg = 'records of valid frequencies must be finite'
-        raise ConfigError(msg)
-    if sel.size:
-        # run_sweep's own fitting block, on the valid lanes (a test checks the two agree)
-        t = plan.times_s
-        dt = plan.dt_s
-        lf = plan.freq_hz[sel]
-        la = np.full(sel.size, plan.amplitude)
-        out = np.ascontiguousarray(y[sel])
-        i0 = np.full(sel.size, 0 if est == 'paper' else int(round(sf * n)), dtype=np.int64)
-        fit_lanes_into(res, n_fit, hamp, sel, t, out, lf, la, i0, est, harmonics, trend, dt)
-    shape = (1, 1, f, 3)
-    ana_g = np.full(shape, np.nan)
-    ana_p = np.full(shape, np.nan)
-    c_g = np.full(shape, np.nan)
-    c_p = np.full(shape, np.nan)
-    if params.is_linear:
-        g, ph = analytic.gain_phase(analytic.discrete_response(params, plan.freq_hz, plan.dt_s,
-                                                               method, h))
-        ana_g[0, 0], ana_p[0, 0] = g, ph
-        g, ph = analytic.gain_phase(analytic.continuous_response(params, plan.freq_hz))
-        c_g[0, 0], c_p[0, 0] = g, ph
-
-    def rs(x: np.ndarray) -> np.ndarray:
-        return x.reshape((1, 1) + x.shape)
-
-    return SweepResult(
-        params=(params,), amplitudes=np.array([plan.amplitude]), freq_hz=plan.freq_hz,
-        method=method, estimator=est, dt_s=plan.dt_s, n_samples=n, max_step=h,
-        start=(start,), gain_db=rs(res['gain_db']), phase_deg=rs(res['phase_deg']),
-        thd=rs(res['thd']), r2=rs(res['r2']), resid_rms=rs(res['resid_rms']),
-        offset=rs(res['offset']), n_fit=rs(n_fit), transient_db=rs(res['tr_db']),
-        transient_deg=rs(res['tr_deg']), analytic_gain_db=ana_g, analytic_phase_deg=ana_p,
-        eq12_gain_db=c_g, eq12_phase_deg=c_p, harmonic_amp=rs(hamp))
-
-
-def offline_sweep(params: IntegratorParams, plan: SweepPlan, *, method: str = 'implicit',
-                  max_step: float = 1e-3, estimator: str = 'steady', harmonics: int = 5,
-                  trend: bool = False, start: str = 'zero',
-                  settle_fraction: float | None = None) -> SweepResult:
+def offline_sweep(params: IntegratorParams, plan: SweepPlan,
+                  options: SweepOptions | None = None, **fields: Any) -> SweepResult:
     """The offline :func:`run_sweep` call that an end-to-end sweep of ``plan`` reproduces.
 
     Only for ``between='reset'`` (every frequency from its own start state); the sample
-    period is ``plan.dt_s = dt_ns * 1e-9``.
+    period is ``plan.dt_s = dt_ns * 1e-9`` (:meth:`SweepPlan.options`).
     """
     if plan.between != 'reset':
         msg = (f"run_sweep has no carried-over state: offline_sweep needs between='reset', "
                f'got {plan.between!r}; use offline_records + fit_records')
         raise ConfigError(msg)
-    return run_sweep(params, [plan.amplitude], plan.freq_hz, dt_s=plan.dt_s,
-                     n_samples=plan.n_samples, method=method, max_step=max_step,
-                     estimator=estimator, harmonics=harmonics, trend=trend, start=start,
-                     settle_fraction=settle_fraction)
+    return run_sweep(params, [plan.amplitude], plan.freq_hz, plan.options(options, **fields))

@@ -29,14 +29,14 @@ Parameters of the node under test (gains, ``method``, ``max_step``, ``world_fram
 to the offline sweep's start state before each reset (and restored at the end).
 
 Outputs in ``output_dir``: ``sweep.csv`` (the offline sweep's columns, via
-:meth:`SweepResult.to_csv`), ``bode.png`` (the offline Bode plot), ``samples.csv`` (per
-frequency: attempts, sent, complete, lost, out of order, duplicates, stray, latency),
-``summary.json`` (settings, node parameters, counts, wall time, message rate).
+:func:`~double_integrator_ros.csvio.write_sweep_csv`), ``bode.png`` (the offline Bode
+plot), ``samples.csv`` (per frequency: attempts, sent, complete, lost, out of order,
+duplicates, stray, latency), ``summary.json`` (settings, node parameters, counts, wall
+time, message rate).
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -66,16 +66,9 @@ from std_srvs.srv import Trigger
 from .. import msgcodec
 from ..core.errors import ConfigError, IntegratorError
 from ..core.params import IntegratorParams, check_max_step, check_method
-from ..core.sweep import ESTIMATORS, parse_freq_grid
-from ..core.sweep_plan import (
-    AXES,
-    BETWEEN,
-    SampleTracker,
-    SweepPlan,
-    fit_records,
-    resolve_start,
-    start_states,
-)
+from ..core.sweep import ESTIMATORS, fit_records, parse_freq_grid
+from ..core.sweep_plan import AXES, BETWEEN, SampleTracker, SweepPlan
+from ..csvio import write_rows, write_sweep_csv
 
 NODE_NAME = 'sweep_node'
 PACINGS: tuple[str, ...] = ('lockstep', 'realtime')
@@ -206,8 +199,6 @@ class _Run:
     tracker: SampleTracker
     msgs: list[bytes]
     bufs: tuple[list[bytes], ...] = field(default_factory=lambda: ([], [], []))
-    sent_ns: np.ndarray | None = None
-    done_ns: np.ndarray | None = None
     t_start: float = 0.0
     t_progress: float = 0.0
     late_sends: int = 0
@@ -384,9 +375,13 @@ class SweepNode(Node):
             raise ConfigError(msg)
         self._encoder = msgcodec.ImuEncoder(frame)
         start = self.cfg['start']
-        self.start = resolve_start(self.params, self.cfg['estimator'],
-                                   None if start == 'auto' else start)
-        self.x0 = start_states(self.params, self.plan, self.start, self.method, self.max_step)
+        sf = float(self.cfg['settle_fraction'])
+        # the offline sweep's lanes: start state, settling and fit of every frequency
+        self.lanes = self.plan.lanes(
+            self.params, method=self.method, max_step=self.max_step,
+            estimator=self.cfg['estimator'], harmonics=int(self.cfg['harmonics']),
+            start=None if start == 'auto' else start, settle_fraction=None if sf < 0.0 else sf)
+        self.start = self.lanes.start[0]
         ax = self.plan.axis_index
         self._initial = {n: [float(v) for v in vals[n]] for n in _INITIAL}
         if self.start == 'zero':
@@ -414,8 +409,7 @@ class SweepNode(Node):
         self._run = _Run(freq_index=i, attempt=attempt, block=self._block,
                          tracker=SampleTracker(n, len(OUTPUT_TOPICS), int(self.cfg['window'])
                                                if self.cfg['pacing'] == 'lockstep' else n),
-                         msgs=msgs, sent_ns=np.zeros(n, dtype=np.int64),
-                         done_ns=np.zeros(n, dtype=np.int64))
+                         msgs=msgs)
         # the stall timeout also covers the reset call; t_start is set when sending starts
         self._run.t_start = self._run.t_progress = time.monotonic()
         self._block += 1
@@ -428,7 +422,7 @@ class SweepNode(Node):
             ps = []
             for j, name in enumerate(_INITIAL):
                 v = list(self._initial[name])
-                v[ax] = float(self.x0[i, j])
+                v[ax] = float(self.lanes.x0[i, j])
                 ps.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY, v))
             fut = self._param_cli.set_parameters(ps)
             fut.add_done_callback(self._on_initial_set)
@@ -480,8 +474,7 @@ class SweepNode(Node):
             self._send_realtime()
 
     def _send_one(self, run: _Run) -> None:
-        k = run.tracker.mark_sent()
-        run.sent_ns[k] = time.monotonic_ns()
+        k = run.tracker.mark_sent(time.monotonic_ns())
         self._pub.publish(run.msgs[k])
         self._n_sent_total += 1
 
@@ -514,12 +507,11 @@ class SweepNode(Node):
         sec, nsec = _STAMP.unpack_from(buf, 4)
         idx = self.plan.index_of(run.block, sec * 1_000_000_000 + nsec)
         fresh = 0 <= idx < run.tracker.sent and not run.tracker.got[idx, topic]
-        completed = run.tracker.receive(topic, idx)
+        completed = run.tracker.receive(topic, idx, time.monotonic_ns())
         if fresh:
             run.bufs[topic].append(buf)
         if completed:
             self._n_recv_total += 1
-            run.done_ns[idx] = time.monotonic_ns()
             run.t_progress = time.monotonic()
             if run.tracker.finished:
                 self._close_run()
@@ -557,25 +549,11 @@ class SweepNode(Node):
             self._fail(f'cannot sweep: {foreign} (one node under test and this sweep must be '
                        'alone on these topics); sweep aborted')
             return
-        # never fitted: a lost sample, or a duplicate output (a second source: the record
-        # may mix two nodes)
-        problems = []
-        if not tr.finished:
-            problems.append(f'{tr.lost} lost, {tr.n - tr.sent} unsent samples')
-        if tr.duplicates:
-            problems.append(f'{tr.duplicates} duplicate outputs')
-        if not np.all(np.isfinite(rec)):
-            problems.append('non-finite outputs')
+        problems = tr.problems(bool(np.all(np.isfinite(rec))))
         ok = not problems
-        done = run.done_ns > 0
-        lat = (run.done_ns[done] - run.sent_ns[done]) * 1e-6
         stat = {'freq_hz': float(self.plan.freq_hz[i]), 'attempt': run.attempt,
                 **tr.summary(), 'late_sends': run.late_sends, 'fitted': ok,
-                'wall_s': wall, 'rate_hz': tr.complete / wall if wall > 0 else math.nan,
-                'latency_median_ms': float(np.median(lat)) if lat.size else math.nan,
-                'latency_p99_ms': float(np.percentile(lat, 99)) if lat.size else math.nan,
-                'latency_max_ms': float(lat.max()) if lat.size else math.nan,
-                'problems': '; '.join(problems)}
+                **tr.timing(wall), 'problems': '; '.join(problems)}
         self._stats.append(stat)
         retry = (not ok and self.cfg['pacing'] == 'lockstep' and self.cfg['between'] == 'reset'
                  and run.attempt < int(self.cfg['retries']))
@@ -623,16 +601,13 @@ class SweepNode(Node):
 
     def _write_results(self, total: float) -> None:
         try:
-            sf = float(self.cfg['settle_fraction'])
-            result = fit_records(self.params, self.plan, self._records, method=self.method,
-                                 max_step=self.max_step, estimator=self.cfg['estimator'],
-                                 harmonics=int(self.cfg['harmonics']), start=self.start,
-                                 settle_fraction=None if sf < 0.0 else sf, valid=self._valid)
+            result = fit_records(self.lanes, self._records, self._valid)
             out = str(self.cfg['output_dir'])
             os.makedirs(out, exist_ok=True)
-            result.to_csv(os.path.join(out, 'sweep.csv'))
+            write_sweep_csv(result, os.path.join(out, 'sweep.csv'))
             np.save(os.path.join(out, 'records.npy'), self._records)
-            self._write_samples(os.path.join(out, 'samples.csv'))
+            write_rows(os.path.join(out, 'samples.csv'),
+                       list(self._stats[0]) if self._stats else ['freq_hz'], self._stats)
             if self.cfg['plot']:
                 self._plot(result, out)
             summary = {
@@ -666,14 +641,6 @@ class SweepNode(Node):
         plot_bode(result, os.path.join(out, 'bode.png'))
         plot_bode(result, os.path.join(out, 'bode_relative.png'), relative=True)
         plot_quality(result, os.path.join(out, 'quality.png'))
-
-    def _write_samples(self, path: str) -> None:
-        cols = list(self._stats[0]) if self._stats else ['freq_hz']
-        with open(path, 'w', newline='', encoding='utf-8') as fh:
-            wr = csv.DictWriter(fh, fieldnames=cols)
-            wr.writeheader()
-            for s in self._stats:
-                wr.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in s.items()})
 
 
 def _msg_class(kind: str) -> Any:

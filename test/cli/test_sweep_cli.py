@@ -35,7 +35,7 @@ def test_sweep_writes_csv_and_plots(tmp_path: Path, capsys: pytest.CaptureFixtur
                                                                                    alpha3=1)],
                     [1.0, 0.5], [1.0, 8.0, 30.0], n_samples=4000)
     got = np.array([float(r['gain_db']) for r in rows])
-    np.testing.assert_array_equal(got, [r['gain_db'] for r in ref.rows()])
+    np.testing.assert_array_equal(got, [r['gain_db'] for r in ref.to_rows()])
     text = capsys.readouterr().out
     assert '12 lanes of 4000 samples' in text
     assert 'max |fit - discrete eq. 12|' in text

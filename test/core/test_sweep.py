@@ -2,23 +2,26 @@
 
 from __future__ import annotations
 
-import csv
+import dataclasses
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from double_integrator_ros.core import ConfigError, InputError, IntegratorParams
+from double_integrator_ros.core import ConfigError, InputError, IntegratorParams, kernels
 from double_integrator_ros.core import analytic as an
 from double_integrator_ros.core.sweep import (
     CSV_COLUMNS,
-    SIGNALS,
+    LanePlan,
+    SweepOptions,
+    fit_records,
     fit_sine,
     homogeneity_scale,
     homogeneous_frequency,
     parse_freq_grid,
+    resolve_start,
     run_sweep,
+    settle_samples,
     wrap_deg,
 )
 
@@ -286,7 +289,7 @@ def test_chunking_does_not_change_results() -> None:
     np.testing.assert_array_equal(a.phase_deg, b.phase_deg)
 
 
-def test_result_selection_and_csv_round_trip(tmp_path: Path) -> None:
+def test_result_selection_and_rows() -> None:
     res = run_sweep([LIN, NL], [1.0, 2.0], [1.0, 4.0], n_samples=4000)
     assert res.index(alpha3=0.3) == 1
     assert res.index(R=5.0) == 0
@@ -301,20 +304,78 @@ def test_result_selection_and_csv_round_trip(tmp_path: Path) -> None:
         res.curve(0, 0, 'x4')
     with pytest.raises(ConfigError, match='amplitude 3.0'):
         res.curve(0, 3.0, 'x1')
-    path = tmp_path / 'sweep.csv'
-    res.to_csv(path)
-    with path.open(newline='') as fh:
-        reader = csv.DictReader(fh)
-        assert tuple(reader.fieldnames or ()) == CSV_COLUMNS
-        rows = list(reader)
+    rows = res.to_rows()
     assert len(rows) == 2 * 2 * 2 * 3
+    assert all(tuple(r) == CSV_COLUMNS for r in rows)
     assert CSV_COLUMNS[:12] == ('alpha3', 'epsilon', 'amplitude', 'k1', 'k2', 'k3', 'method',
                                 'estimator', 'freq_hz', 'signal', 'gain_db', 'phase_deg')
-    for row, ref in zip(rows, res.rows(), strict=True):
-        assert row['signal'] == ref['signal'] in SIGNALS
-        assert float(row['gain_db']) == ref['gain_db']
-        assert float(row['phase_rel_deg']) == ref['phase_rel_deg']
-        assert float(row['alpha3']) == ref['alpha3']
+    # order: parameter set, amplitude, frequency, signal
+    r = rows[1 * 12 + 1 * 6 + 1 * 3 + 1]
+    assert (r['alpha3'], r['amplitude'], r['freq_hz'], r['signal']) == (0.3, 2.0, 4.0, 'x2')
+    assert r['gain_db'] == res.gain_db[1, 1, 1, 1]
+    assert r['phase_rel_deg'] == res.phase_rel_deg[1, 1, 1, 1]
+    assert r['start'] == 'ideal' and rows[0]['start'] == 'periodic'
+
+
+def test_options_object_and_keywords_are_one_setting() -> None:
+    opt = SweepOptions(n_samples=3000, method='euler', max_step=5e-4, estimator='paper')
+    a = run_sweep(NL, [1.0], [2.0, 7.0], opt)
+    b = run_sweep(NL, [1.0], [2.0, 7.0], n_samples=3000, method='euler', max_step=5e-4,
+                  estimator='paper')
+    c = run_sweep(NL, [1.0], [2.0, 7.0], dataclasses.replace(opt, n_samples=16),
+                  n_samples=3000)
+    for other in (b, c):
+        np.testing.assert_array_equal(a.gain_db, other.gain_db)
+        np.testing.assert_array_equal(a.phase_deg, other.phase_deg)
+    with pytest.raises(TypeError, match='samples'):
+        run_sweep(NL, [1.0], [2.0], samples=3000)
+
+
+def test_start_and_settle_defaults() -> None:
+    assert resolve_start(NL, 'steady', None) == 'ideal'
+    assert resolve_start(LIN, 'steady', None) == 'periodic'
+    assert resolve_start(NL, 'paper', None) == 'zero'
+    assert resolve_start(LIN, 'paper', 'ideal') == 'ideal'
+    with pytest.raises(ConfigError, match="start 'periodic' needs a linear"):
+        resolve_start(NL, 'steady', 'periodic')
+    opt = SweepOptions(n_samples=1001)
+    assert settle_samples('periodic', opt) == 0
+    assert settle_samples('ideal', opt) == 500            # round(0.5 * 1001), half to even
+    assert settle_samples('zero', SweepOptions(n_samples=1000, settle_fraction=0.3)) == 300
+    assert settle_samples('zero', SweepOptions(estimator='paper', settle_fraction=0.3)) == 0
+
+
+def test_lane_plan_layout_and_start_states() -> None:
+    lp = LanePlan.build([LIN, NL], [1.0, 2.0], [1.0, 4.0, 9.0], SweepOptions(n_samples=400))
+    assert lp.shape == (2, 2, 3) and lp.n_lanes == 12 and lp.start == ('periodic', 'ideal')
+    assert list(lp.lane_param) == [0] * 6 + [1] * 6
+    assert list(lp.lane_amp[:6]) == [1.0] * 3 + [2.0] * 3
+    assert list(lp.lane_freq[:6]) == [1.0, 4.0, 9.0] * 2
+    assert list(lp.settle) == [0] * 6 + [200] * 6
+    # nonlinear: the ideal integrals (0, -A/w, 0); linear: the periodic state
+    w = 2.0 * np.pi * lp.lane_freq[6:]
+    np.testing.assert_array_equal(lp.x0[6:, 1], -lp.lane_amp[6:] / w)
+    assert np.all(lp.x0[6:, [0, 2]] == 0.0)
+    want = an.periodic_state(LIN, lp.lane_freq[:6], lp.lane_amp[:6], 1e-3)
+    np.testing.assert_array_equal(lp.x0[:6], want)
+    np.testing.assert_array_equal(lp.times_s, np.arange(400) * 1e-3)
+
+
+def test_fit_records_of_the_simulated_lanes_is_the_sweep() -> None:
+    lp = LanePlan.build(NL, [1.0], [3.0, 11.0], SweepOptions(n_samples=2000))
+    out = np.empty((lp.n_lanes, 2000, 3))
+    a = np.sin(2.0 * np.pi * lp.lane_freq[:, None] * lp.times_s[None, :])
+    kernels.run_lanes(lp.table, lp.lane_param, np.full(2000, 1e-3), a, lp.x0,
+                      lp.method_code, 1e-3, out)
+    got = fit_records(lp, out)
+    want = run_sweep(NL, [1.0], [3.0, 11.0], lp.options)
+    np.testing.assert_array_equal(got.gain_db, want.gain_db)
+    np.testing.assert_array_equal(got.transient_deg, want.transient_deg)
+    part = fit_records(lp, out, valid=[False, True])
+    assert np.all(np.isnan(part.gain_db[0, 0, 0])) and np.all(part.n_fit[0, 0, 0] == 0)
+    np.testing.assert_array_equal(part.gain_db[0, 0, 1], want.gain_db[0, 0, 1])
+    with pytest.raises(ConfigError, match=r'records must have shape \(2, 2000, 3\)'):
+        fit_records(lp, out[:, :10])
 
 
 def test_sweep_errors() -> None:
@@ -332,6 +393,12 @@ def test_sweep_errors() -> None:
         run_sweep(LIN, [1.0], [1.0], settle_fraction=1.0)
     with pytest.raises(ConfigError, match='none'):
         run_sweep([], [1.0], [1.0])
+    with pytest.raises(ConfigError, match="start must be one of zero, periodic, ideal"):
+        SweepOptions(start='rest')
+    with pytest.raises(ConfigError, match='dt_s must be finite'):
+        SweepOptions(dt_s=0.0)
+    with pytest.raises(ConfigError, match='harmonics'):
+        SweepOptions(harmonics=0)
     with warnings.catch_warnings():
         warnings.simplefilter('error')
         with pytest.raises(RuntimeWarning, match='Nyquist'):

@@ -1,4 +1,4 @@
-"""Tests of the end-to-end sweep's ROS-free part: schedule, bookkeeping, fits vs run_sweep."""
+"""Tests of the end-to-end sweep's ROS-free part: schedule, lanes, records, bookkeeping."""
 
 from __future__ import annotations
 
@@ -12,32 +12,16 @@ from double_integrator_ros.core.errors import ConfigError
 from double_integrator_ros.core.integrator import simulate
 from double_integrator_ros.core.params import IntegratorParams
 from double_integrator_ros.core.pipeline import ImuPipeline
+from double_integrator_ros.core.sweep import SweepOptions, fit_records
 from double_integrator_ros.core.sweep_plan import (
     SampleTracker,
     SweepPlan,
-    fit_records,
     offline_records,
     offline_sweep,
-    resolve_start,
-    start_states,
 )
 
 NONLIN = IntegratorParams(epsilon=0.2, k1=0.1, k2=0.1, k3=1.0, alpha3=0.3)
 LIN = IntegratorParams(epsilon=0.2, k1=0.1, k2=0.1, k3=1.0, alpha3=1.0)
-
-
-def _same_rows(a: list[dict], b: list[dict]) -> bool:
-    """Row dicts equal, NaN equal to NaN (bit-identical floats otherwise)."""
-    if len(a) != len(b):
-        return False
-    for ra, rb in zip(a, b, strict=True):
-        for k in ra:
-            va, vb = ra[k], rb[k]
-            if isinstance(va, float) and math.isnan(va) and math.isnan(vb):
-                continue
-            if va != vb:
-                return False
-    return True
 
 
 @pytest.fixture(autouse=True)
@@ -46,40 +30,40 @@ def _quiet() -> None:
 
 
 @pytest.mark.parametrize(('params', 'estimator', 'start'), [
-    (NONLIN, 'paper', 'zero'), (NONLIN, 'steady', 'zero'), (NONLIN, 'steady', 'ideal'),
-    (LIN, 'paper', 'zero'), (LIN, 'steady', 'zero'), (LIN, 'steady', 'periodic')])
-@pytest.mark.parametrize('method', ['implicit', 'euler'])
-def test_fit_records_of_offline_records_is_run_sweep(params: IntegratorParams, estimator: str,
-                                                     start: str, method: str,
-                                                     tmp_path) -> None:
+    (NONLIN, 'steady', 'ideal'), (LIN, 'steady', 'periodic'), (NONLIN, 'paper', 'zero')])
+def test_records_of_the_schedule_give_the_offline_sweep(params: IntegratorParams,
+                                                        estimator: str, start: str) -> None:
+    """offline_records (what the node must publish) is the simulation of run_sweep: the
+    fits of both are one code path, so this checks the inputs and the start states."""
     plan = SweepPlan('0.7,3,11', 1.5, 1_000_000, 2500)
-    h = 1e-3 if method == 'implicit' else 1e-4
-    x0 = start_states(params, plan, start, method, h)
-    rec = offline_records(params, plan, method=method, max_step=h, x0=x0)
-    got = fit_records(params, plan, rec, method=method, max_step=h, estimator=estimator,
-                      start=start)
-    want = offline_sweep(params, plan, method=method, max_step=h, estimator=estimator,
-                         start=start)
-    assert _same_rows(got.rows(), want.rows())
-    got.to_csv(tmp_path / 'a.csv')
-    want.to_csv(tmp_path / 'b.csv')
-    assert (tmp_path / 'a.csv').read_bytes() == (tmp_path / 'b.csv').read_bytes()
+    lanes = plan.lanes(params, method='euler', max_step=1e-4, estimator=estimator,
+                       start=start)
+    assert lanes.start == (start,)
+    rec = offline_records(params, plan, method='euler', max_step=1e-4, x0=lanes.x0)
+    got = fit_records(lanes, rec)
+    want = offline_sweep(params, plan, lanes.options)
+    for name in ('gain_db', 'phase_deg', 'thd', 'transient_db', 'n_fit'):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
 
 
-def test_default_start_matches_run_sweep_default() -> None:
-    assert resolve_start(NONLIN, 'steady', None) == 'ideal'
-    assert resolve_start(LIN, 'steady', None) == 'periodic'
-    assert resolve_start(NONLIN, 'paper', None) == 'zero'
+def test_lanes_take_the_schedule_dt_and_samples() -> None:
+    plan = SweepPlan('2,5', 1.0, 2_000_000, 300)
+    opt = plan.options(SweepOptions(method='euler'), harmonics=3)
+    assert (opt.dt_s, opt.n_samples, opt.method, opt.harmonics) == (2e-3, 300, 'euler', 3)
+    lanes = plan.lanes(NONLIN)
+    assert lanes.start == ('ideal',) and lanes.x0.shape == (2, 3)
+    np.testing.assert_array_equal(lanes.times_s, plan.times_s)
     with pytest.raises(ConfigError, match="start 'periodic' needs a linear"):
-        resolve_start(NONLIN, 'steady', 'periodic')
+        plan.lanes(NONLIN, start='periodic')
 
 
 def test_a_perturbed_record_changes_the_fit() -> None:
     plan = SweepPlan('2', 1.0, 1_000_000, 2000)
     rec = offline_records(NONLIN, plan)
-    ref = fit_records(NONLIN, plan, rec, estimator='paper')
+    lanes = plan.lanes(NONLIN, estimator='paper')
+    ref = fit_records(lanes, rec)
     rec[0, 1000, 1] += 1e-12
-    other = fit_records(NONLIN, plan, rec, estimator='paper')
+    other = fit_records(lanes, rec)
     assert not np.array_equal(ref.gain_db, other.gain_db)
 
 
@@ -87,12 +71,13 @@ def test_invalid_frequencies_are_not_fitted() -> None:
     plan = SweepPlan('1,2', 1.0, 1_000_000, 1000)
     rec = offline_records(NONLIN, plan)
     rec[1, 500:] = np.nan            # lost samples
-    res = fit_records(NONLIN, plan, rec, estimator='paper', valid=[True, False])
+    lanes = plan.lanes(NONLIN, estimator='paper')
+    res = fit_records(lanes, rec, valid=[True, False])
     assert np.all(np.isfinite(res.gain_db[0, 0, 0]))
     assert np.all(np.isnan(res.gain_db[0, 0, 1]))
     assert np.all(res.n_fit[0, 0, 1] == 0)
     with pytest.raises(ConfigError, match='must be finite'):
-        fit_records(NONLIN, plan, rec, estimator='paper')
+        fit_records(lanes, rec)
 
 
 @pytest.mark.parametrize('world_frame', ['enu', 'ned'])
@@ -165,25 +150,34 @@ def test_plan_rejects_bad_values(kwargs: dict, match: str) -> None:
 def test_tracker_window_and_counts() -> None:
     tr = SampleTracker(5, 3, window=2)
     assert tr.can_send()
-    assert tr.mark_sent() == 0 and tr.mark_sent() == 1
+    assert tr.mark_sent(1_000_000) == 0 and tr.mark_sent(2_000_000) == 1
     assert not tr.can_send()                     # window of 2 full
-    assert not tr.receive(0, 0) and not tr.receive(1, 0)
-    assert tr.receive(2, 0)                      # all three topics: complete
+    assert not tr.receive(0, 0, 3_000_000) and not tr.receive(1, 0, 3_000_000)
+    assert tr.receive(2, 0, 4_000_000)           # all three topics: complete
     assert tr.can_send() and tr.done_prefix == 1
-    tr.receive(0, 0)
+    tr.receive(0, 0, 5_000_000)
     assert tr.duplicates == 1
-    tr.receive(0, 4)                             # not sent yet
-    tr.receive(0, -1)                            # not of this frequency
+    tr.receive(0, 4, 5_000_000)                  # not sent yet
+    tr.receive(0, -1, 5_000_000)                 # not of this frequency
     assert tr.stray == 2
-    tr.mark_sent()                               # sample 2
+    tr.mark_sent(6_000_000)                      # sample 2
     for j in range(3):
-        tr.receive(j, 2)
+        tr.receive(j, 2, 8_000_000)
     assert tr.done_prefix == 1                   # sample 1 still missing
-    tr.receive(0, 1)
+    tr.receive(0, 1, 9_000_000)
     assert tr.out_of_order == 1                  # 1 arrived after 2 on topic 0
     assert tr.lost == 1 and not tr.finished
     s = tr.summary()
     assert s == {'sent': 3, 'complete': 2, 'lost': 1, 'unsent': 2, 'out_of_order': 1,
                  'duplicates': 1, 'stray': 2}
+    # latencies of the complete samples 0 and 2: 3 ms and 2 ms
+    tm = tr.timing(0.5)
+    assert tm['rate_hz'] == 4.0 and tm['latency_max_ms'] == 3.0
+    assert tm['latency_median_ms'] == 2.5
+    assert tr.problems(True) == ['1 lost, 2 unsent samples', '1 duplicate outputs']
+    assert tr.problems(False)[-1] == 'non-finite outputs'
     with pytest.raises(ConfigError, match='window must be an integer >= 1'):
         SampleTracker(5, 3, window=0)
+    empty = SampleTracker(2, 1, window=1)
+    assert math.isnan(empty.timing(0.0)['rate_hz'])
+    assert math.isnan(empty.timing(1.0)['latency_p99_ms'])

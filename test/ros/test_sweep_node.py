@@ -21,13 +21,9 @@ import numpy as np
 import pytest
 
 from double_integrator_ros.core.params import IntegratorParams
-from double_integrator_ros.core.sweep_plan import (
-    SweepPlan,
-    fit_records,
-    offline_records,
-    offline_sweep,
-    start_states,
-)
+from double_integrator_ros.core.sweep import fit_records
+from double_integrator_ros.core.sweep_plan import SweepPlan, offline_records, offline_sweep
+from double_integrator_ros.csvio import write_sweep_csv
 
 pytest.importorskip('rclpy')
 
@@ -54,7 +50,7 @@ def _run_sweep_node(launch: Callable, params: dict) -> tuple[int, str]:
 
 def _offline_csv(tmp_path: Path, res) -> bytes:
     path = tmp_path / 'offline.csv'
-    res.to_csv(path)
+    write_sweep_csv(res, path)
     return path.read_bytes()
 
 
@@ -94,7 +90,7 @@ def test_lockstep_window_steady_offline_start(launch: Callable, ros, tmp_path: P
     assert code == 0, log
     params = IntegratorParams(alpha3=1.0)
     plan = SweepPlan('0.5:1.5:3.5', 2.0, 1_000_000, 2000)
-    x0 = start_states(params, plan, 'periodic', 'implicit', 1e-3)
+    x0 = plan.lanes(params, start='periodic').x0
     assert np.array_equal(np.load(out / 'records.npy'), offline_records(params, plan, x0=x0))
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', RuntimeWarning)
@@ -128,8 +124,8 @@ def test_realtime_never_fits_a_frequency_with_losses(launch: Callable,
     ref_rec = offline_records(params, plan)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', RuntimeWarning)
-        got = fit_records(params, plan, np.where(fitted[:, None, None], records, 0.0),
-                          estimator='paper', valid=fitted)
+        got = fit_records(plan.lanes(params, estimator='paper', start='zero'),
+                          np.where(fitted[:, None, None], records, 0.0), valid=fitted)
         ref = offline_sweep(params, plan, estimator='paper', start='zero')
     rows = list(csv.DictReader((out / 'sweep.csv').open()))
     for i in range(plan.n_freqs):
@@ -216,8 +212,8 @@ def test_settle_mode_vertical_axis_ned(launch: Callable, tmp_path: Path) -> None
     assert records[1, 0, 1] != 0.0                  # the state carried over
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', RuntimeWarning)
-        fit = fit_records(params, plan, ref, estimator='steady', start='zero')
-    fit.to_csv(tmp_path / 'offline.csv')
+        fit = fit_records(plan.lanes(params, estimator='steady', start='zero'), ref)
+    write_sweep_csv(fit, tmp_path / 'offline.csv')
     assert (out / 'sweep.csv').read_bytes() == (tmp_path / 'offline.csv').read_bytes()
 
 
