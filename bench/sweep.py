@@ -151,7 +151,7 @@ def bench_sweeps(freqs: np.ndarray, steps: list[float], n: int) -> None:
     for h in steps:
         t0 = time.perf_counter()
         res = run_sweep(plist, [1.0], freqs, n_samples=n, method='implicit', max_step=h,
-                        progress=False)
+                        progress=None)
         el = time.perf_counter() - t0
         base_t = base_t or el
         print(f'run_sweep Fig. 1 grid ({len(plist)} sets x {freqs.size} freqs x {n} samples),'

@@ -24,10 +24,7 @@ PKG = 'double_integrator_ros'
 #: Third-party packages the core may import (llvmlite: numba's code generator, vecpow.py).
 CORE_THIRD_PARTY = frozenset({'numpy', 'scipy', 'numba', 'llvmlite'})
 #: Known exceptions, (module, imported top-level package) -> why; each one is a debt.
-CORE_EXCEPTIONS = {
-    (f'{PKG}.core.sweep', 'tqdm'): 'run_sweep(progress=True) draws a bar; imported lazily '
-                                   'only then (to move to cli/ when the sweep is split)',
-}
+CORE_EXCEPTIONS: dict[tuple[str, str], str] = {}
 
 
 def _module_name(path: Path) -> str:

@@ -125,10 +125,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = SweepOptions(dt_s=args.dt, n_samples=args.samples, method=args.method,
                                max_step=args.max_step, estimator=args.estimator,
                                harmonics=args.harmonics, trend=args.trend, start=args.start,
-                               settle_fraction=args.settle_fraction, progress=progress)
-        res = run_sweep(plist, amps, freqs, options)
-        elapsed = time.perf_counter() - t0
+                               settle_fraction=args.settle_fraction)
         lanes = len(plist) * len(amps) * freqs.size
+        if progress:
+            from tqdm import tqdm
+            desc = f'sweep {args.method}/{args.estimator}'
+            with tqdm(total=lanes, unit='lane', desc=desc) as bar:
+                res = run_sweep(plist, amps, freqs, options, progress=bar.update)
+        else:
+            res = run_sweep(plist, amps, freqs, options)
+        elapsed = time.perf_counter() - t0
         print(f'sweep: {len(plist)} parameter set(s) x {len(amps)} amplitude(s) x '
               f'{freqs.size} frequencies = {lanes} lanes of {args.samples} samples, '
               f'method={args.method}, estimator={args.estimator}: {elapsed:.1f} s')

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -117,7 +117,8 @@ class SweepOptions:
     max_chunk_mb
         Memory bound of one chunk of simulated lanes (input + states), MB.
     progress
-        Show a tqdm progress bar over chunks.
+        Called with the number of lanes finished after every chunk (the CLI draws a
+        progress bar with it); ``None``: nothing is reported.
     """
 
     dt_s: float = 1e-3
@@ -130,7 +131,7 @@ class SweepOptions:
     start: str | None = None
     settle_fraction: float | None = None
     max_chunk_mb: float = 256.0
-    progress: bool = False
+    progress: Callable[[int], None] | None = None
 
     def __post_init__(self) -> None:
         check_estimator(self.estimator)

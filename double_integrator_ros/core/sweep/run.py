@@ -166,10 +166,6 @@ def run_sweep(params_list: IntegratorParams | Sequence[IntegratorParams],
     dts = np.full(n, opt.dt_s)
     chunk = max(1, int(opt.max_chunk_mb * 1e6 // (n * 8 * 4)))
     fits = LaneFits(lp)
-    bar = None
-    if opt.progress:
-        from tqdm import tqdm
-        bar = tqdm(total=n_lanes, unit='lane', desc=f'sweep {opt.method}/{opt.estimator}')
     for c0 in range(0, n_lanes, chunk):
         c1 = min(n_lanes, c0 + chunk)
         sl = slice(c0, c1)
@@ -181,8 +177,6 @@ def run_sweep(params_list: IntegratorParams | Sequence[IntegratorParams],
         del a
         fits.fit(sl, out)
         del out
-        if bar is not None:
-            bar.update(c1 - c0)
-    if bar is not None:
-        bar.close()
+        if opt.progress is not None:
+            opt.progress(c1 - c0)
     return sweep_result(fits)
