@@ -19,10 +19,11 @@ import numpy.typing as npt
 
 from . import kernels
 from .errors import ConfigError, InputError
-from .params import IntegratorParams, check_max_step, check_method, params_table
+from .params import MC, PARAM_ROW, IntegratorParams, check_max_step, check_method, params_table
 
 FloatArray = npt.NDArray[np.float64]
 DEFAULT_MAX_STEP_S = 1e-3
+_H = kernels.STREAM   # the streaming buffer's header
 
 
 def _as_state(x0: npt.ArrayLike | None, shape: tuple[int, ...]) -> FloatArray:
@@ -115,6 +116,9 @@ def simulate(params: IntegratorParams | Sequence[IntegratorParams], t_s: npt.Arr
     code = check_method(method, plist)
     h = check_max_step(max_step)
     dts = sample_intervals(t_s)
+    if code != MC.EXACT and dts.shape[0] > 1:
+        k = int(np.argmax(dts))
+        kernels.checked_substeps(float(dts[k]), h, f't_s[{k}] - t_s[{k - 1}]')
     a = np.asarray(accel, dtype=np.float64)
     n = dts.shape[0]
     if a.ndim < 1 or a.shape[-1] != n:
@@ -170,8 +174,8 @@ class DoubleIntegrator:
         self._n = n = int(n_axes)
         hdr = kernels.STREAM_HEADER
         self._buf = np.zeros(hdr + 4 * n)
-        self._buf[0] = n
-        self._buf[2] = DEFAULT_MAX_STEP_S
+        self._buf[_H.N_AXES] = n
+        self._buf[_H.MAX_STEP] = DEFAULT_MAX_STEP_S
         self._prow = np.zeros(n, dtype=np.int64)      # implicit_lanes scratch, reused
         self._scratch = kernels.work_array(n)
         self._xview = self._buf[hdr:hdr + 3 * n].reshape(n, 3)
@@ -187,18 +191,20 @@ class DoubleIntegrator:
         """Change parameters, discretisation or max_step; the state is kept."""
         method = self.method if method is None else method
         code = check_method(method, params)
-        h = float(self._buf[2]) if max_step is None else check_max_step(max_step)
+        h = self.max_step if max_step is None else check_max_step(max_step)
         self.params = params
         self.method = method
-        self._buf[1] = code
-        self._buf[2] = h
-        self._buf[5:12] = params.as_row()
-        self._buf[24:26] = 0.0
+        b = self._buf
+        b[_H.METHOD] = code
+        b[_H.MAX_STEP] = h
+        b[_H.PARAMS:_H.PARAMS + PARAM_ROW.SIZE] = params.as_row()
+        b[_H.EXACT + kernels.EXACT.DT] = 0.0        # the exact method's matrices: stale
+        b[_H.EXACT + kernels.EXACT.VALID] = 0.0
 
     @property
     def max_step(self) -> float:
         """Longest substep in seconds."""
-        return float(self._buf[2])
+        return float(self._buf[_H.MAX_STEP])
 
     @property
     def n_axes(self) -> int:
@@ -213,14 +219,14 @@ class DoubleIntegrator:
     @property
     def stamp_s(self) -> float | None:
         """Time of the last sample taken, or None before the first."""
-        return float(self._buf[3]) if self._buf[4] else None
+        return float(self._buf[_H.T_PREV]) if self._buf[_H.HAS_PREV] else None
 
     def reset(self, x0: npt.ArrayLike | None = None) -> None:
         """Forget the time base and restart from ``x0`` (default: the constructor's x0)."""
         if x0 is not None:
             self._x0 = _as_state(x0, (self._n,))
         self._xview[:] = self._x0
-        self._buf[4] = 0.0
+        self._buf[_H.HAS_PREV] = 0.0
 
     def step(self, stamp_s: float, accel: npt.ArrayLike) -> FloatArray:
         """Take the sample ``accel`` (shape ``(n_axes,)``, m/s^2) at ``stamp_s`` (s).
@@ -236,9 +242,14 @@ class DoubleIntegrator:
             raise InputError(msg)
         status = kernels.stream_step(self._buf, a, float(stamp_s), self._prow, self._scratch)
         if status:
-            if status == 1:
+            last = float(self._buf[_H.T_PREV])
+            if status == kernels.StepStatus.NONFINITE:
                 msg = f'sample must be finite, got stamp_s={stamp_s!r}, accel={a!r}'
-            else:
-                msg = f'stamp_s must increase, got {stamp_s!r} after {self._buf[3]!r}'
+            elif status == kernels.StepStatus.NOT_INCREASING:
+                msg = f'stamp_s must increase, got {stamp_s!r} after {last!r}'
+            else:   # TOO_MANY_SUBSTEPS: checked_substeps raises, naming the numbers
+                kernels.checked_substeps(float(stamp_s) - last, self.max_step,
+                                         f'the interval from stamp_s={last!r} to {stamp_s!r}')
+                msg = f'the interval to stamp_s={stamp_s!r} needs too many substeps'
             raise InputError(msg)
         return self._readonly

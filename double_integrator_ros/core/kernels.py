@@ -10,7 +10,8 @@ method takes its powers from :mod:`~double_integrator_ros.core.vecpow` (glibc's 
 ``pow`` where available, else libm's): every path of one build gives the same bits, and
 the two builds differ in the last bit of a power.
 
-Parameter rows are ``P = [eps, k1, k2, k3, a3, a2, a1]`` (see ``IntegratorParams.as_row``).
+Parameter rows are ``P = [eps, k1, k2, k3, a3, a2, a1]`` (offsets :data:`~.params.PARAM_ROW`,
+see ``IntegratorParams.as_row``).
 
 Input hold between two samples ``(t0, a0)`` and ``(t1, a1)`` (dt = t1 - t0):
 
@@ -26,16 +27,19 @@ Input hold between two samples ``(t0, a0)`` and ``(t1, a1)`` (dt = t1 - t0):
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 
 import numba as nb
 import numpy as np
 
+from .compiled import JIT, field_names, int_codes, layout, rows
+from .errors import InputError
+from .params import MAX_SUBSTEPS, MC
+from .params import PARAM_ROW as PR
 from .vecpow import padded, pow_rows
 
-_JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 
-
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def spow(z: float, a: float) -> float:
     """Signed power |z|^a sgn(z) (0 at z = 0)."""
     if z > 0.0:
@@ -45,18 +49,18 @@ def spow(z: float, a: float) -> float:
     return 0.0
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def dx3(x1: float, x2: float, x3: float, a: float, P: np.ndarray) -> float:  # noqa: N803
     """Right-hand side of eq. 1 for x3 (eq. 5 when a3 = 1)."""
-    eps = P[0]
+    eps = P[PR.EPS]
     e4 = eps * eps * eps * eps
-    if P[4] == 1.0:
-        return -(P[1] * eps * x1 + P[2] * eps * eps * x2 + P[3] * (x3 - a)) / e4
-    return -(P[1] * spow(eps * x1, P[6]) + P[2] * spow(eps * eps * x2, P[5])
-             + P[3] * spow(x3 - a, P[4])) / e4
+    if P[PR.AL3] == 1.0:
+        return -(P[PR.K1] * eps * x1 + P[PR.K2] * eps * eps * x2 + P[PR.K3] * (x3 - a)) / e4
+    return -(P[PR.K1] * spow(eps * x1, P[PR.AL1]) + P[PR.K2] * spow(eps * eps * x2, P[PR.AL2])
+             + P[PR.K3] * spow(x3 - a, P[PR.AL3])) / e4
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def euler_substep(x1: float, x2: float, x3: float, a: float, h: float,
                   P: np.ndarray) -> tuple[float, float, float]:  # noqa: N803
     """One forward-Euler step of length h with input a: the new (x1, x2, x3)."""
@@ -64,7 +68,7 @@ def euler_substep(x1: float, x2: float, x3: float, a: float, h: float,
     return x1 + h * x2, x2 + h * x3, x3 + h * d3
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float, eps: float, k1: float,
                  k2: float, k3: float, a3: float, a2: float, a1: float) -> float:
     """Solve the backward-Euler equation for the new x3 (nonlinear case).
@@ -134,22 +138,22 @@ def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float, eps: float
     return a + spow(u, inv3)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def zoh_matrices(P: np.ndarray, dt: float, phi: np.ndarray, gam: np.ndarray) -> None:  # noqa: N803
     """Exact ZOH discretisation of eq. 5 over dt: x' = phi x + gam a (in place).
 
     expm of the augmented 4x4 matrix [[A, B], [0, 0]] dt by scaling and squaring of a
     degree-18 Taylor polynomial (norm below 1/2 after scaling: truncation < 1e-22).
     """
-    eps = P[0]
+    eps = P[PR.EPS]
     e4 = eps * eps * eps * eps
     m = np.zeros((4, 4))
     m[0, 1] = dt
     m[1, 2] = dt
-    m[2, 0] = -P[1] * eps / e4 * dt
-    m[2, 1] = -P[2] * eps * eps / e4 * dt
-    m[2, 2] = -P[3] / e4 * dt
-    m[2, 3] = P[3] / e4 * dt
+    m[2, 0] = -P[PR.K1] * eps / e4 * dt
+    m[2, 1] = -P[PR.K2] * eps * eps / e4 * dt
+    m[2, 2] = -P[PR.K3] / e4 * dt
+    m[2, 3] = P[PR.K3] / e4 * dt
     norm = 0.0
     for i in range(4):
         r = 0.0
@@ -177,52 +181,71 @@ def zoh_matrices(P: np.ndarray, dt: float, phi: np.ndarray, gam: np.ndarray) -> 
         gam[i] = e[i, 3]
 
 
-#: Length of the exact method's block ``z``: phi (3x3, row major), gam (3), cache [dt, valid].
-EXACT_BLOCK = 14
+#: The exact method's block ``z``: phi (3x3, row major), gam (3), the cache [dt, valid].
+EXACT = layout('ExactBlock', ('PHI', 9), ('GAM', 3), ('DT', 1), ('VALID', 1))
+#: Length of the exact method's block ``z``.
+EXACT_BLOCK = EXACT.SIZE
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def substep_count(dt: float, max_step: float) -> int:
-    """Substeps over one sample interval: ceil(dt / max_step), at least 1.
+    """Substeps over one sample interval: ceil(dt / max_step), at least 1; 0 if none fits.
 
     An interval within 1e-6 of a multiple of max_step is not split further: float stamps
-    (k*h) jitter in their last bits, and the count must not depend on that rounding.
+    (k*h) jitter in their last bits, and the count must not depend on that rounding.  More
+    than :data:`~.params.MAX_SUBSTEPS` substeps, or a non-finite ratio, gives 0 ("no valid
+    count", checked before the float is converted, so it cannot overflow): the entry points
+    refuse such an interval (:func:`checked_substeps`) or treat it as a gap (the pipeline),
+    and a kernel called with one anyway leaves the state where it was.
     """
-    n = int(math.ceil(dt / max_step * (1.0 - 1e-6)))
+    q = dt / max_step * (1.0 - 1e-6)
+    if not q <= MAX_SUBSTEPS:
+        return 0
+    n = int(math.ceil(q))
     return n if n > 1 else 1
 
 
+def checked_substeps(dt_s: float, max_step: float, what: str = 'a sample interval') -> int:
+    """:func:`substep_count` for Python callers: an :class:`InputError` instead of 0."""
+    n = int(substep_count(float(dt_s), float(max_step)))
+    if n == 0:
+        msg = (f'{what} = {dt_s!r} s needs {dt_s / max_step:.6g} substeps of '
+               f'max_step={max_step!r} s, more than MAX_SUBSTEPS={MAX_SUBSTEPS}; raise '
+               'max_step or sample more often')
+        raise InputError(msg)
+    return n
+
+
 # -- implicit method on a group of lanes at once (the fast path of every caller) -----------
-# Rows of the work array S (NS, >= padded(W)): per lane j (column), its state, the inputs
+# Rows of the work array S (SR.SIZE, >= padded(W)): per lane j (column), its state, the inputs
 # at both ends of the interval, its parameters, constants of the substep length and the
 # solver's scratch.  The stages take S and nothing else: every array argument of a
 # compiled call costs a reference-count update on entry and exit, which was most of a
 # lane's time when the stages passed five arrays to each other; helpers take scalars.
-(_S_AP, _S_AN, _S_Y0, _S_U, _S_Z1, _S_Z2, _S_F1, _S_F2, _S_CL, _S_R, _S_Q1, _S_Q2, _S_UP,
- _S_DL, _S_OK, _S_X1, _S_X2, _S_X3, _S_A0, _S_A1, _S_EPS, _S_K1, _S_K2, _S_K3, _S_AL3,
- _S_AL2, _S_AL1, _S_H, _S_C, _S_B1, _S_B2, _S_P, _S_P3, _S_KA, _S_IZ1, _S_IZ2, _S_T,
- _S_PW) = range(38)
+# Its parameter rows EPS..AL1 are consecutive, in the order of the parameter row.
 #: Rows of the work array of :func:`implicit_lanes` (make it with :func:`work_array`).
-NS = 38
+SR = rows('WorkRows', 'AP', 'AN', 'Y0', 'U', 'Z1', 'Z2', 'F1', 'F2', 'CL', 'R', 'Q1', 'Q2',
+          'UP', 'DL', 'OK', 'X1', 'X2', 'X3', 'A0', 'A1', *field_names(PR), 'H', 'C', 'B1',
+          'B2', 'P', 'P3', 'KA', 'IZ1', 'IZ2', 'T', 'PW')
 #: Lanes per group in :func:`run_lanes`: two vector power calls per stage, enough to
 #: hide the latency of one lane's chain of powers (4 was ~10 % slower here, 16 no faster).
 LANE_GROUP = 8
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def work_array(n: int) -> np.ndarray:
     """A work array for :func:`implicit_lanes` on up to n lanes.
 
     Its columns are padded for :mod:`~double_integrator_ros.core.vecpow` (the spare
     columns hold harmless ones); no lane has parameters or substep constants yet.
     """
-    S = np.ones((NS, padded(n)))  # noqa: N806
-    S[_S_EPS] = math.nan
-    S[_S_H] = math.nan
+    S = np.ones((SR.SIZE, padded(n)))  # noqa: N806
+    S[SR.EPS] = math.nan
+    S[SR.H] = math.nan
     return S
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def _linear_x3s(x1: float, x2: float, x3: float, a: float, h: float, eps: float, k1: float,
                 k2: float, k3: float) -> float:
     """Backward-Euler x3 of the linear case (eq. 5): the root of a linear equation."""
@@ -233,16 +256,16 @@ def _linear_x3s(x1: float, x2: float, x3: float, a: float, h: float, eps: float,
             / (c + k1e * h * h + k2e * h + k3))
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def _commit(S: np.ndarray, j: int, h: float, y: float) -> None:  # noqa: N803
     """Lane j takes the new x3 = y: x2' = x2 + h y, x1' = x1 + h x2'."""
-    x2n = S[_S_X2, j] + h * y
-    S[_S_X1, j] = S[_S_X1, j] + h * x2n
-    S[_S_X2, j] = x2n
-    S[_S_X3, j] = y
+    x2n = S[SR.X2, j] + h * y
+    S[SR.X1, j] = S[SR.X1, j] + h * x2n
+    S[SR.X2, j] = x2n
+    S[SR.X3, j] = y
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _halley(u: float, up: float, cl: float, r: float, k3: float,
             p: float) -> tuple[float, float]:
     """One Halley step from u, given up = u^p: (new u, step relative to u).
@@ -265,7 +288,7 @@ def _halley(u: float, up: float, cl: float, r: float, k3: float,
     return un, dl
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _halley_e(up: float, d: float, p: float, p3: float) -> float:
     """|e| after the last Halley step: (1 - d)^p times the last power, to third order.
 
@@ -274,7 +297,7 @@ def _halley_e(up: float, d: float, p: float, p3: float) -> float:
     return up * (1.0 - p * d * (1.0 - 0.5 * (p - 1.0) * d * (1.0 - p3 * d)))
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _linearise(iz1: float, iz2: float, f1: float, f2: float, a: float, y0: float, x3: float,
                c: float, b1: float, b2: float, k1: float, k2: float, a2: float,
                a1: float) -> tuple[float, float, float, float]:
@@ -288,7 +311,7 @@ def _linearise(iz1: float, iz2: float, f1: float, f2: float, a: float, y0: float
     return c + d, c * (x3 - a) - (k1 * f1 + k2 * f2) + d * (y0 - a), q1, q2
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _remainder_ok(dy: float, x3: float, y: float, a: float, z1: float, z2: float, iz1: float,
                   iz2: float, q1: float, q2: float, c: float, b1: float, b2: float, k1: float,
                   k2: float, a2: float, a1: float) -> bool:
@@ -307,7 +330,7 @@ def _remainder_ok(dy: float, x3: float, y: float, a: float, z1: float, z2: float
     return rem <= 1e-11 * c * max(abs(y), abs(a), abs(x3))
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def _halley_stage(S: np.ndarray, W: int, every: bool) -> None:  # noqa: N803
     """One Halley step on every open lane (or on the open lanes not yet converged).
 
@@ -315,116 +338,116 @@ def _halley_stage(S: np.ndarray, W: int, every: bool) -> None:  # noqa: N803
     """
     due = False
     for j in range(W):
-        if S[_S_OK, j] == 1.0 and (every or abs(S[_S_DL, j]) > 1e-5):
+        if S[SR.OK, j] == 1.0 and (every or abs(S[SR.DL, j]) > 1e-5):
             due = True
     if not due:
         return
-    pow_rows(S, _S_U, _S_PW, _S_P, W)
+    pow_rows(S, SR.U, SR.PW, SR.P, W)
     for j in range(W):
-        if S[_S_OK, j] == 1.0 and (every or abs(S[_S_DL, j]) > 1e-5):
-            up = S[_S_PW, j]
-            S[_S_U, j], S[_S_DL, j] = _halley(S[_S_U, j], up, S[_S_CL, j], S[_S_R, j],
-                                              S[_S_K3, j], S[_S_P, j])
-            S[_S_UP, j] = up
+        if S[SR.OK, j] == 1.0 and (every or abs(S[SR.DL, j]) > 1e-5):
+            up = S[SR.PW, j]
+            S[SR.U, j], S[SR.DL, j] = _halley(S[SR.U, j], up, S[SR.CL, j], S[SR.R, j],
+                                              S[SR.K3, j], S[SR.P, j])
+            S[SR.UP, j] = up
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def _k12_stage(S: np.ndarray, W: int, first: bool) -> None:  # noqa: N803
-    """The k1, k2 terms of every open lane at S[_S_Y0] (via Z1, Z2), linearised.
+    """The k1, k2 terms of every open lane at S[SR.Y0] (via Z1, Z2), linearised.
 
     A lane with z1 or z2 at zero, or whose right-hand side r is zero or (on a refresh)
     changed sign, goes to the scalar solver (OK = 2).
     """
     for j in range(W):
-        S[_S_T, j] = abs(S[_S_Z1, j])
-        S[_S_PW, j] = abs(S[_S_Z2, j])
-    pow_rows(S, _S_T, _S_F1, _S_AL1, W)
-    pow_rows(S, _S_PW, _S_F2, _S_AL2, W)
+        S[SR.T, j] = abs(S[SR.Z1, j])
+        S[SR.PW, j] = abs(S[SR.Z2, j])
+    pow_rows(S, SR.T, SR.F1, SR.AL1, W)
+    pow_rows(S, SR.PW, SR.F2, SR.AL2, W)
     for j in range(W):
-        if S[_S_OK, j] != 1.0:
+        if S[SR.OK, j] != 1.0:
             continue
-        z1 = S[_S_Z1, j]
-        z2 = S[_S_Z2, j]
+        z1 = S[SR.Z1, j]
+        z2 = S[SR.Z2, j]
         if z1 == 0.0 or z2 == 0.0:
-            S[_S_OK, j] = 2.0
+            S[SR.OK, j] = 2.0
             continue
-        f1 = S[_S_F1, j] if z1 > 0.0 else -S[_S_F1, j]
-        f2 = S[_S_F2, j] if z2 > 0.0 else -S[_S_F2, j]
+        f1 = S[SR.F1, j] if z1 > 0.0 else -S[SR.F1, j]
+        f2 = S[SR.F2, j] if z2 > 0.0 else -S[SR.F2, j]
         iz1 = 1.0 / z1
         iz2 = 1.0 / z2
-        S[_S_IZ1, j] = iz1
-        S[_S_IZ2, j] = iz2
-        cl, r, S[_S_Q1, j], S[_S_Q2, j] = _linearise(
-            iz1, iz2, f1, f2, S[_S_AN, j], S[_S_Y0, j], S[_S_X3, j], S[_S_C, j],
-            S[_S_B1, j], S[_S_B2, j], S[_S_K1, j], S[_S_K2, j], S[_S_AL2, j], S[_S_AL1, j])
+        S[SR.IZ1, j] = iz1
+        S[SR.IZ2, j] = iz2
+        cl, r, S[SR.Q1, j], S[SR.Q2, j] = _linearise(
+            iz1, iz2, f1, f2, S[SR.AN, j], S[SR.Y0, j], S[SR.X3, j], S[SR.C, j],
+            S[SR.B1, j], S[SR.B2, j], S[SR.K1, j], S[SR.K2, j], S[SR.AL2, j], S[SR.AL1, j])
         if first:
             if r == 0.0:
-                S[_S_OK, j] = 2.0
-            elif (S[_S_Y0, j] - S[_S_AN, j]) * r <= 0.0 or S[_S_U, j] <= 0.0:
+                S[SR.OK, j] = 2.0
+            elif (S[SR.Y0, j] - S[SR.AN, j]) * r <= 0.0 or S[SR.U, j] <= 0.0:
                 # start from the bound min(|r|/k3, (|r|/cl)^a3), above the root
                 big_r = abs(r)
-                S[_S_U, j] = min(big_r / S[_S_K3, j], (big_r / cl) ** S[_S_AL3, j])
-        elif r == 0.0 or (r > 0.0) != (S[_S_R, j] > 0.0):
-            S[_S_OK, j] = 2.0
-        S[_S_CL, j] = cl
-        S[_S_R, j] = r
+                S[SR.U, j] = min(big_r / S[SR.K3, j], (big_r / cl) ** S[SR.AL3, j])
+        elif r == 0.0 or (r > 0.0) != (S[SR.R, j] > 0.0):
+            S[SR.OK, j] = 2.0
+        S[SR.CL, j] = cl
+        S[SR.R, j] = r
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _lanes_substep(S: np.ndarray, W: int, h: float) -> None:  # noqa: N803
     """One backward-Euler substep of length h of lanes 0..W-1 of S (inputs in AP, AN)."""
     n_open = 0
     for j in range(W):
-        if S[_S_AL3, j] == 1.0:
-            _commit(S, j, h, _linear_x3s(S[_S_X1, j], S[_S_X2, j], S[_S_X3, j], S[_S_AN, j],
-                                         h, S[_S_EPS, j], S[_S_K1, j], S[_S_K2, j],
-                                         S[_S_K3, j]))
-            S[_S_OK, j] = 0.0
+        if S[SR.AL3, j] == 1.0:
+            _commit(S, j, h, _linear_x3s(S[SR.X1, j], S[SR.X2, j], S[SR.X3, j], S[SR.AN, j],
+                                         h, S[SR.EPS, j], S[SR.K1, j], S[SR.K2, j],
+                                         S[SR.K3, j]))
+            S[SR.OK, j] = 0.0
             continue
-        S[_S_OK, j] = 1.0
+        S[SR.OK, j] = 1.0
         n_open += 1
-        if S[_S_H, j] != h:                 # constants of the substep length
-            eps = S[_S_EPS, j]
-            p = 1.0 / S[_S_AL3, j]
-            S[_S_H, j] = h
-            S[_S_C, j] = eps * eps * eps * eps / h
-            S[_S_B1, j] = eps * h * h
-            S[_S_B2, j] = eps * eps * h
-            S[_S_P, j] = p
-            S[_S_P3, j] = (p - 2.0) / 3.0
-            S[_S_KA, j] = S[_S_K3, j] * S[_S_AL3, j]
-        S[_S_T, j] = abs(S[_S_X3, j] - S[_S_AP, j])
+        if S[SR.H, j] != h:                 # constants of the substep length
+            eps = S[SR.EPS, j]
+            p = 1.0 / S[SR.AL3, j]
+            S[SR.H, j] = h
+            S[SR.C, j] = eps * eps * eps * eps / h
+            S[SR.B1, j] = eps * h * h
+            S[SR.B2, j] = eps * eps * h
+            S[SR.P, j] = p
+            S[SR.P3, j] = (p - 2.0) / 3.0
+            S[SR.KA, j] = S[SR.K3, j] * S[SR.AL3, j]
+        S[SR.T, j] = abs(S[SR.X3, j] - S[SR.AP, j])
     if n_open == 0:
         return
     # stage 1: the prediction's power |e_prev|^a3
-    pow_rows(S, _S_T, _S_UP, _S_AL3, W)
+    pow_rows(S, SR.T, SR.UP, SR.AL3, W)
     # stage 2: prediction y0 = x3 + lam (a - a_prev) and the start u0
     for j in range(W):
-        if S[_S_OK, j] != 1.0:
+        if S[SR.OK, j] != 1.0:
             continue
-        x3 = S[_S_X3, j]
-        a = S[_S_AN, j]
-        ap = S[_S_AP, j]
+        x3 = S[SR.X3, j]
+        a = S[SR.AN, j]
+        ap = S[SR.AP, j]
         if math.isfinite(ap):
             ep = x3 - ap
-            up = S[_S_UP, j]
+            up = S[SR.UP, j]
             if ep != 0.0:
-                c = S[_S_C, j]
+                c = S[SR.C, j]
                 iep = 1.0 / abs(ep)
-                s3 = S[_S_KA, j] * up * iep
+                s3 = S[SR.KA, j] * up * iep
                 y0 = x3 + s3 / (c + s3) * (a - ap)
-                u = up * (1.0 + S[_S_AL3, j] * (abs(y0 - a) - abs(ep)) * iep)
+                u = up * (1.0 + S[SR.AL3, j] * (abs(y0 - a) - abs(ep)) * iep)
             else:
                 y0 = x3 + (a - ap)
                 u = -1.0
         else:
             y0 = x3
             u = -1.0
-        S[_S_Y0, j] = y0
-        S[_S_U, j] = u
-        eps = S[_S_EPS, j]
-        S[_S_Z1, j] = eps * (S[_S_X1, j] + h * S[_S_X2, j]) + S[_S_B1, j] * y0
-        S[_S_Z2, j] = eps * eps * S[_S_X2, j] + S[_S_B2, j] * y0
+        S[SR.Y0, j] = y0
+        S[SR.U, j] = u
+        eps = S[SR.EPS, j]
+        S[SR.Z1, j] = eps * (S[SR.X1, j] + h * S[SR.X2, j]) + S[SR.B1, j] * y0
+        S[SR.Z2, j] = eps * eps * S[SR.X2, j] + S[SR.B2, j] * y0
     # stages 3-5, in up to three rounds: the k1, k2 terms at y0 linearised (in rounds 2 and
     # 3 refreshed at the new point); Halley steps on the linearised problem, three in the
     # first round and two after, the last only where the one before moved u by more than
@@ -438,40 +461,40 @@ def _lanes_substep(S: np.ndarray, W: int, h: float) -> None:  # noqa: N803
             _halley_stage(S, W, step < n_steps - 1)
         any_open = False
         for j in range(W):
-            if S[_S_OK, j] != 1.0:
+            if S[SR.OK, j] != 1.0:
                 continue
-            x3 = S[_S_X3, j]
-            a = S[_S_AN, j]
-            e = _halley_e(S[_S_UP, j], S[_S_DL, j], S[_S_P, j], S[_S_P3, j])
-            y1 = a + (e if S[_S_R, j] > 0.0 else -e)
-            b1 = S[_S_B1, j]
-            b2 = S[_S_B2, j]
-            if abs(S[_S_DL, j]) <= 1e-5 and _remainder_ok(
-                    y1 - S[_S_Y0, j], x3, y1, a, S[_S_Z1, j], S[_S_Z2, j], S[_S_IZ1, j],
-                    S[_S_IZ2, j], S[_S_Q1, j], S[_S_Q2, j], S[_S_C, j], b1, b2, S[_S_K1, j],
-                    S[_S_K2, j], S[_S_AL2, j], S[_S_AL1, j]):
+            x3 = S[SR.X3, j]
+            a = S[SR.AN, j]
+            e = _halley_e(S[SR.UP, j], S[SR.DL, j], S[SR.P, j], S[SR.P3, j])
+            y1 = a + (e if S[SR.R, j] > 0.0 else -e)
+            b1 = S[SR.B1, j]
+            b2 = S[SR.B2, j]
+            if abs(S[SR.DL, j]) <= 1e-5 and _remainder_ok(
+                    y1 - S[SR.Y0, j], x3, y1, a, S[SR.Z1, j], S[SR.Z2, j], S[SR.IZ1, j],
+                    S[SR.IZ2, j], S[SR.Q1, j], S[SR.Q2, j], S[SR.C, j], b1, b2, S[SR.K1, j],
+                    S[SR.K2, j], S[SR.AL2, j], S[SR.AL1, j]):
                 _commit(S, j, h, y1)
-                S[_S_OK, j] = 0.0
+                S[SR.OK, j] = 0.0
                 continue
             if rnd == 2:
-                S[_S_OK, j] = 2.0
+                S[SR.OK, j] = 2.0
                 continue
             any_open = True
-            eps = S[_S_EPS, j]
-            S[_S_Y0, j] = y1
-            S[_S_Z1, j] = eps * (S[_S_X1, j] + h * S[_S_X2, j]) + b1 * y1
-            S[_S_Z2, j] = eps * eps * S[_S_X2, j] + b2 * y1
+            eps = S[SR.EPS, j]
+            S[SR.Y0, j] = y1
+            S[SR.Z1, j] = eps * (S[SR.X1, j] + h * S[SR.X2, j]) + b1 * y1
+            S[SR.Z2, j] = eps * eps * S[SR.X2, j] + b2 * y1
         if not any_open:
             break
     for j in range(W):
-        if S[_S_OK, j] != 0.0:
+        if S[SR.OK, j] != 0.0:
             _commit(S, j, h, _implicit_x3(
-                S[_S_X1, j], S[_S_X2, j], S[_S_X3, j], S[_S_AN, j], h, S[_S_EPS, j],
-                S[_S_K1, j], S[_S_K2, j], S[_S_K3, j], S[_S_AL3, j], S[_S_AL2, j],
-                S[_S_AL1, j]))
+                S[SR.X1, j], S[SR.X2, j], S[SR.X3, j], S[SR.AN, j], h, S[SR.EPS, j],
+                S[SR.K1, j], S[SR.K2, j], S[SR.K3, j], S[SR.AL3, j], S[SR.AL2, j],
+                S[SR.AL1, j]))
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _lanes_interval(S: np.ndarray, W: int, dt: float, max_step: float) -> None:  # noqa: N803
     """Advance lanes 0..W-1 of S over one sample interval (inputs in rows A0, A1)."""
     n = substep_count(dt, max_step)
@@ -480,18 +503,18 @@ def _lanes_interval(S: np.ndarray, W: int, dt: float, max_step: float) -> None: 
         w0 = i / n
         w1 = (i + 1) / n
         for j in range(W):
-            a0 = S[_S_A0, j]
-            a1 = S[_S_A1, j]
+            a0 = S[SR.A0, j]
+            a1 = S[SR.A1, j]
             if n == 1:
-                S[_S_AP, j] = a0
-                S[_S_AN, j] = a1
+                S[SR.AP, j] = a0
+                S[SR.AN, j] = a1
             else:
-                S[_S_AP, j] = a0 + w0 * (a1 - a0) if i > 0 else a0
-                S[_S_AN, j] = a0 + w1 * (a1 - a0)
+                S[SR.AP, j] = a0 + w0 * (a1 - a0) if i > 0 else a0
+                S[SR.AN, j] = a0 + w1 * (a1 - a0)
         _lanes_substep(S, W, h)
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def _lanes_params(S: np.ndarray, j: int, PT: np.ndarray, row: int) -> None:  # noqa: N803
     """Lane j of S takes the parameter row PT[row].
 
@@ -499,15 +522,15 @@ def _lanes_params(S: np.ndarray, j: int, PT: np.ndarray, row: int) -> None:  # n
     streaming object's work arrays keep them from one sample to the next.
     """
     changed = False
-    for i in range(7):
-        if S[_S_EPS + i, j] != PT[row, i]:
-            S[_S_EPS + i, j] = PT[row, i]
+    for i in range(PR.SIZE):
+        if S[SR.EPS + i, j] != PT[row, i]:
+            S[SR.EPS + i, j] = PT[row, i]
             changed = True
     if changed:
-        S[_S_H, j] = math.nan
+        S[SR.H, j] = math.nan
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def implicit_lanes(xs: np.ndarray, ox: int, a0s: np.ndarray, o0: int, a1s: np.ndarray,
                    o1: int, W: int, dt: float, PT: np.ndarray, prow: np.ndarray,  # noqa: N803
                    max_step: float, S: np.ndarray) -> None:  # noqa: N803
@@ -540,19 +563,19 @@ def implicit_lanes(xs: np.ndarray, ox: int, a0s: np.ndarray, o0: int, a1s: np.nd
     """
     for j in range(W):
         _lanes_params(S, j, PT, prow[j])
-        S[_S_X1, j] = xs[ox + 3 * j]
-        S[_S_X2, j] = xs[ox + 3 * j + 1]
-        S[_S_X3, j] = xs[ox + 3 * j + 2]
-        S[_S_A0, j] = a0s[o0 + j]
-        S[_S_A1, j] = a1s[o1 + j]
+        S[SR.X1, j] = xs[ox + 3 * j]
+        S[SR.X2, j] = xs[ox + 3 * j + 1]
+        S[SR.X3, j] = xs[ox + 3 * j + 2]
+        S[SR.A0, j] = a0s[o0 + j]
+        S[SR.A1, j] = a1s[o1 + j]
     _lanes_interval(S, W, dt, max_step)
     for j in range(W):
-        xs[ox + 3 * j] = S[_S_X1, j]
-        xs[ox + 3 * j + 1] = S[_S_X2, j]
-        xs[ox + 3 * j + 2] = S[_S_X3, j]
+        xs[ox + 3 * j] = S[SR.X1, j]
+        xs[ox + 3 * j + 1] = S[SR.X2, j]
+        xs[ox + 3 * j + 2] = S[SR.X3, j]
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
               P: np.ndarray, method: int, max_step: float,  # noqa: N803
               z: np.ndarray) -> tuple[float, float, float]:
@@ -565,24 +588,26 @@ def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
     """
     if dt <= 0.0:
         return x1, x2, x3
-    if method == 2:
+    if method == MC.EXACT:
         # reuse the matrices while dt stays within rounding of the cached one (1e-10
         # relative = 0.1 ps at 1 kHz): float stamps such as k*h jitter in the last bits
-        if z[13] == 0.0 or abs(dt - z[12]) > 1e-10 * dt:
+        if z[EXACT.VALID] == 0.0 or abs(dt - z[EXACT.DT]) > 1e-10 * dt:
             phi = np.empty((3, 3))
             gam = np.empty(3)
             zoh_matrices(P, dt, phi, gam)
             for i in range(3):
                 for j in range(3):
-                    z[3 * i + j] = phi[i, j]
-                z[9 + i] = gam[i]
-            z[12] = dt
-            z[13] = 1.0
-        y0 = z[0] * x1 + z[1] * x2 + z[2] * x3 + z[9] * a0
-        y1 = z[3] * x1 + z[4] * x2 + z[5] * x3 + z[10] * a0
-        y2 = z[6] * x1 + z[7] * x2 + z[8] * x3 + z[11] * a0
+                    z[EXACT.PHI + 3 * i + j] = phi[i, j]
+                z[EXACT.GAM + i] = gam[i]
+            z[EXACT.DT] = dt
+            z[EXACT.VALID] = 1.0
+        ph = EXACT.PHI            # phi row major
+        g = EXACT.GAM
+        y0 = z[ph] * x1 + z[ph + 1] * x2 + z[ph + 2] * x3 + z[g] * a0
+        y1 = z[ph + 3] * x1 + z[ph + 4] * x2 + z[ph + 5] * x3 + z[g + 1] * a0
+        y2 = z[ph + 6] * x1 + z[ph + 7] * x2 + z[ph + 8] * x3 + z[g + 2] * a0
         return y0, y1, y2
-    if method == 0:
+    if method == MC.IMPLICIT:
         # the implicit step of every caller, here on one lane: the same bits
         xs = np.empty(3)
         xs[0] = x1
@@ -591,8 +616,8 @@ def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
         a0s = np.empty(2)
         a0s[0] = a0
         a0s[1] = a1
-        pt = np.empty((1, 7))
-        for i in range(7):
+        pt = np.empty((1, PR.SIZE))
+        for i in range(PR.SIZE):
             pt[0, i] = P[i]
         implicit_lanes(xs, 0, a0s, 0, a0s, 1, 1, dt, pt, np.zeros(1, np.int64), max_step,
                        work_array(1))
@@ -604,14 +629,14 @@ def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
     return x1, x2, x3
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # noqa: N803
             method: int, max_step: float, z: np.ndarray) -> None:
     """:func:`advance_s` in place on x = [x1, x2, x3]."""
     x[0], x[1], x[2] = advance_s(x[0], x[1], x[2], a0, a1, dt, P, method, max_step, z)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _run_group(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N803
                a: np.ndarray, x0: np.ndarray, max_step: float, out: np.ndarray, l0: int,
                w: int) -> None:
@@ -619,23 +644,23 @@ def _run_group(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: 
     S = work_array(w)  # noqa: N806
     for j in range(w):
         _lanes_params(S, j, P, lane_param[l0 + j])
-        S[_S_X1, j] = x0[l0 + j, 0]
-        S[_S_X2, j] = x0[l0 + j, 1]
-        S[_S_X3, j] = x0[l0 + j, 2]
+        S[SR.X1, j] = x0[l0 + j, 0]
+        S[SR.X2, j] = x0[l0 + j, 1]
+        S[SR.X3, j] = x0[l0 + j, 2]
         for i in range(3):
             out[l0 + j, 0, i] = x0[l0 + j, i]
     for k in range(1, a.shape[1]):
         for j in range(w):
-            S[_S_A0, j] = a[l0 + j, k - 1]
-            S[_S_A1, j] = a[l0 + j, k]
+            S[SR.A0, j] = a[l0 + j, k - 1]
+            S[SR.A1, j] = a[l0 + j, k]
         _lanes_interval(S, w, dts[k], max_step)
         for j in range(w):
-            out[l0 + j, k, 0] = S[_S_X1, j]
-            out[l0 + j, k, 1] = S[_S_X2, j]
-            out[l0 + j, k, 2] = S[_S_X3, j]
+            out[l0 + j, k, 0] = S[SR.X1, j]
+            out[l0 + j, k, 1] = S[SR.X2, j]
+            out[l0 + j, k, 2] = S[SR.X3, j]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _run_lane(P: np.ndarray, dts: np.ndarray, a: np.ndarray,  # noqa: N803
               x0: np.ndarray, method: int, max_step: float, out: np.ndarray, lane: int) -> None:
     """Lane ``lane`` of :func:`run_lanes` with the method ``method``, one sample at a time."""
@@ -651,7 +676,7 @@ def _run_lane(P: np.ndarray, dts: np.ndarray, a: np.ndarray,  # noqa: N803
         out[lane, k, 2] = x[2]
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **JIT)
 def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N803
               a: np.ndarray, x0: np.ndarray, method: int, max_step: float,
               out: np.ndarray) -> None:
@@ -664,7 +689,7 @@ def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N
     a time).
     """
     L = a.shape[0]  # noqa: N806
-    if method == 0:
+    if method == MC.IMPLICIT:
         G = LANE_GROUP  # noqa: N806
         for g in nb.prange((L + G - 1) // G):
             _run_group(P, lane_param, dts, a, x0, max_step, out, g * G, min(G, L - g * G))
@@ -674,43 +699,62 @@ def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N
 
 
 # -- streaming state in one flat buffer (one cheap call per sample from Python) -----------
-# layout: [0] n axes, [1] method code, [2] max_step, [3] t_prev (s), [4] has_prev,
-#         [5:12] parameter row, [12:26] exact-method block (phi, gam, cache),
-#         [26:26+3n] state rows (x1, x2, x3) per axis, then [.. + n] previous input.
-STREAM_HEADER = 26
+#: Header of the streaming buffer: axes n, method code, max_step (s), stamp of the last
+#: sample (s), whether there is one, the parameter row and the exact method's block; the
+#: state rows (x1, x2, x3) of the n axes follow (3n), then the previous input (n).
+STREAM = layout('StreamHeader', ('N_AXES', 1), ('METHOD', 1), ('MAX_STEP', 1), ('T_PREV', 1),
+                ('HAS_PREV', 1), ('PARAMS', PR.SIZE), ('EXACT', EXACT.SIZE))
+#: Length of the streaming buffer's header (the state rows start here).
+STREAM_HEADER = STREAM.SIZE
 
 
-@nb.njit(**_JIT)
+class StepStatus(IntEnum):
+    """What :func:`stream_step` did with a sample (nothing changes unless TAKEN)."""
+
+    TAKEN = 0               #: integrated (or recorded, the first sample)
+    NONFINITE = 1           #: NaN/Inf stamp or input
+    NOT_INCREASING = 2      #: stamp not after the last one
+    TOO_MANY_SUBSTEPS = 3   #: the interval needs more than MAX_SUBSTEPS substeps
+
+
+_STEP = int_codes(StepStatus)
+
+
+@nb.njit(**JIT)
 def stream_step(buf: np.ndarray, a: np.ndarray, stamp_s: float, prow: np.ndarray,
                 S: np.ndarray) -> int:  # noqa: N803
-    """Take one sample for every axis; return 0 if taken, 1 non-finite, 2 stamp not increasing.
+    """Take one sample for every axis; return its :class:`StepStatus` value.
 
-    ``prow`` (n zeros, int64) and ``S`` (a :func:`work_array` for n lanes) belong to the
-    caller and are passed to :func:`implicit_lanes`.  On a non-zero return nothing in
-    ``buf`` changes.
+    ``buf`` has the :data:`STREAM` header.  ``prow`` (n zeros, int64) and ``S`` (a
+    :func:`work_array` for n lanes) belong to the caller and are passed to
+    :func:`implicit_lanes`.  Unless the sample is taken nothing in ``buf`` changes.
     """
-    n = int(buf[0])
+    n = int(buf[STREAM.N_AXES])
     if not math.isfinite(stamp_s):
-        return 1
+        return _STEP.NONFINITE
     for i in range(n):
         if not math.isfinite(a[i]):
-            return 1
+            return _STEP.NONFINITE
     xs = buf[STREAM_HEADER:STREAM_HEADER + 3 * n].reshape((n, 3))
     ap = buf[STREAM_HEADER + 3 * n:STREAM_HEADER + 4 * n]
-    if buf[4] != 0.0:
-        dt = stamp_s - buf[3]
+    if buf[STREAM.HAS_PREV] != 0.0:
+        dt = stamp_s - buf[STREAM.T_PREV]
         if not dt > 0.0:
-            return 2
-        p = buf[5:12]
-        z = buf[12:26]
-        if int(buf[1]) == 0:
+            return _STEP.NOT_INCREASING
+        method = int(buf[STREAM.METHOD])
+        max_step = buf[STREAM.MAX_STEP]
+        if method != MC.EXACT and substep_count(dt, max_step) == 0:
+            return _STEP.TOO_MANY_SUBSTEPS
+        p = buf[STREAM.PARAMS:STREAM.PARAMS + PR.SIZE]
+        z = buf[STREAM.EXACT:STREAM.EXACT + EXACT.SIZE]
+        if method == MC.IMPLICIT:
             implicit_lanes(buf, STREAM_HEADER, buf, STREAM_HEADER + 3 * n, a, 0, n, dt,
-                           p.reshape((1, 7)), prow, buf[2], S)
+                           p.reshape((1, PR.SIZE)), prow, max_step, S)
         else:
             for i in range(n):
-                advance(xs[i], ap[i], a[i], dt, p, int(buf[1]), buf[2], z)
+                advance(xs[i], ap[i], a[i], dt, p, method, max_step, z)
     for i in range(n):
         ap[i] = a[i]
-    buf[3] = stamp_s
-    buf[4] = 1.0
-    return 0
+    buf[STREAM.T_PREV] = stamp_s
+    buf[STREAM.HAS_PREV] = 1.0
+    return _STEP.TAKEN

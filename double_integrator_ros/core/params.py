@@ -16,15 +16,44 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 
+from .compiled import int_codes, rows
 from .errors import ConfigError
 
+
+class MethodCode(IntEnum):
+    """Integer codes of the discretisations inside the compiled kernels."""
+
+    IMPLICIT = 0    #: backward Euler on substeps
+    EULER = 1       #: forward Euler on substeps (the paper's recursion)
+    EXACT = 2       #: zero-order hold of the linear integrator
+
+
 #: Discretisations accepted by name (see :mod:`double_integrator_ros.core.integrator`).
-METHODS: tuple[str, ...] = ('implicit', 'euler', 'exact')
+METHODS: tuple[str, ...] = tuple(m.name.lower() for m in MethodCode)
 #: Integer codes of :data:`METHODS` used inside the compiled kernels.
-METHOD_CODES: dict[str, int] = {'implicit': 0, 'euler': 1, 'exact': 2}
+METHOD_CODES: dict[str, int] = {m.name.lower(): int(m) for m in MethodCode}
+#: :class:`MethodCode` as constants for compiled code.
+MC = int_codes(MethodCode)
+#: The kernels' parameter row (:meth:`IntegratorParams.as_row`): named offsets.
+PARAM_ROW = rows('ParamRow', 'EPS', 'K1', 'K2', 'K3', 'AL3', 'AL2', 'AL1')
+
+# The substep bound's floor and the cap on substeps per sample interval.  Eq. 1's fastest
+# time scale is its fast pole k3/eps^4 (625 rad/s at the paper's gains, a 1.6 ms time
+# constant; 1.6e5 rad/s, 6 us, even at eps = 0.05): 1 us is >1000 substeps per fast time
+# constant at the paper's gains and still several at eps = 0.05, far finer than the
+# method's O(h) error needs.  The cost sets the rest: an implicit substep of three axes
+# takes ~0.5 us, so 1 us substeps already cost ~0.5 ms per message of a 1 kHz IMU (half a
+# core); 1e-7 s could not keep up, and 1e-300 made dt/max_step overflow.  The cap bounds
+# one interval's work (~50 ms implicit): a longer interval is refused (simulate, the
+# streaming object) or a gap (the pipeline), never minutes of looping.
+#: Smallest accepted ``max_step`` in s.
+MIN_MAX_STEP_S = 1e-6
+#: Most substeps one sample interval may take (:func:`~.kernels.substep_count`).
+MAX_SUBSTEPS = 100_000
 
 
 def finite_float(name: str, value: object) -> float:
@@ -116,7 +145,7 @@ class IntegratorParams:
         return 2.0 * self.epsilon ** 4 / self.k3
 
     def as_row(self) -> np.ndarray:
-        """The kernel row ``[eps, k1, k2, k3, alpha3, alpha2, alpha1]`` (float64)."""
+        """The kernel row ``[eps, k1, k2, k3, alpha3, alpha2, alpha1]`` (:data:`PARAM_ROW`)."""
         return np.array([self.epsilon, self.k1, self.k2, self.k3,
                          self.alpha3, self.alpha2, self.alpha1], dtype=np.float64)
 
@@ -148,9 +177,11 @@ def check_method(method: str, params: Iterable[IntegratorParams] | IntegratorPar
 
 
 def check_max_step(max_step: float) -> float:
-    """Validate the substep bound ``max_step`` in seconds."""
+    """Validate the substep bound ``max_step`` in seconds (>= :data:`MIN_MAX_STEP_S`)."""
     h = finite_float('max_step', max_step)
-    if not h > 0.0:
-        msg = f'max_step must be > 0 s, got max_step={max_step!r}'
+    if not h >= MIN_MAX_STEP_S:
+        msg = (f'max_step must be >= {MIN_MAX_STEP_S!r} s (the substeps of one interval cost '
+               f'~0.5 us each and are capped at MAX_SUBSTEPS={MAX_SUBSTEPS}), '
+               f'got max_step={max_step!r}')
         raise ConfigError(msg)
     return h

@@ -45,15 +45,19 @@ import numpy.typing as npt
 
 from ..settings import PipelineConfig, validate
 from . import kernels
+from .compiled import JIT, int_codes, layout, rows
 from .errors import InputError
 from .frames import QUAT_NORM_TOL, gravity_sign, rotate_scalar
-from .params import METHOD_CODES
-
-_JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
+from .params import MAX_SUBSTEPS, MC, METHOD_CODES
 
 
 class SampleStatus(IntEnum):
-    """What the pipeline did with a sample (values < 10: accepted)."""
+    """What the pipeline did with a sample (values < 10: accepted).
+
+    The classes of statuses are :data:`ESTIMATE_STATUSES`, :data:`RESTART_STATUSES` and
+    :data:`REJECT_STATUSES` (also as the properties :attr:`is_estimate`, :attr:`is_restart`,
+    :attr:`is_reject`); a per-message caller tests the int code's membership in the sets.
+    """
 
     OK = 0                          #: integrated
     START = 1                       #: first sample after start/reset: state = initial state
@@ -71,71 +75,98 @@ class SampleStatus(IntEnum):
     REJECT_OUT_OF_ORDER = 17        #: older than the last accepted sample (by <= max_gap)
     REJECT_ORIENTATION_CHANGED = 18  #: orientation appeared/disappeared without restart
 
+    @property
+    def is_estimate(self) -> bool:
+        """The state is an estimate at this sample (what the node publishes)."""
+        return self in ESTIMATE_STATUSES
+
+    @property
+    def is_restart(self) -> bool:
+        """The estimate restarted from the initial state at this sample (gap, jump, NaN)."""
+        return self in RESTART_STATUSES
+
+    @property
+    def is_reject(self) -> bool:
+        """The sample was rejected: the state is untouched."""
+        return self in REJECT_STATUSES
+
 
 #: Statuses after which the state is an estimate at this sample (publishable).
 ESTIMATE_STATUSES = frozenset({SampleStatus.OK, SampleStatus.START, SampleStatus.RESET_GAP,
                                SampleStatus.RESET_TIME_JUMP, SampleStatus.RESET_NONFINITE})
-
-# counters: [0, 32) one per SampleStatus value, then events
-_N_COUNTS = 40
-_C_GAP = 32            # restarts because of a gap (also during a still period)
-_C_JUMP = 33           # restarts because of a time jump back
-_C_NONFINITE = 34      # restarts because of a non-finite state
-_C_STILL_RESTART = 35  # still periods discarded as not still
-_C_EXTERNAL = 36       # reset() calls
-_C_STILL_DONE = 37     # gravity/bias estimates completed
-
-# float state layout
-_F_X = 0          # (3, 3) state, axes x rows, [x1, x2, x3] columns
-_F_APREV = 9      # previous world acceleration (3)
-_F_BIAS = 12      # sensor-frame gravity/bias estimate (3)
-_F_SUM = 15       # still sums (3)
-_F_SUMSQ = 18     # still sums of squares (3)
-_F_PHI = 21       # (3, 3) exact-method matrix
-_F_GAM = 30       # (3) exact-method input vector
-_F_CACHE = 33     # (2) exact-method cache [dt, valid]
-_F_AW = 35        # last world acceleration (3)
-_F_VB = 38        # last velocity in the body frame (3)
-_F_Q = 41         # last normalised quaternion (4)
-_N_F = 45
-# int state layout
-_I_HAS_TIME = 0
-_I_LAST = 1
-_I_MODE = 2       # 0 none, 1 world (orientation), 2 sensor frame (estimated gravity)
-_I_INTEG = 3      # integrating (time base set)
-_I_STILL_START = 4
-_I_STILL_N = 5
-_I_STILL_DONE = 6
-_N_I = 8
-# config row
-_C_METHOD = 0
-_C_MAXSTEP = 1
-_C_GZ = 2
-_C_USEQ = 3
-_C_ESTIMATE = 4
-_C_STILL_STD = 5
-_C_MAXACC = 6
-_C_QTOL = 7
-_C_X0 = 8         # (3, 3)
-_N_C = 17
-# int config
-_K_MAXGAP = 0
-_K_STILL = 1
-
-MODES = ('none', 'world', 'sensor')
+#: Estimates that restarted from the initial state for a reason the node logs.
+RESTART_STATUSES = frozenset({SampleStatus.RESET_GAP, SampleStatus.RESET_TIME_JUMP,
+                              SampleStatus.RESET_NONFINITE})
+#: Rejected samples (the ``REJECT_`` statuses).
+REJECT_STATUSES = frozenset(s for s in SampleStatus if s.name.startswith('REJECT_'))
 
 
-@nb.njit(**_JIT)
+def _status_table(statuses: frozenset[SampleStatus]) -> npt.NDArray[np.bool_]:
+    """``table[code]``: whether status ``code`` is one of ``statuses`` (a numpy lookup)."""
+    table = np.zeros(max(SampleStatus) + 1, dtype=np.bool_)
+    table[list(statuses)] = True
+    return table
+
+
+_IS_ESTIMATE = _status_table(ESTIMATE_STATUSES)
+_IS_REJECT = _status_table(REJECT_STATUSES)
+#: :class:`SampleStatus` values as constants for compiled code.
+ST = int_codes(SampleStatus)
+
+
+class Mode(IntEnum):
+    """Frame the pipeline integrates in since its last restart."""
+
+    NONE = 0        #: no sample since the restart
+    WORLD = 1       #: the world frame of the IMU orientation
+    SENSOR = 2      #: the sensor frame (no orientation; estimated gravity/bias)
+
+
+_MODE = int_codes(Mode)
+MODES = tuple(m.name.lower() for m in Mode)
+
+# The pipeline's state and configuration live in a few packed arrays (one cheap compiled
+# call per sample); their named layouts:
+#: counters: one per SampleStatus value, then events
+COUNT = layout('PipelineCounts', ('STATUS', max(SampleStatus) + 1),
+               ('GAP', 1),            # restarts because of a gap (also during a still period)
+               ('JUMP', 1),           # restarts because of a time jump back
+               ('NONFINITE', 1),      # restarts because of a non-finite state
+               ('STILL_RESTART', 1),  # still periods discarded as not still
+               ('EXTERNAL', 1),       # reset() calls
+               ('STILL_DONE', 1))     # gravity/bias estimates completed
+#: float state
+F = layout('PipelineFloats',
+           ('X', 9),                  # (3, 3) state, axes x rows, [x1, x2, x3] columns
+           ('APREV', 3),              # previous world acceleration
+           ('BIAS', 3),               # sensor-frame gravity/bias estimate
+           ('SUM', 3),                # still sums
+           ('SUMSQ', 3),              # still sums of squares
+           ('EXACT', kernels.EXACT.SIZE),  # exact-method block (phi, gam, cache)
+           ('AW', 3),                 # last world acceleration
+           ('VB', 3),                 # last velocity in the body frame
+           ('Q', 4))                  # last normalised quaternion (x, y, z, w)
+#: int state
+I = rows('PipelineInts', 'HAS_TIME', 'LAST', 'MODE', 'INTEG', 'STILL_START', 'STILL_N',  # noqa: E741
+         'STILL_DONE', 'RESTARTED')
+#: float configuration
+CFG = layout('PipelineConfigRow', ('METHOD', 1), ('MAXSTEP', 1), ('GZ', 1), ('USEQ', 1),
+             ('ESTIMATE', 1), ('STILL_STD', 1), ('MAXACC', 1), ('QTOL', 1), ('X0', 9))
+#: int configuration (ns): max_gap, still_period, the longest interval integrated
+ICFG = rows('PipelineIntConfig', 'MAXGAP', 'STILL', 'MAX_INTERVAL')
+
+
+@nb.njit(**JIT)
 def _full_reset(fs: np.ndarray, ist: np.ndarray) -> None:
-    ist[_I_HAS_TIME] = 0
-    ist[_I_MODE] = 0
-    ist[_I_INTEG] = 0
-    ist[_I_STILL_N] = 0
-    ist[_I_STILL_DONE] = 0
-    fs[_F_CACHE + 1] = 0.0
+    ist[I.HAS_TIME] = 0
+    ist[I.MODE] = _MODE.NONE
+    ist[I.INTEG] = 0
+    ist[I.STILL_N] = 0
+    ist[I.STILL_DONE] = 0
+    fs[F.EXACT + kernels.EXACT.VALID] = 0.0
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz: float,
             qw: float, hasq: bool, frame_ok: bool, PT: np.ndarray, cfg: np.ndarray,  # noqa: N803
             icfg: np.ndarray, fs: np.ndarray, ist: np.ndarray,
@@ -148,154 +179,155 @@ def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, q
     all owned by the :class:`ImuPipeline` (nothing is allocated per sample).
     """
     if stamp <= 0:
-        return 10, False
+        return ST.REJECT_STAMP, False
     if not (np.isfinite(ax) and np.isfinite(ay) and np.isfinite(az)):
-        return 11, False
-    use_q = hasq and cfg[_C_USEQ] != 0.0
+        return ST.REJECT_NONFINITE, False
+    use_q = hasq and cfg[CFG.USEQ] != 0.0
     if use_q and not (np.isfinite(qx) and np.isfinite(qy) and np.isfinite(qz)
                       and np.isfinite(qw)):
-        return 11, False
+        return ST.REJECT_NONFINITE, False
     if not frame_ok:
-        return 12, False
-    if np.sqrt(ax * ax + ay * ay + az * az) > cfg[_C_MAXACC]:
-        return 13, False
+        return ST.REJECT_FRAME, False
+    if np.sqrt(ax * ax + ay * ay + az * az) > cfg[CFG.MAXACC]:
+        return ST.REJECT_ABSURD, False
     qn = 1.0
     if use_q:
         qn = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        if not abs(qn - 1.0) <= cfg[_C_QTOL]:
-            return 14, False
-    elif cfg[_C_ESTIMATE] == 0.0:
-        return 15, False
-    restart = 0
-    prev = ist[_I_LAST]
-    if ist[_I_HAS_TIME] != 0:
+        if not abs(qn - 1.0) <= cfg[CFG.QTOL]:
+            return ST.REJECT_BAD_ORIENTATION, False
+    elif cfg[CFG.ESTIMATE] == 0.0:
+        return ST.REJECT_NO_ORIENTATION, False
+    restart = ST.OK
+    prev = ist[I.LAST]
+    if ist[I.HAS_TIME] != 0:
         d = stamp - prev
         if d == 0:
-            return 16, False
+            return ST.REJECT_DUPLICATE, False
         if d < 0:
-            if -d <= icfg[_K_MAXGAP]:
-                return 17, False
-            restart = 3
-        elif d > icfg[_K_MAXGAP]:
-            restart = 2
-    mode = 1 if use_q else 2
-    if restart == 0 and ist[_I_MODE] != 0 and ist[_I_MODE] != mode:
-        return 18, False
+            if -d <= icfg[ICFG.MAXGAP]:
+                return ST.REJECT_OUT_OF_ORDER, False
+            restart = ST.RESET_TIME_JUMP
+        elif d > icfg[ICFG.MAX_INTERVAL]:    # max_gap, or too many substeps
+            restart = ST.RESET_GAP
+    mode = _MODE.WORLD if use_q else _MODE.SENSOR
+    if restart == ST.OK and ist[I.MODE] != _MODE.NONE and ist[I.MODE] != mode:
+        return ST.REJECT_ORIENTATION_CHANGED, False
     # accepted from here on
-    if restart == 2:
-        counts[_C_GAP] += 1
+    if restart == ST.RESET_GAP:
+        counts[COUNT.GAP] += 1
         _full_reset(fs, ist)
-    elif restart == 3:
-        counts[_C_JUMP] += 1
+    elif restart == ST.RESET_TIME_JUMP:
+        counts[COUNT.JUMP] += 1
         _full_reset(fs, ist)
-    ist[_I_MODE] = mode
-    ist[_I_HAS_TIME] = 1
-    ist[_I_LAST] = stamp
-    aw = fs[_F_AW:_F_AW + 3]
-    q = fs[_F_Q:_F_Q + 4]
+    ist[I.MODE] = mode
+    ist[I.HAS_TIME] = 1
+    ist[I.LAST] = stamp
+    aw = fs[F.AW:F.AW + 3]
+    q = fs[F.Q:F.Q + 4]
     if use_q:
         q[0] = qx / qn
         q[1] = qy / qn
         q[2] = qz / qn
         q[3] = qw / qn
         rotate_scalar(q[0], q[1], q[2], q[3], ax, ay, az, aw)
-        aw[2] = aw[2] + cfg[_C_GZ]
+        aw[2] = aw[2] + cfg[CFG.GZ]
     else:
         q[0] = 0.0
         q[1] = 0.0
         q[2] = 0.0
         q[3] = 1.0
-        if ist[_I_STILL_DONE] == 0:
-            if ist[_I_STILL_N] == 0:
-                ist[_I_STILL_START] = stamp
-                for i in range(6):
-                    fs[_F_SUM + i] = 0.0
-            fs[_F_SUM] += ax
-            fs[_F_SUM + 1] += ay
-            fs[_F_SUM + 2] += az
-            fs[_F_SUMSQ] += ax * ax
-            fs[_F_SUMSQ + 1] += ay * ay
-            fs[_F_SUMSQ + 2] += az * az
-            ist[_I_STILL_N] += 1
-            n = ist[_I_STILL_N]
-            if n < 2 or stamp - ist[_I_STILL_START] < icfg[_K_STILL]:
+        if ist[I.STILL_DONE] == 0:
+            if ist[I.STILL_N] == 0:
+                ist[I.STILL_START] = stamp
+                for i in range(3):
+                    fs[F.SUM + i] = 0.0
+                    fs[F.SUMSQ + i] = 0.0
+            fs[F.SUM] += ax
+            fs[F.SUM + 1] += ay
+            fs[F.SUM + 2] += az
+            fs[F.SUMSQ] += ax * ax
+            fs[F.SUMSQ + 1] += ay * ay
+            fs[F.SUMSQ + 2] += az * az
+            ist[I.STILL_N] += 1
+            n = ist[I.STILL_N]
+            if n < 2 or stamp - ist[I.STILL_START] < icfg[ICFG.STILL]:
                 for i in range(3):
                     aw[i] = np.nan
-                return 5, restart != 0
+                return ST.STILL, restart != ST.OK
             worst = 0.0
             for i in range(3):
-                m = fs[_F_SUM + i] / n
-                var = fs[_F_SUMSQ + i] / n - m * m
+                m = fs[F.SUM + i] / n
+                var = fs[F.SUMSQ + i] / n - m * m
                 sd = np.sqrt(var) if var > 0.0 else 0.0
                 worst = max(worst, sd)
-            if not worst <= cfg[_C_STILL_STD]:
-                counts[_C_STILL_RESTART] += 1
-                ist[_I_STILL_START] = stamp
-                ist[_I_STILL_N] = 1
-                fs[_F_SUM] = ax
-                fs[_F_SUM + 1] = ay
-                fs[_F_SUM + 2] = az
-                fs[_F_SUMSQ] = ax * ax
-                fs[_F_SUMSQ + 1] = ay * ay
-                fs[_F_SUMSQ + 2] = az * az
+            if not worst <= cfg[CFG.STILL_STD]:
+                counts[COUNT.STILL_RESTART] += 1
+                ist[I.STILL_START] = stamp
+                ist[I.STILL_N] = 1
+                fs[F.SUM] = ax
+                fs[F.SUM + 1] = ay
+                fs[F.SUM + 2] = az
+                fs[F.SUMSQ] = ax * ax
+                fs[F.SUMSQ + 1] = ay * ay
+                fs[F.SUMSQ + 2] = az * az
                 for i in range(3):
                     aw[i] = np.nan
-                return 5, restart != 0
+                return ST.STILL, restart != ST.OK
             for i in range(3):
-                fs[_F_BIAS + i] = fs[_F_SUM + i] / n
-            ist[_I_STILL_DONE] = 1
-            counts[_C_STILL_DONE] += 1
-        aw[0] = ax - fs[_F_BIAS]
-        aw[1] = ay - fs[_F_BIAS + 1]
-        aw[2] = az - fs[_F_BIAS + 2]
+                fs[F.BIAS + i] = fs[F.SUM + i] / n
+            ist[I.STILL_DONE] = 1
+            counts[COUNT.STILL_DONE] += 1
+        aw[0] = ax - fs[F.BIAS]
+        aw[1] = ay - fs[F.BIAS + 1]
+        aw[2] = az - fs[F.BIAS + 2]
     status = restart
-    if ist[_I_INTEG] == 0:
+    if ist[I.INTEG] == 0:
         for i in range(9):
-            fs[_F_X + i] = cfg[_C_X0 + i]
-        ist[_I_INTEG] = 1
-        if status == 0:
-            status = 1
+            fs[F.X + i] = cfg[CFG.X0 + i]
+        ist[I.INTEG] = 1
+        if status == ST.OK:
+            status = ST.START
     else:
         dt = (stamp - prev) * 1e-9
-        z = fs[_F_PHI:_F_PHI + kernels.EXACT_BLOCK]   # phi, gam, cache (contiguous)
-        method = int(cfg[_C_METHOD])
-        max_step = cfg[_C_MAXSTEP]
-        if method == 0:
+        z = fs[F.EXACT:F.EXACT + kernels.EXACT.SIZE]
+        method = int(cfg[CFG.METHOD])
+        max_step = cfg[CFG.MAXSTEP]
+        if method == MC.IMPLICIT:
             # the three axes as one group (the fast path of the implicit method)
-            kernels.implicit_lanes(fs, _F_X, fs, _F_APREV, fs, _F_AW, 3, dt, PT, prow,
+            kernels.implicit_lanes(fs, F.X, fs, F.APREV, fs, F.AW, 3, dt, PT, prow,
                                    max_step, S)
         else:
             for i in range(3):
-                o = _F_X + 3 * i
+                o = F.X + 3 * i
                 fs[o], fs[o + 1], fs[o + 2] = kernels.advance_s(
-                    fs[o], fs[o + 1], fs[o + 2], fs[_F_APREV + i], fs[_F_AW + i], dt, PT[0],
+                    fs[o], fs[o + 1], fs[o + 2], fs[F.APREV + i], fs[F.AW + i], dt, PT[0],
                     method, max_step, z)
         finite = True
         for i in range(9):
-            if not np.isfinite(fs[_F_X + i]):
+            if not np.isfinite(fs[F.X + i]):
                 finite = False
         if not finite:
-            counts[_C_NONFINITE] += 1
+            counts[COUNT.NONFINITE] += 1
             for i in range(9):
-                fs[_F_X + i] = cfg[_C_X0 + i]
-            fs[_F_CACHE + 1] = 0.0
-            status = 4
-    fs[_F_APREV] = fs[_F_AW]
-    fs[_F_APREV + 1] = fs[_F_AW + 1]
-    fs[_F_APREV + 2] = fs[_F_AW + 2]
+                fs[F.X + i] = cfg[CFG.X0 + i]
+            fs[F.EXACT + kernels.EXACT.VALID] = 0.0
+            status = ST.RESET_NONFINITE
+    fs[F.APREV] = fs[F.AW]
+    fs[F.APREV + 1] = fs[F.AW + 1]
+    fs[F.APREV + 2] = fs[F.AW + 2]
     _body_velocity(fs)
-    return status, status != 0
+    return status, status != ST.OK
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _body_velocity(fs: np.ndarray) -> None:
     """v_body = R(q)^T x2 (the nav_msgs twist convention) from the current state."""
-    q = fs[_F_Q:_F_Q + 4]
-    rotate_scalar(-q[0], -q[1], -q[2], q[3], fs[_F_X + 1], fs[_F_X + 4], fs[_F_X + 7],
-                  fs[_F_VB:_F_VB + 3])
+    q = fs[F.Q:F.Q + 4]
+    rotate_scalar(-q[0], -q[1], -q[2], q[3], fs[F.X + 1], fs[F.X + 4], fs[F.X + 7],
+                  fs[F.VB:F.VB + 3])
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _process_batch(stamps: np.ndarray, acc: np.ndarray, quat: np.ndarray, hasq: np.ndarray,
                    frame_ok: np.ndarray, PT: np.ndarray, cfg: np.ndarray,  # noqa: N803
                    icfg: np.ndarray, fs: np.ndarray, ist: np.ndarray, counts: np.ndarray,
@@ -307,33 +339,38 @@ def _process_batch(stamps: np.ndarray, acc: np.ndarray, quat: np.ndarray, hasq: 
         st, rs = _sample(stamps[k], acc[k, 0], acc[k, 1], acc[k, 2], quat[k, 0], quat[k, 1],
                          quat[k, 2], quat[k, 3], hasq[k], frame_ok[k], PT, cfg, icfg, fs,
                          ist, counts, prow, S)
-        counts[st] += 1
+        counts[COUNT.STATUS + st] += 1
         out_status[k] = st
         out_reset[k] = rs
+        reject = _IS_REJECT[st]
         for i in range(3):
-            out_aw[k, i] = fs[_F_AW + i] if st < 10 else np.nan
-            out_vb[k, i] = fs[_F_VB + i]
+            out_aw[k, i] = np.nan if reject else fs[F.AW + i]
+            out_vb[k, i] = fs[F.VB + i]
         for i in range(4):
-            out_q[k, i] = fs[_F_Q + i]
+            out_q[k, i] = fs[F.Q + i]
         for i in range(3):
             for j in range(3):
-                out_x[k, i, j] = fs[_F_X + 3 * i + j]
+                out_x[k, i, j] = fs[F.X + 3 * i + j]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _process_one(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float,
                  qz: float, qw: float, hasq: bool, frame_ok: bool,
                  PT: np.ndarray, cfg: np.ndarray, icfg: np.ndarray,  # noqa: N803
                  fs: np.ndarray, ist: np.ndarray, counts: np.ndarray, prow: np.ndarray,
                  S: np.ndarray) -> int:  # noqa: N803
-    """One sample (the live node): results stay in ``fs``; returns the status code."""
+    """One sample (the live node): results stay in ``fs``; returns the status code.
+
+    Whether the estimate restarted at this sample is kept in ``ist[I.RESTARTED]``.
+    """
     st, rs = _sample(stamp, ax, ay, az, qx, qy, qz, qw, hasq, frame_ok, PT, cfg, icfg, fs,
                      ist, counts, prow, S)
-    counts[st] += 1
-    if st >= 10:
+    counts[COUNT.STATUS + st] += 1
+    ist[I.RESTARTED] = rs
+    if _IS_REJECT[st]:
         for i in range(3):
-            fs[_F_AW + i] = np.nan
-    return st + 100 if rs else st
+            fs[F.AW + i] = np.nan
+    return st
 
 
 @dataclass(frozen=True)
@@ -376,29 +413,33 @@ class PipelineOutput:
     @property
     def has_estimate(self) -> npt.NDArray[np.bool_]:
         """True where the state is an estimate at this sample (what the node publishes)."""
-        return self.status <= SampleStatus.RESET_NONFINITE
+        return _IS_ESTIMATE[self.status]
 
     @property
     def accepted(self) -> npt.NDArray[np.bool_]:
         """True where the sample was accepted (estimate or still-period sample)."""
-        return self.status < 10
+        return ~_IS_REJECT[self.status]
 
 
 def _config_arrays(cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     row = np.ascontiguousarray(cfg.params.as_row()[None, :])   # one-row table (1, 7)
-    c = np.zeros(_N_C)
-    c[_C_METHOD] = METHOD_CODES[cfg.method]
-    c[_C_MAXSTEP] = cfg.max_step_s
-    c[_C_GZ] = gravity_sign(cfg.world_frame) * cfg.gravity_mps2
-    c[_C_USEQ] = 1.0 if cfg.use_orientation else 0.0
-    c[_C_ESTIMATE] = 1.0 if cfg.no_orientation == 'estimate' else 0.0
-    c[_C_STILL_STD] = cfg.still_max_std_mps2
-    c[_C_MAXACC] = cfg.max_accel_mps2
-    c[_C_QTOL] = QUAT_NORM_TOL
-    c[_C_X0:_C_X0 + 9] = np.asarray(cfg.x0, dtype=np.float64).reshape(9)
-    k = np.zeros(2, dtype=np.int64)
-    k[_K_MAXGAP] = int(round(cfg.max_gap_s * 1e9))
-    k[_K_STILL] = int(round(cfg.still_period_s * 1e9))
+    c = np.zeros(CFG.SIZE)
+    code = METHOD_CODES[cfg.method]
+    c[CFG.METHOD] = code
+    c[CFG.MAXSTEP] = cfg.max_step_s
+    c[CFG.GZ] = gravity_sign(cfg.world_frame) * cfg.gravity_mps2
+    c[CFG.USEQ] = 1.0 if cfg.use_orientation else 0.0
+    c[CFG.ESTIMATE] = 1.0 if cfg.no_orientation == 'estimate' else 0.0
+    c[CFG.STILL_STD] = cfg.still_max_std_mps2
+    c[CFG.MAXACC] = cfg.max_accel_mps2
+    c[CFG.QTOL] = QUAT_NORM_TOL
+    c[CFG.X0:CFG.X0 + 9] = np.asarray(cfg.x0, dtype=np.float64).reshape(9)
+    k = np.zeros(ICFG.SIZE, dtype=np.int64)
+    k[ICFG.MAXGAP] = int(round(cfg.max_gap_s * 1e9))
+    k[ICFG.STILL] = int(round(cfg.still_period_s * 1e9))
+    k[ICFG.MAX_INTERVAL] = k[ICFG.MAXGAP]
+    if code != MC.EXACT:   # a longer interval would need more than MAX_SUBSTEPS substeps
+        k[ICFG.MAX_INTERVAL] = min(k[ICFG.MAXGAP], int(MAX_SUBSTEPS * cfg.max_step_s * 1e9))
     return row, c, k
 
 
@@ -418,19 +459,19 @@ class ImuPipeline:
     """
 
     def __init__(self, config: PipelineConfig | Mapping[str, Any] | None = None) -> None:
-        self._fs = np.zeros(_N_F)
-        self._ist = np.zeros(_N_I, dtype=np.int64)
-        self._counts = np.zeros(_N_COUNTS, dtype=np.int64)
+        self._fs = np.zeros(F.SIZE)
+        self._ist = np.zeros(I.SIZE, dtype=np.int64)
+        self._counts = np.zeros(COUNT.SIZE, dtype=np.int64)
         self._cfg = validate({}) if config is None else _as_config(config)
         self._P, self._c, self._k = _config_arrays(self._cfg)
         # implicit_lanes' lane rows and scratch for the three axes, reused by every sample
         self._prow = np.zeros(3, dtype=np.int64)
         self._scratch = kernels.work_array(3)
-        self._fs[_F_Q + 3] = 1.0
-        self._x_view = self._fs[_F_X:_F_X + 9].reshape(3, 3)
-        self._aw_view = self._fs[_F_AW:_F_AW + 3]
-        self._vb_view = self._fs[_F_VB:_F_VB + 3]
-        self._q_view = self._fs[_F_Q:_F_Q + 4]
+        self._fs[F.Q + 3] = 1.0
+        self._x_view = self._fs[F.X:F.X + 9].reshape(3, 3)
+        self._aw_view = self._fs[F.AW:F.AW + 3]
+        self._vb_view = self._fs[F.VB:F.VB + 3]
+        self._q_view = self._fs[F.Q:F.Q + 4]
         self.reset(count=False)
 
     # --- configuration -------------------------------------------------------------
@@ -450,7 +491,7 @@ class ImuPipeline:
         restart = any(new[n] != self._cfg[n] for n in RESTART_PARAMS)
         self._cfg = new
         self._P, self._c, self._k = _config_arrays(new)
-        self._fs[_F_CACHE + 1] = 0.0
+        self._fs[F.EXACT + kernels.EXACT.VALID] = 0.0
         if restart:
             self.reset()
         return restart
@@ -461,7 +502,7 @@ class ImuPipeline:
         self._x_view[:] = np.asarray(self._cfg.x0)
         self._aw_view[:] = np.nan
         if count:
-            self._counts[_C_EXTERNAL] += 1
+            self._counts[COUNT.EXTERNAL] += 1
 
     # --- processing ----------------------------------------------------------------
     def frame_ok(self, frame_ids: Sequence[str]) -> npt.NDArray[np.bool_]:
@@ -532,9 +573,11 @@ class ImuPipeline:
                     has_orientation: bool = False, frame_ok: bool = True) -> int:
         """Process one sample (cheap per call); same numbers as :meth:`process`.
 
-        Returns the status code, plus 100 if the estimate restarted at this sample. The
-        results are then in :attr:`state`, :attr:`accel_world`, :attr:`velocity_body` and
-        :attr:`orientation` (views, overwritten by the next call).
+        Returns the :class:`SampleStatus` value (an int; test it against
+        :data:`ESTIMATE_STATUSES` etc.); :attr:`restarted` tells whether the estimate
+        restarted at this sample.  The results are then in :attr:`state`,
+        :attr:`accel_world`, :attr:`velocity_body` and :attr:`orientation` (views,
+        overwritten by the next call).
         """
         return _process_one(stamp_ns, ax, ay, az, qx, qy, qz, qw, has_orientation, frame_ok,
                             self._P, self._c, self._k, self._fs, self._ist, self._counts,
@@ -562,38 +605,52 @@ class ImuPipeline:
         return self._q_view
 
     @property
+    def restarted(self) -> bool:
+        """Whether the estimate restarted at the last :meth:`process_one` sample."""
+        return bool(self._ist[I.RESTARTED])
+
+    @property
+    def max_interval_s(self) -> float:
+        """Longest stamp interval integrated (s); a longer one restarts (a gap).
+
+        ``max_gap``, or less where it would take more than :data:`~.params.MAX_SUBSTEPS`
+        substeps of ``max_step``.
+        """
+        return int(self._k[ICFG.MAX_INTERVAL]) * 1e-9
+
+    @property
     def mode(self) -> str:
         """'none' (no sample since the restart), 'world' or 'sensor' (no orientation)."""
-        return MODES[int(self._ist[_I_MODE])]
+        return MODES[int(self._ist[I.MODE])]
 
     @property
     def last_stamp_ns(self) -> int | None:
         """Stamp of the last accepted sample, None since the last restart."""
-        return int(self._ist[_I_LAST]) if self._ist[_I_HAS_TIME] else None
+        return int(self._ist[I.LAST]) if self._ist[I.HAS_TIME] else None
 
     @property
     def gravity_estimate(self) -> npt.NDArray[np.float64] | None:
         """Sensor-frame gravity/bias vector of the still period (m/s^2), None if none."""
-        if self._ist[_I_MODE] != 2 or not self._ist[_I_STILL_DONE]:
+        if self._ist[I.MODE] != Mode.SENSOR or not self._ist[I.STILL_DONE]:
             return None
-        return self._fs[_F_BIAS:_F_BIAS + 3].copy()
+        return self._fs[F.BIAS:F.BIAS + 3].copy()
 
     @property
     def integrating(self) -> bool:
         """True once the integrators run (after the first sample or still period)."""
-        return bool(self._ist[_I_INTEG])
+        return bool(self._ist[I.INTEG])
 
     def counters(self) -> dict[str, int]:
         """Counts since construction: one per :class:`SampleStatus` name, plus events."""
-        out = {s.name.lower(): int(self._counts[s.value]) for s in SampleStatus}
-        out.update(gap_restarts=int(self._counts[_C_GAP]),
-                   time_jump_restarts=int(self._counts[_C_JUMP]),
-                   nonfinite_restarts=int(self._counts[_C_NONFINITE]),
-                   still_restarts=int(self._counts[_C_STILL_RESTART]),
-                   still_estimates=int(self._counts[_C_STILL_DONE]),
-                   external_resets=int(self._counts[_C_EXTERNAL]))
-        out['accepted'] = sum(int(self._counts[s.value]) for s in SampleStatus if s < 10)
-        out['rejected'] = sum(int(self._counts[s.value]) for s in SampleStatus if s >= 10)
+        out = {s.name.lower(): int(self._counts[COUNT.STATUS + s]) for s in SampleStatus}
+        out.update(gap_restarts=int(self._counts[COUNT.GAP]),
+                   time_jump_restarts=int(self._counts[COUNT.JUMP]),
+                   nonfinite_restarts=int(self._counts[COUNT.NONFINITE]),
+                   still_restarts=int(self._counts[COUNT.STILL_RESTART]),
+                   still_estimates=int(self._counts[COUNT.STILL_DONE]),
+                   external_resets=int(self._counts[COUNT.EXTERNAL]))
+        out['accepted'] = sum(out[s.name.lower()] for s in SampleStatus if not s.is_reject)
+        out['rejected'] = sum(out[s.name.lower()] for s in SampleStatus if s.is_reject)
         return out
 
 

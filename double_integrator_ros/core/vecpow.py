@@ -29,7 +29,7 @@ from numba.core import cgutils
 from numba.core import config as nb_config
 from numba.extending import intrinsic
 
-_JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
+from .compiled import JIT
 
 #: Lanes per vector call (work arrays are padded to a multiple of this).
 WIDTH = 4
@@ -76,7 +76,7 @@ FALLBACK_REASON = _vector_pow_reason()
 VECTOR = FALLBACK_REASON is None
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def padded(n: int) -> int:
     """Columns of a work array for n lanes: n rounded up to a multiple of :data:`WIDTH`."""
     return (n + WIDTH - 1) // WIDTH * WIDTH
@@ -105,7 +105,7 @@ def _vpow4(typingctx, x0, x1, x2, x3, a0, a1, a2, a3):  # noqa: ANN001, ANN202, 
     return sig, codegen
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def _pow_rows_vector(S: np.ndarray, src: int, dst: int, arow: int, W: int) -> None:  # noqa: N803
     for j in range(0, W, 4):
         S[dst, j], S[dst, j + 1], S[dst, j + 2], S[dst, j + 3] = _vpow4(
@@ -113,7 +113,7 @@ def _pow_rows_vector(S: np.ndarray, src: int, dst: int, arow: int, W: int) -> No
             S[arow, j], S[arow, j + 1], S[arow, j + 2], S[arow, j + 3])
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def _pow_rows_scalar(S: np.ndarray, src: int, dst: int, arow: int, W: int) -> None:  # noqa: N803
     for j in range(W):
         S[dst, j] = S[src, j] ** S[arow, j]

@@ -46,7 +46,13 @@ from std_srvs.srv import Trigger
 
 from .. import msgcodec
 from ..core.errors import ConfigError, InputError
-from ..core.pipeline import ImuPipeline, SampleStatus
+from ..core.pipeline import (
+    ESTIMATE_STATUSES,
+    REJECT_STATUSES,
+    RESTART_STATUSES,
+    ImuPipeline,
+    SampleStatus,
+)
 from ..settings import NODE_NAME, SPECS, PipelineConfig, validate
 from .parameters import current_values, declare_table
 
@@ -239,14 +245,15 @@ class IntegratorNode(Node):
                 self._period_max_gap_ns = gap
         self._last_rx_stamp = stamp_ns
         want = self._cfg.imu_frame
-        code = self._pipeline.process_one(stamp_ns, ax, ay, az, qx, qy, qz, qw, has_q,
-                                          not want or frame_id == want)
-        status = code % 100
-        if status <= 4:
+        status = self._pipeline.process_one(stamp_ns, ax, ay, az, qx, qy, qz, qw, has_q,
+                                            not want or frame_id == want)
+        # set membership of the int code: SampleStatus.is_estimate etc. without building
+        # an enum member per message
+        if status in ESTIMATE_STATUSES:
             self._publish(stamp_ns)
-            if status >= 2:
+            if status in RESTART_STATUSES:
                 self._log_restart(SampleStatus(status), stamp_ns)
-        elif status >= 10:
+        elif status in REJECT_STATUSES:
             self._log_rejected(SampleStatus(status), stamp_ns, frame_id)
 
     # ------------------------------------------------------------------ output
@@ -332,7 +339,11 @@ class IntegratorNode(Node):
                             f'stamp {stamp_ns} ns{extra}', level)
 
     def _log_restart(self, status: SampleStatus, stamp_ns: int) -> None:
-        why = {SampleStatus.RESET_GAP: f'stamp gap longer than max_gap={self._cfg.max_gap_s} s',
+        gap = (f'stamp gap longer than max_gap={self._cfg.max_gap_s} s'
+               if self._pipeline.max_interval_s >= self._cfg.max_gap_s else
+               f'stamp gap longer than {self._pipeline.max_interval_s} s (MAX_SUBSTEPS '
+               f'substeps of max_step={self._cfg.max_step_s} s)')
+        why = {SampleStatus.RESET_GAP: gap,
                SampleStatus.RESET_TIME_JUMP: 'time jumped backwards (bag loop or sim time)',
                SampleStatus.RESET_NONFINITE: 'the state became non-finite'}[status]
         self._log_throttled(status.name, f'estimate restarted at stamp {stamp_ns} ns: {why}')
@@ -377,7 +388,7 @@ class IntegratorNode(Node):
             ('world_frame', cfg.world_frame),
         ]
         values += [(f'rejected: {s.name.lower()[7:]}', str(counts[s.name.lower()]))
-                   for s in SampleStatus if s >= 10]
+                   for s in SampleStatus if s.is_reject]
         values += [(k.replace('_', ' '), str(counts[k])) for k in (
             'gap_restarts', 'time_jump_restarts', 'nonfinite_restarts', 'external_resets',
             'still_estimates', 'still_restarts')]

@@ -125,7 +125,7 @@ def test_chunk_invariance_random_splits_and_one_by_one():
     for k in range(n):
         code = p.process_one(int(stamps[k]), *map(float, f[k]), *map(float, q[k]),
                              bool(hasq[k]), bool(fok[k]))
-        assert code % 100 == ref.status[k] and (code >= 100) == ref.reset[k]
+        assert code == ref.status[k] and p.restarted == ref.reset[k]
         assert np.array_equal(p.state, ref.state[k])
         assert np.array_equal(p.velocity_body, ref.velocity_body_mps[k])
         assert np.array_equal(p.orientation, ref.orientation_xyzw[k])

@@ -22,7 +22,7 @@ T0 = 1_685_620_800_000_000_000
 
 @pytest.mark.parametrize('bad', [1e-10, 1e-300, 5e-7])
 def test_check_max_step_refuses_steps_below_the_minimum(bad: float) -> None:
-    with pytest.raises(ConfigError, match=rf'max_step must be >= 1e-06 s.*got {bad!r}'):
+    with pytest.raises(ConfigError, match=rf'max_step must be >= 1e-06 s.*got max_step={bad!r}'):
         check_max_step(bad)
 
 
@@ -32,12 +32,12 @@ def test_check_max_step_accepts_the_minimum() -> None:
 
 @pytest.mark.parametrize('h', [1e-10, 1e-300])
 def test_simulate_and_streaming_refuse_a_tiny_max_step(h: float) -> None:
-    with pytest.raises(ConfigError, match=f'got {h!r}'):
+    with pytest.raises(ConfigError, match=f'got max_step={h!r}'):
         simulate(PAPER, [0.0, 1e-3], [0.0, 1.0], max_step=h)
-    with pytest.raises(ConfigError, match=f'got {h!r}'):
+    with pytest.raises(ConfigError, match=f'got max_step={h!r}'):
         DoubleIntegrator(PAPER, max_step=h)
     d = DoubleIntegrator(PAPER)
-    with pytest.raises(ConfigError, match=f'got {h!r}'):
+    with pytest.raises(ConfigError, match=f'got max_step={h!r}'):
         d.configure(PAPER, max_step=h)
     assert d.max_step == 1e-3
 
@@ -54,7 +54,7 @@ def test_substep_count_is_overflow_safe() -> None:
 
 @pytest.mark.parametrize('method', ['implicit', 'euler'])
 def test_simulate_refuses_an_interval_beyond_the_substep_cap(method: str) -> None:
-    t = [0.0, 1e-3, 200.0 + 1e-3]
+    t = [0.0, 1.0, 201.0]
     with pytest.raises(InputError, match=r't_s\[2\] - t_s\[1\] = 200.0 s.*200000 substeps.*'
                        r'max_step=0.001 s.*MAX_SUBSTEPS=100000'):
         simulate(PAPER, t, np.zeros(3), method=method, max_step=1e-3)
