@@ -323,8 +323,8 @@ def _sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, q
 def _body_velocity(fs: np.ndarray) -> None:
     """v_body = R(q)^T x2 (the nav_msgs twist convention) from the current state."""
     q = fs[F.Q:F.Q + 4]
-    rotate_scalar(-q[0], -q[1], -q[2], q[3], fs[F.X + 1], fs[F.X + 4], fs[F.X + 7],
-                  fs[F.VB:F.VB + 3])
+    x = fs[F.X:F.X + 9]         # rows (x1, x2, x3) of the three axes: x2 at 1, 4, 7
+    rotate_scalar(-q[0], -q[1], -q[2], q[3], x[1], x[4], x[7], fs[F.VB:F.VB + 3])
 
 
 @nb.njit(**JIT)
@@ -467,7 +467,7 @@ class ImuPipeline:
         # implicit_lanes' lane rows and scratch for the three axes, reused by every sample
         self._prow = np.zeros(3, dtype=np.int64)
         self._scratch = kernels.work_array(3)
-        self._fs[F.Q + 3] = 1.0
+        self._fs[F.Q + 3] = 1.0                      # identity (x, y, z, w)
         self._x_view = self._fs[F.X:F.X + 9].reshape(3, 3)
         self._aw_view = self._fs[F.AW:F.AW + 3]
         self._vb_view = self._fs[F.VB:F.VB + 3]

@@ -5,14 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from double_integrator_ros.core import (
-    ConfigError,
-    DoubleIntegrator,
-    InputError,
-    IntegratorParams,
-    kernels,
-    simulate,
-)
+from double_integrator_ros.core import DoubleIntegrator, IntegratorParams, kernels, simulate
+from double_integrator_ros.core.errors import ConfigError, InputError
 from double_integrator_ros.core.params import MAX_SUBSTEPS, MIN_MAX_STEP_S, check_max_step
 from double_integrator_ros.core.pipeline import ImuPipeline, SampleStatus
 
