@@ -278,6 +278,8 @@ def test_parameters_and_reset_service(launch, ros):
     bad = [({'k2': 0.001, 'epsilon': 0.9, 'alpha3': 1.0}, r'k2=0.001'),   # eq. 7, atomic
            ({'method': 'exact'}, r'alpha3=0.3'),
            ({'method': 'euler', 'max_step': 0.01}, r'max_step=0.01'),
+           ({'max_step': 1e-10}, r'max_step=1e-10'),     # issue 14: would stall the node
+           ({'max_step': 1e-300}, r'max_step=1e-300'),   # issue 14: overflowed to 1 substep
            ({'epsilon': 1.0}, r'epsilon=1.0'),
            ({'epsilon': 1.5}, r'1.5'),
            ({'method': 'rk4'}, r"'rk4'"),
