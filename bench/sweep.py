@@ -29,7 +29,7 @@ import numba as nb
 import numpy as np
 
 from double_integrator_ros.core import IntegratorParams, analytic, kernels, vecpow
-from double_integrator_ros.core.params import params_table
+from double_integrator_ros.core.params import MIN_MAX_STEP_S, params_table
 from double_integrator_ros.core.sweep import SIGNALS, parse_freq_grid, run_sweep, wrap_deg
 
 
@@ -139,11 +139,12 @@ def bench_sweeps(freqs: np.ndarray, steps: list[float], n: int) -> None:
     Also the Richardson extrapolation ``2 H(h/2) - H(h)`` of consecutive steps (backward
     Euler is first order), and for the linear sets the distance of raw and extrapolated
     responses to the ``max_step -> 0`` limit of the discrete response (the response to the
-    linearly interpolated 1 kHz samples), computed analytically at max_step = 1e-7 s.
+    linearly interpolated 1 kHz samples), computed analytically at the smallest max_step the
+    package accepts (core.params.MIN_MAX_STEP_S, 1 us).
     """
     plist = fig1_params()
     lin = [i for i, p in enumerate(plist) if p.is_linear]
-    limit = np.stack([analytic.discrete_response(plist[i], freqs, 1e-3, 'implicit', 1e-7)
+    limit = np.stack([analytic.discrete_response(plist[i], freqs, 1e-3, 'implicit', MIN_MAX_STEP_S)
                       for i in lin])[:, None]
     prev = None
     prev_rich = None

@@ -27,7 +27,7 @@ integrator_node:
     # linear alpha3 = 1 only) [string; one of implicit, euler, exact; default implicit]
     method: implicit
     # longest integration substep; a sample interval is split into substeps no longer than
-    # this [double; s; (0, 1]; default 0.001]
+    # this [double; s; [1e-06, 1]; default 0.001]
     max_step: 0.001
 
     # === Frames and gravity (REP-103, REP-105, REP-145) ===

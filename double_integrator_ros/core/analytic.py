@@ -118,7 +118,7 @@ def ideal_response(freq_hz: npt.ArrayLike) -> ComplexArray:
 
 def substeps(dt_s: float, max_step: float) -> int:
     """Number of substeps the kernels take over one sample interval (same formula)."""
-    return int(kernels.substep_count(float(dt_s), float(max_step)))
+    return kernels.checked_substeps(float(dt_s), float(max_step))
 
 
 def discrete_matrices(params: IntegratorParams, dt_s: float, method: str = 'implicit',

@@ -23,6 +23,7 @@ import numba as nb
 import numpy as np
 import numpy.typing as npt
 
+from .compiled import JIT
 from .errors import ConfigError, InputError
 
 FloatArray = npt.NDArray[np.float64]
@@ -33,7 +34,6 @@ NO_ORIENTATION_COVARIANCE = -1.0
 #: Largest accepted deviation of an orientation quaternion's norm from 1.
 QUAT_NORM_TOL = 1e-2
 
-_JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 
 
 def gravity_vector(world_frame: str, gravity_mps2: float = 9.80665) -> FloatArray:
@@ -61,7 +61,7 @@ def has_orientation(orientation_covariance0: npt.ArrayLike) -> npt.NDArray[np.bo
     return np.asarray(orientation_covariance0, dtype=np.float64) != NO_ORIENTATION_COVARIANCE
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def rotate_scalar(qx: float, qy: float, qz: float, qw: float,
                   vx: float, vy: float, vz: float,
                   out: np.ndarray) -> None:

@@ -22,7 +22,7 @@ from typing import Any
 
 from ..core.config import NO_ORIENTATION_MODES, PipelineConfig
 from ..core.frames import WORLD_FRAMES
-from ..core.params import METHODS, IntegratorParams
+from ..core.params import METHODS, MIN_MAX_STEP_S, IntegratorParams
 from .table import ParamSpec, ParamTable
 
 NODE_NAME = 'integrator_node'
@@ -58,7 +58,7 @@ _SPECS = (
        'exact (zero-order hold, linear alpha3 = 1 only)', choices=METHODS, group='integrator'),
     _P('max_step', 'double', _CORE.max_step_s, 's',
        'longest integration substep; a sample interval is split into substeps no longer '
-       'than this', 0.0, 1.0, open_low=True, group='integrator'),
+       'than this', MIN_MAX_STEP_S, 1.0, group='integrator'),
     # --- frames and gravity (REP-103, REP-145) ---
     _P('world_frame', 'string', _CORE.world_frame, '',
        'axes convention of the IMU orientation reference and of all world-frame outputs '

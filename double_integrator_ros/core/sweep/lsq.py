@@ -13,10 +13,10 @@ import math
 import numba as nb
 import numpy as np
 
-_JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
+from ..compiled import JIT
 
 
-@nb.njit(inline='always', **_JIT)
+@nb.njit(inline='always', **JIT)
 def regressors(r: np.ndarray, th: float, tn: float, ncon: int, ntr: int, nh: int) -> None:
     """Fill r = [1]? [tn]? sin th, cos th, sin 2th, cos 2th, ... (nh harmonics)."""
     j = 0
@@ -40,7 +40,7 @@ def regressors(r: np.ndarray, th: float, tn: float, ncon: int, ntr: int, nh: int
 _BLOCK = 2048
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **JIT)
 def normal_equations(t: np.ndarray, y: np.ndarray, w: np.ndarray, ph: np.ndarray,
                       i0: np.ndarray, imid: np.ndarray, i1: np.ndarray, tmid: np.ndarray,
                       thalf: np.ndarray, ncon: int, ntr: int, nh: int, gram: np.ndarray,
@@ -86,7 +86,7 @@ def normal_equations(t: np.ndarray, y: np.ndarray, w: np.ndarray, ph: np.ndarray
             rhs[lane, part] = b
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **JIT)
 def residuals(t: np.ndarray, y: np.ndarray, w: np.ndarray, ph: np.ndarray, i0: np.ndarray,
                i1: np.ndarray, tmid: np.ndarray, thalf: np.ndarray, ncon: int, ntr: int,
                nh: int, coef: np.ndarray, ss_res: np.ndarray, ss_tot: np.ndarray) -> None:
