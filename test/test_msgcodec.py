@@ -15,6 +15,7 @@ from sensor_msgs.msg import Imu
 
 from double_integrator_ros import msgcodec as mc
 from double_integrator_ros.core.errors import InputError
+from double_integrator_ros.msgcodec import cdr
 
 FRAMES = ['', 'a', 'ab', 'abc', 'imu4', 'imu_5', 'base_l', 'odom_12', 'xsens_do', 'xsens_dot',
           'w\u00fcrld']        # last one: 2-byte UTF-8 character
@@ -35,12 +36,12 @@ def _padding_mask(data: bytes, strings: int) -> np.ndarray:
     for k in range(strings):
         if k:
             start = pos
-            pos = mc._align(pos, 4)
+            pos = cdr.align(pos, 4)
             mask[start:pos] = True
         (slen,) = struct.unpack_from('<I', data, pos)
         pos += 4 + slen
     start = pos
-    mask[start:mc._align(pos, 8)] = True
+    mask[start:cdr.align(pos, 8)] = True
     return mask
 
 
@@ -262,7 +263,7 @@ def test_pose_stamped_decode() -> None:
 
 def _to_big_endian_imu(le: bytes) -> bytes:
     sec, nsec, slen = struct.unpack_from('<iII', le, 4)
-    off = mc._align(16 + slen, 8)
+    off = cdr.align(16 + slen, 8)
     vals = struct.unpack_from('<37d', le, off)
     return (b'\x00\x00\x00\x00' + struct.pack('>iII', sec, nsec, slen) + le[16:off]
             + struct.pack('>37d', *vals))
@@ -335,6 +336,35 @@ def test_encode_errors() -> None:
         mc.encode_vector3_stamped_many(np.array([1.5, 2.5]), 'x', np.zeros((2, 3)))
     with pytest.raises(InputError, match='pose_covariance36 must have shape'):
         mc.OdometryEncoder('odom', 'base', np.zeros(35))
+
+
+def _imu_bytes(stamp_ns: int, frame: str) -> bytes:
+    return mc.encode_imu(stamp_ns, frame, (0, 0, 0, 1), np.zeros(9), (0, 0, 0), np.zeros(9),
+                         (0.0, 0.0, 9.8), np.zeros(9))
+
+
+def test_frame_id_cache_is_bounded_whatever_the_strings() -> None:
+    """Issue 14: 300 distinct 100 kB frame ids once grew the cache to 25.6 MB (256 kept)."""
+    for k in range(300):
+        m = mc.decode_imu(_imu_bytes(k + 1, f'{k:04d}' + 'x' * 100_000))
+        assert m.frame_id is None and m.stamp_ns == k + 1
+        assert m.linear_acceleration == (0.0, 0.0, 9.8)
+    # the bulk decoder (the replay's) decodes long frame ids but does not keep them
+    long = [_imu_bytes(k + 1, f'{k:04d}' + 'y' * 10_000) for k in range(300)]
+    assert mc.decode_imu_many(long).frame_ids[-1] == '0299' + 'y' * 10_000
+    for k in range(1000):   # many distinct short ones: the entry count stays bounded too
+        assert mc.decode_imu(_imu_bytes(1, f'f{k}' + 'z' * 250)).frame_id == f'f{k}' + 'z' * 250
+    entries, nbytes = cdr.text_cache_size()
+    assert entries <= cdr.TEXT_CACHE_ENTRIES
+    assert nbytes <= cdr.TEXT_CACHE_ENTRIES * 2 * 4 * cdr.MAX_FRAME_ID_BYTES
+
+
+@pytest.mark.parametrize('n_bytes', [0, 1, 255, 256, 257, 10_000])
+def test_frame_id_longer_than_the_limit_is_reported(n_bytes: int) -> None:
+    frame = 'f' * n_bytes
+    m = mc.decode_imu(_imu_bytes(7, frame))
+    assert m.frame_id == (frame if n_bytes <= mc.MAX_FRAME_ID_BYTES else None)
+    assert mc.decode_imu_many([_imu_bytes(7, frame)]).frame_id == frame
 
 
 def test_no_ros_import() -> None:

@@ -239,8 +239,9 @@ class IntegratorNode(Node):
                 self._period_max_gap_ns = gap
         self._last_rx_stamp = stamp_ns
         want = self._cfg.imu_frame
+        # frame_id None: longer than msgcodec.MAX_FRAME_ID_BYTES (refused, even if imu_frame='')
         code = self._pipeline.process_one(stamp_ns, ax, ay, az, qx, qy, qz, qw, has_q,
-                                          not want or frame_id == want)
+                                          frame_id is not None and (not want or frame_id == want))
         status = code % 100
         if status <= 4:
             self._publish(stamp_ns)

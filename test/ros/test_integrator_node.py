@@ -407,3 +407,37 @@ def test_in_process_diagnostics_and_log_throttling(ros_env):
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize('imu_frame', ['', 'imu_link'])
+def test_too_long_frame_id_is_rejected_on_the_fast_path(ros_env, imu_frame):
+    """Issue 14: an absurd frame id is refused like a wrong frame, and nothing keeps it."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from double_integrator_ros.msgcodec import cdr
+    from double_integrator_ros.ros.integrator_node import IntegratorNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        node = IntegratorNode(context=ctx, parameter_overrides=[
+            Parameter('fast_path', value=True), Parameter('imu_frame', value=imu_frame)])
+        cov = [0.0] * 9
+
+        def buf(k, frame):
+            return msgcodec.encode_imu(T0 + k * DT_NS, frame, (0.0, 0.0, 0.0, 1.0), cov,
+                                       (0.0, 0.0, 0.0), cov, (0.0, 0.0, 9.80665), cov)
+
+        node._on_imu_raw(buf(0, 'imu_link'))
+        for k in range(1, 41):
+            node._on_imu_raw(buf(k, f'{k:03d}' + 'x' * 100_000))
+        node._on_imu_raw(buf(41, 'imu_link'))
+        counts = node._pipeline.counters()
+        assert counts['reject_frame'] == 40
+        assert counts['accepted'] == 2
+        assert node._decode_errors == 0 and node._internal_errors == 0
+        assert cdr.text_cache_size()[1] <= cdr.TEXT_CACHE_ENTRIES * 8 * cdr.MAX_FRAME_ID_BYTES
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

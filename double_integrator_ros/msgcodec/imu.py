@@ -1,0 +1,133 @@
+"""``sensor_msgs/msg/Imu`` decoding: one message (the live node's hot path) and many at once.
+
+A ``header.frame_id`` longer than :data:`~.cdr.MAX_FRAME_ID_BYTES` is not decoded by
+:func:`decode_imu`: the message comes back with ``frame_id=None`` and the caller refuses it
+as a wrong frame (issue 14: an absurd frame id must neither grow memory nor be accepted).
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from ..core.errors import InputError
+from .bulk import Messages, bulk_decode
+from .cdr import IMU_DOUBLES, IMU_TYPE, MAX_FRAME_ID_BYTES, NS, decode_text
+
+_HEAD = struct.Struct('<iII')        # sec, nanosec, frame_id length (at offset 4)
+_HEAD_BE = struct.Struct('>iII')
+_IMU_BODY = struct.Struct(f'<{IMU_DOUBLES}d')
+_IMU_BODY_BE = struct.Struct(f'>{IMU_DOUBLES}d')
+
+
+class ImuMsg(NamedTuple):
+    """One ``sensor_msgs/msg/Imu`` (SI units: rad/s, m/s^2; quaternion x, y, z, w).
+
+    ``frame_id`` is None when the message's frame id is longer than
+    :data:`~.cdr.MAX_FRAME_ID_BYTES` (not decoded: refuse the message as a wrong frame).
+    """
+
+    stamp_ns: int
+    frame_id: str | None
+    orientation_xyzw: tuple[float, float, float, float]
+    orientation_covariance: tuple[float, ...]
+    angular_velocity: tuple[float, float, float]
+    angular_velocity_covariance: tuple[float, ...]
+    linear_acceleration: tuple[float, float, float]
+    linear_acceleration_covariance: tuple[float, ...]
+
+
+def decode_imu(buf: bytes | bytearray | memoryview) -> ImuMsg:
+    """Decode one CDR-serialised ``sensor_msgs/msg/Imu`` (the live node's hot path).
+
+    Parameters
+    ----------
+    buf : bytes-like
+        The serialised message, starting with the 4-byte encapsulation header.
+
+    Returns
+    -------
+    ImuMsg
+        With ``frame_id=None`` if the frame id exceeds :data:`~.cdr.MAX_FRAME_ID_BYTES`.
+
+    Raises
+    ------
+    InputError
+        Unknown encapsulation, or a buffer too short for the message it announces.
+    """
+    n = len(buf)
+    if n < 16:
+        msg = f'Imu CDR buffer too short: {n} bytes (need at least 16)'
+        raise InputError(msg)
+    kind = buf[1]
+    if buf[0] != 0 or kind > 1:
+        msg = f'unsupported CDR encapsulation {bytes(buf[:4]).hex()!r} (want 0001 or 0000)'
+        raise InputError(msg)
+    head, body = (_HEAD, _IMU_BODY) if kind == 1 else (_HEAD_BE, _IMU_BODY_BE)
+    sec, nsec, slen = head.unpack_from(buf, 4)
+    end = 16 + slen
+    off = 4 + ((end + 3) & ~7)       # align(end, 8), inlined for speed
+    if off + 296 > n:
+        msg = f'Imu CDR buffer truncated: {n} bytes, frame_id length {slen} needs {off + 296}'
+        raise InputError(msg)
+    if slen > MAX_FRAME_ID_BYTES + 1:
+        frame = None
+    else:
+        frame = decode_text(buf[16:end - 1] if slen else b'', 'frame_id')
+    v = body.unpack_from(buf, off)
+    return ImuMsg(sec * NS + nsec, frame, v[0:4], v[4:13], v[13:16], v[16:25], v[25:28],
+                  v[28:37])
+
+
+@dataclass(frozen=True, eq=False)
+class ImuBatch:
+    """Many IMU samples as arrays (index = message order), SI units.
+
+    ``frame_id`` is the first message's frame; ``frame_ids`` lists every distinct frame in
+    order of first appearance (more than one entry means the input mixes frames).
+    """
+
+    stamp_ns: np.ndarray                  # (N,) int64, ns
+    frame_id: str
+    orientation_xyzw: np.ndarray          # (N, 4) quaternion x, y, z, w
+    orientation_cov0: np.ndarray          # (N,) orientation_covariance[0]; -1 = no orientation
+    angular_velocity_rad_s: np.ndarray    # (N, 3) rad/s
+    linear_acceleration_mps2: np.ndarray  # (N, 3) m/s^2, specific force (gravity included)
+    frame_ids: tuple[str, ...] = field(default=())
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    @property
+    def has_orientation(self) -> np.ndarray:
+        """(N,) bool: the message carries an orientation (REP-145: covariance[0] != -1)."""
+        return self.orientation_cov0 != -1.0
+
+    @property
+    def mixed_frames(self) -> bool:
+        """True when the messages do not all have the same ``header.frame_id``."""
+        return len(self.frame_ids) > 1
+
+
+def decode_imu_many(bufs: Messages) -> ImuBatch:
+    """Decode many CDR ``sensor_msgs/msg/Imu`` messages at once (vectorised; ~1e6 msgs/s).
+
+    Parameters
+    ----------
+    bufs : sequence of bytes-like, or 2-D uint8 array
+        Serialised messages in the order wanted for the output rows; an ``(N, size)``
+        uint8 array holds N messages of one size (as the bag reader's MCAP fast path
+        returns them).
+
+    Raises
+    ------
+    InputError
+        A buffer is too short, has an unknown encapsulation or a bad string.
+    """
+    fields = {'q': (0, 4), 'c0': (4, 1), 'w': (13, 3), 'a': (25, 3)}
+    b = bulk_decode(bufs, IMU_TYPE, IMU_DOUBLES, fields)
+    return ImuBatch(b.stamp_ns, b.first_frame, b.values['q'], b.values['c0'], b.values['w'],
+                    b.values['a'], b.frame_ids)
