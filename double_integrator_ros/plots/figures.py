@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
+from ..core.reproduction import VISIBLE_DB, VISIBLE_DEG, FigureComparison  # noqa: E402
 from ._common import save_figure
 
 FloatArray = npt.NDArray[np.float64]
@@ -136,3 +137,29 @@ def plot_tune_bode(freq_hz: FloatArray, curves: Sequence[tuple[str, FloatArray, 
         axes[1, col].set_xlabel('f [Hz]')
     axes[0, 0].legend(fontsize=7)
     return save_figure(fig, path, title, fontsize=10, dpi=100)
+
+
+def _flat(x: FloatArray) -> FloatArray:
+    return x.reshape((-1,) + x.shape[2:])
+
+
+def plot_figure_comparison(fig: FigureComparison, name: str, title: str,
+                           out_dir: str | Path) -> tuple[Path, Path]:
+    """``<name>.png`` (paper vs converged Bode pairs) and ``<name>_convergence.png``."""
+    out = Path(out_dir)
+    paper, cs = fig.paper, fig.converged
+    labels = tuple(f'a3={p.alpha3:g} R={p.R:g} A={a:g}' for p in cs.params
+                   for a in cs.amplitudes)
+    left = BodeSet('paper: Euler h=1 ms, paper fit', paper.freq_hz, labels,
+                   _flat(paper.gain_db), _flat(paper.phase_deg))
+    right = BodeSet(f'converged: implicit h->0 (Richardson of {cs.levels_s[1]:g}, '
+                    f'{cs.levels_s[2]:g} s), steady fit', cs.freq_hz, labels,
+                    _flat(cs.gain_db), _flat(cs.phase_deg), _flat(cs.eq12_gain_db),
+                    _flat(cs.eq12_phase_deg))
+    bode = plot_bode_pair(left, right, out / f'{name}.png', title)
+    check = plot_richardson_check(
+        cs.freq_hz, labels, _flat(cs.check_db), _flat(cs.check_deg),
+        out / f'{name}_convergence.png',
+        f'{name}: change of the h->0 extrapolation between step pairs '
+        f'(visible: {VISIBLE_DB} dB / {VISIBLE_DEG} deg)')
+    return bode, check

@@ -14,6 +14,7 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 
+from ..core.reproduction import TimeComparison  # noqa: E402
 from ..core.signals import ScenarioRun  # noqa: E402
 from ._common import save_figure
 
@@ -100,7 +101,6 @@ def plot_errors(runs: Sequence[ScenarioRun], labels: Sequence[str], path: str | 
     return save_figure(fig, path, title, fontsize=10, dpi=100)
 
 
-
 def plot_halving(runs: Sequence[ScenarioRun], path: str | Path, title: str) -> Path:
     """Step-halving check: ``x(h) - x(h_finest)`` of each run against the finest, PNG.
 
@@ -125,4 +125,25 @@ def plot_halving(runs: Sequence[ScenarioRun], path: str | Path, title: str) -> P
     return save_figure(fig, path, title, fontsize=10, dpi=100)
 
 
-__all__ = ['plot_errors', 'plot_halving', 'plot_pair', 'plot_run']
+def plot_time_comparison(r: TimeComparison, out_dir: str | Path) -> list[Path]:
+    """The short and long paper-vs-converged figures of ``r`` and its step-halving check."""
+    out = Path(out_dir)
+    paper, best = r.paper, r.converged
+    a3, long_s = r.alpha3, r.long_s
+    paths = []
+    for name, dur in zip(r.figures, (r.short_s, long_s), strict=True):
+        paths.append(plot_pair(
+            paper.until(dur), best.until(dur), out / f'{name}.png',
+            title=(f'Fig. {name[3:]}: Section IV, alpha3={a3:g}, R={paper.scenario.params.R:g}, '
+                   f'x(0)=({",".join(f"{v:g}" for v in paper.scenario.x0)}), {dur:g} s'),
+            left_title=f'paper: explicit Euler, h = {paper.max_step_s:g} s',
+            right_title=f'converged: implicit, h = {best.max_step_s:g} s'))
+    conv = r.halving
+    paths.append(plot_halving(
+        conv.runs[-2:], out / f'{r.figures[1]}_halving.png',
+        title=(f'step-halving check, alpha3={a3:g}, {long_s:g} s: change '
+               f'{max(conv.changes[-1].values()):.2g} of the plotted range')))
+    return paths
+
+
+__all__ = ['plot_errors', 'plot_halving', 'plot_pair', 'plot_run', 'plot_time_comparison']

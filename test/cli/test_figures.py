@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from double_integrator_ros.cli import figures as cli
-from double_integrator_ros.core import IntegratorParams
+from double_integrator_ros.core import IntegratorParams, analytic
 from double_integrator_ros.core.signals import chatter_prediction
 from double_integrator_ros.core.sweep import CSV_COLUMNS
 
@@ -77,6 +77,10 @@ def test_summary_numbers_are_consistent(quick_run):
                  'Sampling near 100 Hz'):
         assert head in md
     assert f"{nl['chatter_predicted']:.3g}" in md
+    # the slow mode's decay time from the poles and the record of this (quick) run
+    slow = analytic.slow_mode(IntegratorParams.from_R(5.0, k1=0.1, k2=0.1, k3=1.0, alpha3=1.0))
+    assert (f"about {slow.wn_hz:.1g} Hz, decay time {slow.time_constant_s:.3g} s at R = 5, "
+            f"longer than the {f1['paper_samples'] * 1e-3:g} s record") in md
 
 
 def test_converged_csv_columns(quick_run):

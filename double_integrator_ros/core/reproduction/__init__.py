@@ -1,0 +1,50 @@
+"""Reproduction of the paper's figures: the paper's procedure against the converged answer.
+
+:mod:`.frequency` (Figs. 1-2: Euler + ``paper`` fit vs Richardson-extrapolated implicit
+sweeps), :mod:`.time_domain` (Figs. 3-6: Euler at h = 1 ms vs a step-halved implicit run)
+and :mod:`.summary` (the written findings, every number taken from the results).  Plotting
+is in :mod:`double_integrator_ros.plots`; the command line in ``cli/figures.py``.
+"""
+
+from .frequency import (
+    FIG1_SETS,
+    FIG2_AMPS,
+    KEY_FREQS_HZ,
+    PAPER_H_S,
+    PAPER_SAMPLES,
+    PASS_BAND_HZ,
+    VISIBLE_DB,
+    VISIBLE_DEG,
+    ChatterRow,
+    CheckFailures,
+    ColumnDiff,
+    ConvergedSweep,
+    DiscreteVsEq12,
+    FigureComparison,
+    FreqPlan,
+    compare_figure,
+    converged_sweep,
+    fig1_params,
+    fig2_params,
+    freq_plan,
+)
+from .summary import FiguresRun, render_summary
+from .time_domain import (
+    MAX_HALVINGS,
+    TIME_FIGURES,
+    VISIBLE_FRACTION,
+    Converged,
+    RmsWindow,
+    TimeComparison,
+    compare_time,
+    converge_time,
+)
+
+__all__ = [
+    'FIG1_SETS', 'FIG2_AMPS', 'KEY_FREQS_HZ', 'MAX_HALVINGS', 'PAPER_H_S', 'PAPER_SAMPLES',
+    'PASS_BAND_HZ', 'TIME_FIGURES', 'VISIBLE_DB', 'VISIBLE_DEG', 'VISIBLE_FRACTION',
+    'ChatterRow', 'CheckFailures', 'ColumnDiff', 'Converged', 'ConvergedSweep',
+    'DiscreteVsEq12', 'FigureComparison', 'FiguresRun', 'FreqPlan', 'RmsWindow',
+    'TimeComparison', 'compare_figure', 'compare_time', 'converge_time', 'converged_sweep',
+    'fig1_params', 'fig2_params', 'freq_plan', 'render_summary',
+]
