@@ -345,18 +345,24 @@ def _imu_bytes(stamp_ns: int, frame: str) -> bytes:
 
 def test_frame_id_cache_is_bounded_whatever_the_strings() -> None:
     """Issue 14: 300 distinct 100 kB frame ids once grew the cache to 25.6 MB (256 kept)."""
+    bound = cdr.TEXT_CACHE_ENTRIES * 2 * cdr.MAX_FRAME_ID_BYTES   # key + value bytes
+
+    def assert_bounded() -> None:
+        entries, nbytes = cdr.text_cache_size()
+        assert entries <= cdr.TEXT_CACHE_ENTRIES and nbytes <= bound
+
     for k in range(300):
         m = mc.decode_imu(_imu_bytes(k + 1, f'{k:04d}' + 'x' * 100_000))
         assert m.frame_id is None and m.stamp_ns == k + 1
         assert m.linear_acceleration == (0.0, 0.0, 9.8)
+    assert_bounded()
     # the bulk decoder (the replay's) decodes long frame ids but does not keep them
     long = [_imu_bytes(k + 1, f'{k:04d}' + 'y' * 10_000) for k in range(300)]
     assert mc.decode_imu_many(long).frame_ids[-1] == '0299' + 'y' * 10_000
+    assert_bounded()
     for k in range(1000):   # many distinct short ones: the entry count stays bounded too
         assert mc.decode_imu(_imu_bytes(1, f'f{k}' + 'z' * 250)).frame_id == f'f{k}' + 'z' * 250
-    entries, nbytes = cdr.text_cache_size()
-    assert entries <= cdr.TEXT_CACHE_ENTRIES
-    assert nbytes <= cdr.TEXT_CACHE_ENTRIES * 2 * 4 * cdr.MAX_FRAME_ID_BYTES
+    assert_bounded()
 
 
 @pytest.mark.parametrize('n_bytes', [0, 1, 255, 256, 257, 10_000])
