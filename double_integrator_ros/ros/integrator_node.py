@@ -247,8 +247,10 @@ class IntegratorNode(Node):
                 self._period_max_gap_ns = gap
         self._last_rx_stamp = stamp_ns
         want = self._cfg.pipeline.imu_frame
-        status = self._pipeline.process_one(stamp_ns, ax, ay, az, qx, qy, qz, qw, has_q,
-                                            not want or frame_id == want)
+        # frame_id None: longer than msgcodec.MAX_FRAME_ID_BYTES (refused, even if imu_frame='')
+        status = self._pipeline.process_one(
+            stamp_ns, ax, ay, az, qx, qy, qz, qw, has_q,
+            frame_id is not None and (not want or frame_id == want))
         # set membership of the int code: SampleStatus.is_estimate etc. without building
         # an enum member per message
         if status in ESTIMATE_STATUSES:
