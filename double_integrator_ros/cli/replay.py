@@ -11,7 +11,7 @@ and writes into DIR:
 * ``estimates.csv``: per IMU sample status, position, velocity, tracked and input
   acceleration (world frame);
 * ``metrics.json``: with ground truth, every metric of every baseline/integrator row and of
-  the parameter grid (:func:`double_integrator_ros.core.metrics.evaluate`);
+  the parameter grid (:func:`double_integrator_ros.core.evaluation.evaluate`);
 * PNG plots (trajectory, position and velocity vs truth, errors over time).
 
 DIR is built in a temporary sibling directory and renamed into place at the end, so it
@@ -39,18 +39,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..core.baselines import DEFAULT_HIGHPASS_HZ
 from ..core.errors import BagError, ConfigError, InputError, IntegratorError
+from ..core.evaluation import Estimator, Evaluation, default_tune_metric, evaluate
 from ..core.metrics import (
     DEFAULT_BAND_HZ,
-    DEFAULT_HIGHPASS_HZ,
     DEFAULT_HORIZONS_S,
     DEFAULT_WINDOW_STEP_S,
     Band,
-    Estimator,
-    Evaluation,
     TruthArrays,
-    default_tune_metric,
-    evaluate,
 )
 from ..core.params import IntegratorParams
 from ..msgcodec import IMU_TYPE

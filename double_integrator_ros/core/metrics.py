@@ -1,17 +1,9 @@
-"""Baselines and evaluation metrics for integrated IMU estimates against ground truth.
+"""Evaluation metrics of integrated IMU estimates against ground truth.
 
-Pure numpy/scipy/numba (no ROS import).  Everything works on world-frame arrays:
+Pure numpy/scipy (no ROS import).  Everything works on world-frame arrays:
 
 * estimates: sample times ``t_s`` (N,) in s, ``position_m`` and ``velocity_mps`` (N, 3);
 * ground truth: :class:`TruthArrays` (times, world position, world velocity).
-
-Baselines (same input, the gravity-removed world acceleration of the pipeline):
-
-* :func:`naive_integration` - trapezoidal double integration, no drift handling;
-* :func:`highpass_integration` - the usual practical fix: a causal first-order high-pass
-  filter (cut-off ``fc``) on the acceleration, after the first integration and after the
-  second one (three identical RC stages, each ``y[k] = c (y[k-1] + u[k] - u[k-1])`` with
-  ``c = tau / (tau + dt[k])``, ``tau = 1 / (2 pi fc)``, so unequal steps are handled).
 
 Metrics (defined in ``docs/evaluation.md``):
 
@@ -23,6 +15,9 @@ Metrics (defined in ``docs/evaluation.md``):
   velocity and report the error norm after each horizon (5, 10, 20 s by default);
 * :func:`boundedness` - long-horizon growth of the estimate itself (max |x| and its growth
   from the first to the second half of the run).
+
+The baselines these metrics compare live in :mod:`.baselines`; :mod:`.evaluation` runs
+every row on the same data and collects these metrics.
 """
 
 from __future__ import annotations
@@ -31,16 +26,12 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 import numpy.typing as npt
 from scipy import signal
 
 from .errors import ConfigError, InputError
-from .integrator import simulate
-from .params import IntegratorParams
-
-FloatArray = npt.NDArray[np.float64]
+from .timeseries import FloatArray, check_series, interp3
 
 #: Estimator for dead-reckoning windows: ``f(t_s (n,), accel (n, 3), p0 (3,), v0 (3,))``
 #: returns ``(position, velocity)`` of shape ``batch + (n, 3)`` (batch may be empty).
@@ -49,8 +40,7 @@ WindowEstimator = Callable[[FloatArray, FloatArray, FloatArray, FloatArray],
 
 DEFAULT_HORIZONS_S: tuple[float, ...] = (5.0, 10.0, 20.0)
 DEFAULT_WINDOW_STEP_S = 2.0
-DEFAULT_HIGHPASS_HZ = 0.1
-
+DEFAULT_BAND_HZ: tuple[float, float] = (0.1, 1.0)
 
 @dataclass(frozen=True)
 class TruthArrays:
@@ -64,7 +54,7 @@ class TruthArrays:
         t = np.asarray(self.t_s, dtype=np.float64)
         p = np.asarray(self.position_m, dtype=np.float64)
         v = np.asarray(self.velocity_mps, dtype=np.float64)
-        _check_series('ground truth', t, p, v)
+        check_series('ground truth', t, p, v)
         object.__setattr__(self, 't_s', t)
         object.__setattr__(self, 'position_m', p)
         object.__setattr__(self, 'velocity_mps', v)
@@ -72,7 +62,7 @@ class TruthArrays:
     def at(self, t_s: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Linearly interpolated (position, velocity) at times ``t_s`` (inside the span)."""
         t = np.asarray(t_s, dtype=np.float64)
-        return _interp3(t, self.t_s, self.position_m), _interp3(t, self.t_s, self.velocity_mps)
+        return interp3(t, self.t_s, self.position_m), interp3(t, self.t_s, self.velocity_mps)
 
 
 @dataclass(frozen=True)
@@ -90,142 +80,6 @@ class Band:
         object.__setattr__(self, 'lo_hz', lo)
         object.__setattr__(self, 'hi_hz', hi)
 
-
-def _check_series(what: str, t: FloatArray, *arrays: FloatArray) -> None:
-    if t.ndim != 1 or t.size < 2:
-        msg = f'{what}: times must be a 1-D array of >= 2 samples, got shape {t.shape}'
-        raise InputError(msg)
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
-        bad = int(np.flatnonzero(~np.isfinite(t) | np.r_[False, np.diff(t) <= 0.0])[0])
-        msg = f'{what}: times must be finite and strictly increasing, got t[{bad}]={t[bad]!r}'
-        raise InputError(msg)
-    for arr in arrays:
-        if arr.shape[-2:] != (t.size, 3):
-            msg = f'{what}: arrays must have shape (..., {t.size}, 3), got {arr.shape}'
-            raise InputError(msg)
-        if not np.all(np.isfinite(arr)):
-            msg = f'{what}: values must be finite (found NaN/Inf in an array of {arr.shape})'
-            raise InputError(msg)
-
-
-def _interp3(t: FloatArray, tp: FloatArray, yp: FloatArray) -> FloatArray:
-    """Interpolate ``yp`` (batch + (n, 3)) from times ``tp`` to ``t`` along axis -2."""
-    flat = yp.reshape(-1, tp.size, 3)
-    out = np.empty((flat.shape[0], t.size, 3))
-    for b in range(flat.shape[0]):
-        for i in range(3):
-            out[b, :, i] = np.interp(t, tp, flat[b, :, i])
-    return out.reshape(yp.shape[:-2] + (t.size, 3))
-
-
-def _cumtrapz(t: FloatArray, y: FloatArray) -> FloatArray:
-    """Cumulative trapezoid along axis -2 (time), starting at 0."""
-    dt = np.diff(t)[:, None]
-    inc = 0.5 * (y[..., 1:, :] + y[..., :-1, :]) * dt
-    out = np.zeros_like(y)
-    np.cumsum(inc, axis=-2, out=out[..., 1:, :])
-    return out
-
-
-def naive_integration(t_s: npt.ArrayLike, accel_mps2: npt.ArrayLike,
-                      p0: npt.ArrayLike | None = None,
-                      v0: npt.ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
-    """Double integration by the trapezoid rule, no drift handling.
-
-    Parameters
-    ----------
-    t_s
-        (N,) strictly increasing times in s.
-    accel_mps2
-        (N, 3) gravity-removed world acceleration in m/s^2.
-    p0, v0
-        Initial position (m) and velocity (m/s), default zeros.
-
-    Returns
-    -------
-    position_m, velocity_mps
-        (N, 3) each.
-    """
-    t = np.asarray(t_s, dtype=np.float64)
-    a = np.asarray(accel_mps2, dtype=np.float64)
-    _check_series('naive_integration', t, a)
-    p0_ = np.zeros(3) if p0 is None else np.asarray(p0, dtype=np.float64)
-    v0_ = np.zeros(3) if v0 is None else np.asarray(v0, dtype=np.float64)
-    v = v0_ + _cumtrapz(t, a)
-    p = p0_ + _cumtrapz(t, v)
-    return p, v
-
-
-@nb.njit(cache=True, nogil=True)
-def _rc_highpass(t: np.ndarray, u: np.ndarray, tau: float, y0: np.ndarray) -> np.ndarray:
-    """Causal first-order RC high-pass per column, unequal steps (y[0] = y0)."""
-    n, m = u.shape
-    y = np.empty((n, m))
-    for j in range(m):
-        y[0, j] = y0[j]
-    for k in range(1, n):
-        c = tau / (tau + (t[k] - t[k - 1]))
-        for j in range(m):
-            y[k, j] = c * (y[k - 1, j] + u[k, j] - u[k - 1, j])
-    return y
-
-
-@nb.njit(cache=True, nogil=True)
-def _trapz_from(t: np.ndarray, y: np.ndarray, y0: np.ndarray) -> np.ndarray:
-    n, m = y.shape
-    out = np.empty((n, m))
-    for j in range(m):
-        out[0, j] = y0[j]
-    for k in range(1, n):
-        h = 0.5 * (t[k] - t[k - 1])
-        for j in range(m):
-            out[k, j] = out[k - 1, j] + h * (y[k, j] + y[k - 1, j])
-    return out
-
-
-def highpass_integration(t_s: npt.ArrayLike, accel_mps2: npt.ArrayLike,
-                         cutoff_hz: float = DEFAULT_HIGHPASS_HZ,
-                         p0: npt.ArrayLike | None = None,
-                         v0: npt.ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
-    """Causal high-pass-filtered double integration (the usual practical method).
-
-    acceleration -> HP -> trapezoid -> HP -> velocity -> trapezoid -> HP -> position, each
-    HP a first-order RC stage with cut-off ``cutoff_hz`` (time constant
-    ``tau = 1/(2 pi fc)``), exact for unequal sample steps.  The initial velocity ``v0``
-    is the velocity filter's initial output (it then decays with ``tau``, as a leaky
-    integrator does); position is integrated as a displacement and offset by ``p0``.
-
-    Parameters
-    ----------
-    t_s
-        (N,) strictly increasing times in s.
-    accel_mps2
-        (N, 3) gravity-removed world acceleration in m/s^2.
-    cutoff_hz
-        High-pass cut-off in Hz (> 0).
-    p0, v0
-        Initial position (m) and velocity (m/s), default zeros.
-    """
-    fc = float(cutoff_hz)
-    if not (math.isfinite(fc) and fc > 0.0):
-        msg = f'cutoff_hz must be a finite number > 0 Hz, got {cutoff_hz!r}'
-        raise ConfigError(msg)
-    t = np.asarray(t_s, dtype=np.float64)
-    a = np.ascontiguousarray(accel_mps2, dtype=np.float64)
-    _check_series('highpass_integration', t, a)
-    p0_ = np.zeros(3) if p0 is None else np.asarray(p0, dtype=np.float64)
-    v0_ = np.zeros(3) if v0 is None else np.asarray(v0, dtype=np.float64)
-    tau = 1.0 / (2.0 * math.pi * fc)
-    zero = np.zeros(3)
-    a_hp = _rc_highpass(t, a, tau, zero)
-    v_raw = _trapz_from(t, a_hp, zero)
-    v = _rc_highpass(t, v_raw, tau, v0_)
-    p_raw = _trapz_from(t, v, zero)
-    p = _rc_highpass(t, p_raw, tau, zero) + p0_
-    return p, v
-
-
-# --------------------------------------------------------------------------- metrics
 
 
 def _rms(x: FloatArray) -> float:
@@ -253,7 +107,7 @@ def bandpass_errors(t_s: npt.ArrayLike, position_m: npt.ArrayLike, velocity_mps:
     t = np.asarray(t_s, dtype=np.float64)
     p = np.asarray(position_m, dtype=np.float64)
     v = np.asarray(velocity_mps, dtype=np.float64)
-    _check_series('estimate', t, p, v)
+    check_series('estimate', t, p, v)
     t0 = max(t[0], truth.t_s[0])
     t1 = min(t[-1], truth.t_s[-1])
     rate = 1.0 / float(np.median(np.diff(truth.t_s)))
@@ -277,7 +131,7 @@ def bandpass_errors(t_s: npt.ArrayLike, position_m: npt.ArrayLike, velocity_mps:
         msg = f'trim_s={trim!r} leaves fewer than 8 samples of a {span:.3g} s overlap'
         raise InputError(msg)
     tp, tv = truth.at(grid)
-    ep, ev = _interp3(grid, t, p), _interp3(grid, t, v)
+    ep, ev = interp3(grid, t, p), interp3(grid, t, v)
     out: dict[str, float] = {'lo_hz': band.lo_hz, 'hi_hz': band.hi_hz,
                              'span_s': float(grid[keep][-1] - grid[keep][0])}
     for name, est, ref, unit in (('velocity', ev, tv, 'mps'), ('position', ep, tp, 'm')):
@@ -296,7 +150,7 @@ def full_run_errors(t_s: npt.ArrayLike, position_m: npt.ArrayLike,
     t = np.asarray(t_s, dtype=np.float64)
     p = np.asarray(position_m, dtype=np.float64)
     v = np.asarray(velocity_mps, dtype=np.float64)
-    _check_series('estimate', t, p, v)
+    check_series('estimate', t, p, v)
     keep = (t >= truth.t_s[0]) & (t <= truth.t_s[-1])
     if keep.sum() < 2:
         msg = 'estimate and ground truth do not overlap in time'
@@ -374,7 +228,7 @@ def dead_reckoning_errors(t_s: npt.ArrayLike, accel_mps2: npt.ArrayLike, truth: 
     """
     t = np.asarray(t_s, dtype=np.float64)
     a = np.ascontiguousarray(accel_mps2, dtype=np.float64)
-    _check_series('dead_reckoning_errors', t, a)
+    check_series('dead_reckoning_errors', t, a)
     hs = [float(h) for h in horizons_s]
     if not hs or any(not (math.isfinite(h) and h > 0.0) for h in hs):
         msg = f'horizons_s must be finite numbers > 0 s, got {list(horizons_s)!r}'
@@ -401,8 +255,8 @@ def dead_reckoning_errors(t_s: npt.ArrayLike, accel_mps2: npt.ArrayLike, truth: 
             pos, vel = fn(seg_t, seg_a, win.p0_m[w], win.v0_mps[w])
             pos = pos.reshape(-1, seg_t.size, 3)
             vel = vel.reshape(-1, seg_t.size, 3)
-            ep = np.linalg.norm(_interp3(th, seg_t, pos) - tp, axis=-1)
-            ev = np.linalg.norm(_interp3(th, seg_t, vel) - tv, axis=-1)
+            ep = np.linalg.norm(interp3(th, seg_t, pos) - tp, axis=-1)
+            ev = np.linalg.norm(interp3(th, seg_t, vel) - tv, axis=-1)
             ep[:, ~ok] = np.nan
             ev[:, ~ok] = np.nan
             perr[name].append(ep)
@@ -443,7 +297,7 @@ def boundedness(t_s: npt.ArrayLike, position_m: npt.ArrayLike,
     t = np.asarray(t_s, dtype=np.float64)
     p = np.asarray(position_m, dtype=np.float64)
     v = np.asarray(velocity_mps, dtype=np.float64)
-    _check_series('boundedness', t, p, v)
+    check_series('boundedness', t, p, v)
     half = t <= t[0] + 0.5 * (t[-1] - t[0])
     out: dict[str, float] = {}
     for name, x, unit in (('position', p, 'm'), ('velocity', v, 'mps')):
@@ -464,267 +318,3 @@ def best_per_metric(rows: Sequence[dict[str, float]],
         if np.isfinite(vals).any():
             best[m] = int(np.nanargmin(np.where(np.isfinite(vals), vals, np.nan)))
     return best
-
-
-# --------------------------------------------------------------------------- evaluation
-
-DEFAULT_BAND_HZ: tuple[float, float] = (0.1, 1.0)
-
-
-@dataclass(frozen=True)
-class Estimator:
-    """One row of the comparison: a baseline or an integrator parameter set."""
-
-    name: str
-    kind: str                            #: 'naive', 'highpass', 'integrator' or 'node'
-    params: IntegratorParams | None = None
-    cutoff_hz: float | None = None
-
-    def describe(self) -> dict[str, object]:
-        """JSON-able description (parameters by the node's names)."""
-        out: dict[str, object] = {'name': self.name, 'kind': self.kind}
-        if self.params is not None:
-            p = self.params
-            out['params'] = {'epsilon': p.epsilon, 'k1': p.k1, 'k2': p.k2, 'k3': p.k3,
-                             'alpha3': p.alpha3}
-        if self.cutoff_hz is not None:
-            out['cutoff_hz'] = self.cutoff_hz
-        return out
-
-
-@dataclass(frozen=True)
-class RowResult:
-    """Metrics of one estimator plus its full-run estimate (for plots)."""
-
-    estimator: Estimator
-    metrics: dict[str, float]
-    t_s: FloatArray
-    position_m: FloatArray
-    velocity_mps: FloatArray
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """Everything :func:`evaluate` computed; ``to_json()`` gives ``metrics.json``'s body."""
-
-    rows: list[RowResult]
-    grid: list[RowResult]
-    best_per_metric: dict[str, int]
-    tuned: dict[str, int]
-    settings: dict[str, object]
-
-    def to_json(self) -> dict[str, object]:
-        """JSON-able summary (no arrays)."""
-        def row(r: RowResult) -> dict[str, object]:
-            d = r.estimator.describe()
-            d['metrics'] = {k: _json_float(v) for k, v in r.metrics.items()}
-            return d
-        best = {m: {'index': i, 'name': self.grid[i].estimator.name,
-                    'value': _json_float(self.grid[i].metrics[m]),
-                    **{k: v for k, v in self.grid[i].estimator.describe().items()
-                       if k == 'params'}}
-                for m, i in self.best_per_metric.items()}
-        tuned = {k: self.grid[i].estimator.describe() for k, i in self.tuned.items()}
-        return {'settings': self.settings, 'rows': [row(r) for r in self.rows],
-                'grid': [row(r) for r in self.grid], 'best_per_metric': best,
-                'tuned': tuned}
-
-
-def _json_float(v: float) -> float | None:
-    return float(v) if math.isfinite(v) else None
-
-
-def ranked_metrics(horizons_s: Sequence[float] = DEFAULT_HORIZONS_S) -> tuple[str, ...]:
-    """Metrics where smaller is better (the grid's best-per-metric ranking) for these horizons."""
-    out = ['band_velocity_rms_mps', 'band_position_rms_m']
-    out += [f'dr{float(h):g}_position_median_m' for h in horizons_s]
-    out += [f'dr{float(h):g}_velocity_median_mps' for h in horizons_s]
-    out += ['full_velocity_rms_mps', 'full_position_rms_m']
-    return tuple(out)
-
-
-#: :func:`ranked_metrics` of the default horizons.
-RANKED_METRICS: tuple[str, ...] = ranked_metrics()
-
-
-def default_tune_metric(horizons_s: Sequence[float] = DEFAULT_HORIZONS_S) -> str:
-    """``dr10_position_median_m`` when 10 s is a horizon, else the middle horizon's."""
-    hs = sorted(float(h) for h in horizons_s)
-    h = 10.0 if 10.0 in hs else hs[len(hs) // 2]
-    return f'dr{h:g}_position_median_m'
-
-
-def row_method(method: str, params: IntegratorParams) -> str:
-    """Discretisation of an integrator row.
-
-    The node's method, except that 'exact' (linear only) becomes 'implicit' for the
-    nonlinear rows.
-    """
-    return 'implicit' if method == 'exact' and not params.is_linear else method
-
-
-def _integrator_runner(plist: list[IntegratorParams], method: str,
-                       max_step: float) -> WindowEstimator:
-    groups: dict[str, list[int]] = {}
-    for i, p in enumerate(plist):
-        groups.setdefault(row_method(method, p), []).append(i)
-
-    def run(ts: FloatArray, a: FloatArray, p0: FloatArray,
-            v0: FloatArray) -> tuple[FloatArray, FloatArray]:
-        # displacement form: x1 starts at 0 and is offset by the true start position,
-        # x2 starts at the true velocity, x3 at the first acceleration sample
-        x0 = np.stack([np.zeros(3), v0, a[0]], axis=-1)  # (3 axes, 3)
-        pos = np.empty((len(plist), ts.size, 3))
-        vel = np.empty((len(plist), ts.size, 3))
-        for m, idx in groups.items():
-            # explicit leading parameter axis: (P, 3 axes, n) is never ambiguous
-            a_p = np.broadcast_to(a.T, (len(idx),) + a.T.shape)
-            tr = simulate([plist[i] for i in idx], ts, a_p, method=m, max_step=max_step,
-                          x0=x0, per_set=True)
-            pos[idx] = np.swapaxes(tr.x1, -1, -2) + p0  # (P, n, 3)
-            vel[idx] = np.swapaxes(tr.x2, -1, -2)
-        return pos, vel
-    return run
-
-
-def _baseline_runner(est: Estimator) -> WindowEstimator:
-    def run(ts: FloatArray, a: FloatArray, p0: FloatArray,
-            v0: FloatArray) -> tuple[FloatArray, FloatArray]:
-        if est.kind == 'naive':
-            return naive_integration(ts, a, p0, v0)
-        return highpass_integration(ts, a, float(est.cutoff_hz or DEFAULT_HIGHPASS_HZ), p0, v0)
-    return run
-
-
-def _dr_flat(row: dict[str, float]) -> dict[str, float]:
-    return {'dr' + k[1:]: v for k, v in row.items()}
-
-
-def evaluate(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, truth: TruthArrays, *,
-             baselines: Sequence[Estimator], integrators: Sequence[Estimator],
-             grid: Sequence[IntegratorParams] = (), method: str = 'implicit',
-             max_step: float = 1e-3, node: tuple[FloatArray, FloatArray, FloatArray] | None = None,
-             node_params: IntegratorParams | None = None,
-             band: Band | None = None, horizons_s: Sequence[float] = DEFAULT_HORIZONS_S,
-             step_s: float = DEFAULT_WINDOW_STEP_S,
-             tune_metric: str | None = None) -> Evaluation:
-    """Run every estimator on the same world acceleration and compute every metric.
-
-    Parameters
-    ----------
-    t_s, accel_world_mps2
-        (N,) times (s) and (N, 3) gravity-removed world acceleration of the accepted samples
-        (the pipeline's integrator input).
-    truth
-        World-frame ground truth in the same frame and time base.
-    baselines
-        ``naive`` / ``highpass`` estimators.
-    integrators
-        Integrator rows with fixed parameters (e.g. the paper's linear and nonlinear).
-    grid
-        Parameter sets searched: each gets all metrics; the best linear (alpha3 = 1) and
-        nonlinear set by ``tune_metric`` become the rows ``linear (tuned)`` and
-        ``nonlinear (tuned)``.
-    method, max_step
-        Discretisation of every integrator row (the node's).
-    node, node_params
-        The pipeline's own estimate ``(t_s, position, velocity)`` as published (initial
-        state from the node's parameters) and its parameters (windows are run with them).
-    band, horizons_s, step_s
-        Evaluation band (default :data:`DEFAULT_BAND_HZ` capped below 0.8 x the truth's
-        Nyquist frequency), dead-reckoning horizons and window spacing, s.
-    tune_metric
-        One of :func:`ranked_metrics` (default :func:`default_tune_metric`); picks the
-        tuned rows.  When no grid row has a finite value of it (data shorter than the
-        horizon) ``band_velocity_rms_mps`` is used instead, recorded in ``settings``.
-
-    All rows except ``node`` start from the truth at the first sample (displacement form
-    for position, see :func:`dead_reckoning_errors`).
-    """
-    t = np.asarray(t_s, dtype=np.float64)
-    a = np.ascontiguousarray(accel_world_mps2, dtype=np.float64)
-    _check_series('evaluate', t, a)
-    ranked = ranked_metrics(horizons_s)
-    tune_metric = default_tune_metric(horizons_s) if tune_metric is None else tune_metric
-    if tune_metric not in ranked:
-        msg = f'tune_metric must be one of {", ".join(ranked)}, got {tune_metric!r}'
-        raise ConfigError(msg)
-    if band is None:
-        nyq = 0.5 / float(np.median(np.diff(truth.t_s)))
-        lo, hi = DEFAULT_BAND_HZ
-        band = Band(lo, min(hi, 0.8 * nyq))
-    # every integrator parameter set, deduplicated, in one batched run
-    sets: list[IntegratorParams] = []
-    for p in [e.params for e in integrators] + list(grid) + (
-            [node_params] if node_params is not None else []):
-        if p is not None and p not in sets:
-            sets.append(p)
-    runners: dict[str, WindowEstimator] = {e.name: _baseline_runner(e) for e in baselines}
-    if sets:
-        runners['__integrators__'] = _integrator_runner(sets, method, max_step)
-    dr = dead_reckoning_errors(t, a, truth, runners, horizons_s=horizons_s, step_s=step_s)
-    p0, v0 = truth.at(t[:1])
-    full: dict[str, tuple[FloatArray, FloatArray]] = {}
-    for name, fn in runners.items():
-        pos, vel = fn(t, a, p0[0], v0[0])
-        if name == '__integrators__':
-            for i in range(len(sets)):
-                full[f'__set{i}'] = (pos[i], vel[i])
-        else:
-            full[name] = (pos, vel)
-
-    def metrics_of(pos: FloatArray, vel: FloatArray, dr_row: dict[str, float] | None,
-                   tt: FloatArray = t) -> dict[str, float]:
-        m: dict[str, float] = {}
-        m.update({f'band_{k}': v for k, v in
-                  bandpass_errors(tt, pos, vel, truth, band).items()
-                  if k not in ('lo_hz', 'hi_hz', 'span_s')})
-        if dr_row is not None:
-            m.update(_dr_flat(dr_row))
-        m.update({f'full_{k}': v for k, v in full_run_errors(tt, pos, vel, truth).items()})
-        m.update(boundedness(tt, pos, vel))
-        return m
-
-    def set_row(est: Estimator) -> RowResult:
-        i = sets.index(est.params)  # type: ignore[arg-type]
-        pos, vel = full[f'__set{i}']
-        return RowResult(est, metrics_of(pos, vel, dr['__integrators__'][i]), t, pos, vel)
-
-    rows: list[RowResult] = []
-    if node is not None:
-        nt, npos, nvel = (np.asarray(x, dtype=np.float64) for x in node)
-        ndr = dr['__integrators__'][sets.index(node_params)] if node_params else None
-        rows.append(RowResult(Estimator('node (as configured)', 'node', node_params),
-                              metrics_of(npos, nvel, ndr, nt), nt, npos, nvel))
-    for e in baselines:
-        pos, vel = full[e.name]
-        rows.append(RowResult(e, metrics_of(pos, vel, dr[e.name][0]), t, pos, vel))
-    rows.extend(set_row(e) for e in integrators)
-    grid_rows = [set_row(Estimator(_set_name(p), 'integrator', p)) for p in grid]
-    best = best_per_metric([r.metrics for r in grid_rows], ranked)
-    if grid_rows and tune_metric not in best:
-        tune_metric = 'band_velocity_rms_mps'
-    tuned: dict[str, int] = {}
-    for label, linear in (('linear', True), ('nonlinear', False)):
-        idx = [i for i, r in enumerate(grid_rows)
-               if r.estimator.params is not None and r.estimator.params.is_linear == linear]
-        sub = best_per_metric([grid_rows[i].metrics for i in idx], [tune_metric])
-        if tune_metric in sub:
-            k = idx[sub[tune_metric]]
-            tuned[label] = k
-            g = grid_rows[k]
-            est = Estimator(f'{label} (tuned: {_set_name(g.estimator.params)})', 'integrator',
-                            g.estimator.params)
-            rows.append(RowResult(est, g.metrics, g.t_s, g.position_m, g.velocity_mps))
-    settings: dict[str, object] = {
-        'band_hz': [band.lo_hz, band.hi_hz], 'horizons_s': [float(h) for h in horizons_s],
-        'window_step_s': float(step_s), 'method': method, 'max_step_s': float(max_step),
-        'tune_metric': tune_metric, 'n_samples': int(t.size),
-        'duration_s': float(t[-1] - t[0]), 'truth_samples': int(truth.t_s.size)}
-    return Evaluation(rows, grid_rows, best, tuned, settings)
-
-
-def _set_name(p: IntegratorParams | None) -> str:
-    if p is None:
-        return ''
-    return f'eps={p.epsilon:g} k1={p.k1:g} k2={p.k2:g} k3={p.k3:g} a3={p.alpha3:g}'

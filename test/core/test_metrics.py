@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from double_integrator_ros.core import baselines as B
 from double_integrator_ros.core import metrics as M
 from double_integrator_ros.core.errors import ConfigError, InputError
 
@@ -16,68 +17,6 @@ def _truth_sine(t: np.ndarray, f_hz: float = 0.5, amp: float = 1.0) -> M.TruthAr
     p[:, 0] = amp * np.sin(w * t)
     v[:, 0] = amp * w * np.cos(w * t)
     return M.TruthArrays(t, p, v)
-
-
-@pytest.mark.parametrize('kind', ['zero', 'constant', 'ramp'])
-def test_naive_integration_closed_form(kind: str) -> None:
-    t = np.linspace(0.0, 3.0, 301)
-    a = np.zeros((t.size, 3))
-    if kind == 'constant':
-        a[:, 1] = 2.0
-        v_ref = 2.0 * t + 0.5
-        p_ref = t ** 2 + 0.5 * t + 1.0
-    elif kind == 'ramp':
-        a[:, 1] = t  # trapezoid is exact for the velocity of a ramp
-        v_ref = 0.5 * t ** 2 + 0.5
-        p_ref = t ** 3 / 6.0 + 0.5 * t + 1.0
-    else:
-        v_ref = 0.5 + 0.0 * t
-        p_ref = 1.0 + 0.5 * t
-    p, v = M.naive_integration(t, a, p0=[0, 1.0, 0], v0=[0, 0.5, 0])
-    np.testing.assert_allclose(v[:, 1], v_ref, atol=1e-12)
-    tol = 1e-12 if kind != 'ramp' else 1e-4  # trapezoid on a cubic: O(h^2)
-    np.testing.assert_allclose(p[:, 1], p_ref, atol=tol)
-    np.testing.assert_array_equal(p[:, 0], 0.0)
-
-
-def test_highpass_integration_rejects_bias_naive_does_not() -> None:
-    t = np.arange(0.0, 60.0, 0.01)
-    a = np.zeros((t.size, 3))
-    a[:, 2] = 0.05  # accelerometer bias
-    p_n, v_n = M.naive_integration(t, a)
-    p_h, v_h = M.highpass_integration(t, a, cutoff_hz=0.2)
-    assert p_n[-1, 2] == pytest.approx(0.5 * 0.05 * t[-1] ** 2, rel=1e-9)
-    assert abs(v_h[-1, 2]) < 1e-6 and abs(p_h[-1, 2]) < 1e-4
-    # but it also forgets a true constant velocity (the honest cost of high-pass filtering)
-    _, v_c = M.highpass_integration(t, np.zeros((t.size, 3)), cutoff_hz=0.2, v0=[1.0, 0, 0])
-    tau = 1.0 / (2 * math.pi * 0.2)
-    assert v_c[-1, 0] < 1e-6
-    assert v_c[1, 0] == pytest.approx(tau / (tau + 0.01))
-
-
-def test_highpass_unequal_steps_matches_rc_formula() -> None:
-    t = np.array([0.0, 0.1, 0.15, 0.4])
-    u = np.zeros((4, 3))
-    _, v = M.highpass_integration(t, u, cutoff_hz=1.0, v0=[1.0, 2.0, 3.0])
-    tau = 1.0 / (2 * math.pi)
-    expect = np.cumprod([1.0] + [tau / (tau + d) for d in np.diff(t)])
-    np.testing.assert_allclose(v[:, 0], expect)
-    np.testing.assert_allclose(v[:, 2], 3.0 * expect)
-
-
-def test_highpass_passes_band_signal() -> None:
-    t = np.arange(0.0, 90.0, 0.005)
-    tr = _truth_sine(t, f_hz=2.0)
-    a = np.zeros((t.size, 3))
-    a[:, 0] = -(2 * math.pi * 2.0) ** 2 * np.sin(2 * math.pi * 2.0 * t)
-    p, v = M.highpass_integration(t, a, cutoff_hz=0.05, v0=tr.velocity_mps[0])
-    late = t > 70.0  # after the filter transients (tau = 3.2 s, 3 stages) have died out
-    # steady state: each RC stage leads by atan(fc / f) = 0.025 rad at 2 Hz
-    lead = math.atan(0.05 / 2.0)
-    err_v = np.max(np.abs(v[late, 0] - tr.velocity_mps[late, 0])) / (4 * math.pi)
-    err_p = np.max(np.abs(p[late, 0] - tr.position_m[late, 0]))
-    assert err_v == pytest.approx(2 * lead, rel=0.1)
-    assert err_p == pytest.approx(3 * lead, rel=0.1)
 
 
 def test_bandpass_errors_perfect_and_zero_estimate() -> None:
@@ -123,7 +62,7 @@ def test_dead_reckoning_naive_exact_on_exact_acceleration() -> None:
     bias[:, 2] += 0.1
 
     def naive(ts, aa, p0, v0):
-        return M.naive_integration(ts, aa, p0, v0)
+        return B.naive_integration(ts, aa, p0, v0)
 
     out = M.dead_reckoning_errors(t, a, tr, {'naive': naive}, horizons_s=(5, 10, 20),
                                   step_s=2.0)
@@ -142,7 +81,7 @@ def test_dead_reckoning_batch_variants_and_short_data() -> None:
     a = np.zeros((t.size, 3))
 
     def two(ts, aa, p0, v0):
-        p, v = M.naive_integration(ts, aa, p0, v0)
+        p, v = B.naive_integration(ts, aa, p0, v0)
         return np.stack([p, p + 1.0]), np.stack([v, v])
 
     out = M.dead_reckoning_errors(t, a, tr, {'two': two}, horizons_s=(5, 20))
@@ -180,12 +119,11 @@ def test_full_run_errors_and_best_per_metric() -> None:
 
 def test_input_validation() -> None:
     t = np.array([0.0, 1.0, 1.0])
+    tr = _truth_sine(np.arange(3.0))
     with pytest.raises(InputError, match=r't\[2\]'):
-        M.naive_integration(t, np.zeros((3, 3)))
+        M.full_run_errors(t, np.zeros((3, 3)), np.zeros((3, 3)), tr)
     with pytest.raises(InputError, match='shape'):
-        M.naive_integration(np.arange(3.0), np.zeros((4, 3)))
-    with pytest.raises(ConfigError, match='cutoff_hz'):
-        M.highpass_integration(np.arange(3.0), np.zeros((3, 3)), cutoff_hz=0.0)
+        M.boundedness(np.arange(3.0), np.zeros((4, 3)), np.zeros((3, 3)))
     bad = np.zeros((3, 3))
     bad[1, 1] = np.nan
     with pytest.raises(InputError, match='finite'):
