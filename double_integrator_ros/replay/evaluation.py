@@ -1,0 +1,245 @@
+"""The replay's evaluation: the pipeline's output against the bag's ground truth.
+
+Every baseline and integrator row runs on the pipeline's own world acceleration
+(:func:`double_integrator_ros.core.evaluation.evaluate`).  The metrics need one time
+series with increasing times; the pipeline's estimates are that between restarts.  A stamp
+that jumps back (the pipeline restarts there, as the live node does) makes restart
+segments out of time order: the evaluation then takes the largest set of whole segments
+that is in time order (:func:`ordered_segments`), and says how many samples it left out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from ..bag import GroundTruth
+from ..core.baselines import DEFAULT_HIGHPASS_HZ
+from ..core.errors import ConfigError, InputError
+from ..core.evaluation import Estimator, Evaluation, evaluate
+from ..core.metrics import DEFAULT_HORIZONS_S, DEFAULT_WINDOW_STEP_S, Band, TruthArrays
+from ..core.params import IntegratorParams
+from ..core.pipeline import SampleStatus
+from .run import ReplayRun
+
+#: Default grid of the tuned rows (epsilon x alpha3, k1..k3 from the node's parameters).
+DEFAULT_GRID_EPSILON: tuple[float, ...] = (0.2, 0.3, 0.5)
+DEFAULT_GRID_ALPHA3: tuple[float, ...] = (0.3, 0.5, 1.0)
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """Parameter grid of the tuned rows: the Cartesian product of these values.
+
+    ``k1`` / ``k2`` empty: the node's own value; ``k3`` is always the node's.
+    """
+
+    epsilon: tuple[float, ...] = DEFAULT_GRID_EPSILON
+    alpha3: tuple[float, ...] = DEFAULT_GRID_ALPHA3
+    k1: tuple[float, ...] = ()
+    k2: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class EvaluationOptions:
+    """How the replay evaluates against ground truth (see ``replay --help``)."""
+
+    band_hz: tuple[float, float] | None = None   #: None: default band below 0.8 x Nyquist
+    horizons_s: tuple[float, ...] = DEFAULT_HORIZONS_S
+    window_step_s: float = DEFAULT_WINDOW_STEP_S
+    highpass_hz: tuple[float, ...] = (DEFAULT_HIGHPASS_HZ,)
+    grid: GridSpec = field(default_factory=GridSpec)
+    tune_metric: str | None = None               #: None: default_tune_metric(horizons_s)
+
+
+@dataclass(frozen=True)
+class SampleSelection:
+    """Which estimate samples the evaluation used.
+
+    ``index`` are positions in the pipeline output; the counts describe the run.
+    """
+
+    index: npt.NDArray[np.int64]
+    estimates: int             #: samples with an estimate
+    segments: int              #: restart segments among them
+    segments_evaluated: int
+    rejected: int              #: samples the pipeline rejected
+    restarts: int              #: gap, time-jump and non-finite restarts
+
+    @property
+    def not_evaluated(self) -> int:
+        """Estimates left out (segments out of time order)."""
+        return self.estimates - int(self.index.size)
+
+    def to_json(self) -> dict[str, int]:
+        """The ``samples`` entry of metrics.json's evaluation."""
+        return {'rejected': self.rejected, 'restarts': self.restarts,
+                'estimates': self.estimates, 'segments': self.segments,
+                'segments_evaluated': self.segments_evaluated,
+                'evaluated': int(self.index.size), 'not_evaluated': self.not_evaluated}
+
+
+@dataclass(frozen=True)
+class ReplayEvaluation:
+    """The evaluation of one replay: metrics, the truth, skipped grid points, samples used."""
+
+    evaluation: Evaluation
+    truth: TruthArrays
+    grid_skipped: tuple[str, ...]
+    samples: SampleSelection
+
+
+def truth_arrays(gt: GroundTruth, t0_ns: int) -> TruthArrays:
+    """World-frame truth from :class:`bag.GroundTruth` (velocity differentiated if absent)."""
+    t = (np.asarray(gt.stamp_ns, dtype=np.int64) - t0_ns) * 1e-9
+    p = np.asarray(gt.position_m, dtype=np.float64)
+    v = getattr(gt, 'velocity_world_mps', None)
+    if v is None:
+        v = np.gradient(p, t, axis=0)
+    order = np.argsort(t, kind='stable')
+    t, p, v = t[order], p[order], np.asarray(v, dtype=np.float64)[order]
+    keep = np.r_[True, np.diff(t) > 0]
+    return TruthArrays(t[keep], p[keep], v[keep])
+
+
+def build_grid(grid: GridSpec, base: IntegratorParams) -> tuple[list[IntegratorParams],
+                                                                list[str]]:
+    """Cartesian product of the grid options; invalid combinations are skipped and listed."""
+    k1s = grid.k1 or (base.k1,)
+    k2s = grid.k2 or (base.k2,)
+    sets: list[IntegratorParams] = []
+    skipped: list[str] = []
+    for eps in grid.epsilon:
+        for a3 in grid.alpha3:
+            for k1 in k1s:
+                for k2 in k2s:
+                    try:
+                        p = IntegratorParams(epsilon=eps, k1=k1, k2=k2, k3=base.k3, alpha3=a3)
+                    except ConfigError as err:
+                        skipped.append(str(err))
+                        continue
+                    if p not in sets:
+                        sets.append(p)
+    return sets, skipped
+
+
+def ordered_segments(stamp_ns: npt.NDArray[np.int64],
+                     starts: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.int64], int, int]:
+    """The largest set of whole segments in time order: ``(index, segments, chosen)``.
+
+    ``starts[k]`` marks where a segment begins (a restart; sample 0 always begins one);
+    stamps increase within a segment.  A chain of segments, in their order, where each
+    begins after the previous one ends, with the most samples, is found by dynamic
+    programming over the segments (a Fenwick tree of the best chain by end stamp, so
+    O(S log S) for S segments).  Stamps that only increase: every sample, one pass.
+    """
+    n = int(stamp_ns.size)
+    b = np.flatnonzero(np.asarray(starts, dtype=np.bool_))
+    if n == 0 or b.size == 0 or b[0] != 0:
+        b = np.r_[0, b].astype(np.int64)
+    if n < 2 or bool(np.all(np.diff(stamp_ns) > 0)):
+        return np.arange(n, dtype=np.int64), int(b.size), int(b.size)
+    e = np.r_[b[1:], n]
+    first = stamp_ns[b]
+    last = stamp_ns[e - 1]
+    w = (e - b).tolist()
+    ends = np.unique(last)
+    rank = np.searchsorted(ends, last).tolist()
+    before = np.searchsorted(ends, first, side='left').tolist()  # ends < first
+    m = ends.size
+    tree_v = [0] * (m + 1)       # Fenwick tree: best chain weight ending at rank <= i
+    tree_i = [-1] * (m + 1)      # ... and its last segment
+    best = [0] * b.size
+    prev = [-1] * b.size
+    for s in range(b.size):
+        i, v, arg = before[s], 0, -1
+        while i > 0:
+            if tree_v[i] > v:
+                v, arg = tree_v[i], tree_i[i]
+            i -= i & -i
+        best[s], prev[s] = v + w[s], arg
+        i = rank[s] + 1
+        while i <= m:
+            if best[s] > tree_v[i]:
+                tree_v[i], tree_i[i] = best[s], s
+            i += i & -i
+    s = int(np.argmax(best))
+    chain = []
+    while s >= 0:
+        chain.append(s)
+        s = prev[s]
+    chain.reverse()
+    index = np.concatenate([np.arange(b[c], e[c], dtype=np.int64) for c in chain])
+    return index, int(b.size), len(chain)
+
+
+def select_samples(run: ReplayRun) -> SampleSelection:
+    """The estimate samples to evaluate (all of them unless stamps jumped back)."""
+    out = run.output
+    est = np.flatnonzero(np.asarray(out.has_estimate))
+    # every estimate that is not a plain step begins a segment (start or restart)
+    starts = out.status[est] != SampleStatus.OK
+    sub, segments, chosen = ordered_segments(out.stamp_ns[est], starts)
+    c = run.counters
+    restarts = c['gap_restarts'] + c['time_jump_restarts'] + c['nonfinite_restarts']
+    return SampleSelection(est[sub], int(est.size), segments, chosen, c['rejected'], restarts)
+
+
+def run_evaluation(run: ReplayRun, truth: TruthArrays, t0_ns: int,
+                   options: EvaluationOptions) -> ReplayEvaluation:
+    """Every baseline and integrator row on the pipeline's own world acceleration."""
+    out = run.output
+    cfg = run.config
+    sel = select_samples(run)
+    integ = sel.index
+    t = (out.stamp_ns[integ] - t0_ns) * 1e-9
+    a = out.accel_world_mps2[integ]
+    if t.size < 2:
+        msg = 'fewer than 2 IMU samples were integrated; nothing to evaluate'
+        raise InputError(msg)
+    base = cfg.params
+    # the paper's Section IV parameters (R = 5, k = 0.1, 0.1, 1; alpha3 = 1 and 0.3)
+    paper = [Estimator('linear (paper)', 'integrator', IntegratorParams(alpha3=1.0)),
+             Estimator('nonlinear (paper)', 'integrator', IntegratorParams())]
+    baselines = [Estimator('naive', 'naive')]
+    baselines += [Estimator(f'high-pass {fc:g} Hz', 'highpass', cutoff_hz=fc)
+                  for fc in options.highpass_hz]
+    grid, skipped = build_grid(options.grid, base)
+    band = None if options.band_hz is None else Band(*options.band_hz)
+    ev = evaluate(t, a, truth, baselines=baselines, integrators=paper, grid=grid,
+                  method=cfg.method, max_step=cfg.max_step_s,
+                  node=(t, out.position_m[integ], out.velocity_mps[integ]),
+                  node_params=base, band=band, horizons_s=list(options.horizons_s),
+                  step_s=options.window_step_s, tune_metric=options.tune_metric)
+    return ReplayEvaluation(ev, truth, tuple(skipped), sel)
+
+
+def format_table(ev: Evaluation) -> str:
+    """The metrics table printed at the end (one line per row)."""
+    hs = [h for h in ev.settings['horizons_s']]  # type: ignore[attr-defined]
+    lo, hi = ev.settings['band_hz']  # type: ignore[misc]
+    cols = [('band v', 'band_velocity_rms_mps', 'm/s'), ('band p', 'band_position_rms_m', 'm')]
+    for h in hs:
+        cols.append((f'DR{h:g}s p', f'dr{h:g}_position_median_m', 'm'))
+    for h in hs:
+        cols.append((f'DR{h:g}s v', f'dr{h:g}_velocity_median_mps', 'm/s'))
+    cols += [('max|p|', 'max_position_m', 'm'), ('growth', 'position_growth', '')]
+    width = max(len(r.estimator.name) for r in ev.rows) + 2
+    head = f'{"estimator":<{width}}' + ''.join(f'{c[0]:>11}' for c in cols)
+    units = f'{"":<{width}}' + ''.join(f'{"[" + c[2] + "]" if c[2] else "":>11}' for c in cols)
+    lines = [f'band {lo:g}-{hi:g} Hz RMS error; DR = median error after restart from truth',
+             head, units]
+    for r in ev.rows:
+        vals = ''.join(f'{fmt(r.metrics.get(c[1], float("nan"))):>11}' for c in cols)
+        lines.append(f'{r.estimator.name:<{width}}{vals}')
+    return '\n'.join(lines)
+
+
+def fmt(v: float) -> str:
+    """A metric value for the printed table ('-' when not finite)."""
+    if not math.isfinite(v):
+        return '-'
+    return f'{v:.3g}' if abs(v) < 1e4 else f'{v:.2e}'

@@ -1,0 +1,122 @@
+"""The replay's outputs: the node's four topics (encoded as it publishes them) and the CSV."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .. import msgcodec as mc
+from ..bag import MessageRows, TopicData
+from ..core.pipeline import SampleStatus
+from ..msgcodec import ImuBatch
+from .run import ReplayRun
+
+#: Output topics (the node's relative names resolved in the root namespace).
+TOPIC_ODOMETRY = '/integrator/odometry'
+TOPIC_VELOCITY = '/integrator/velocity'
+TOPIC_POSITION = '/integrator/position'
+TOPIC_ACCELERATION = '/integrator/acceleration'
+_CSV_ROWS = 65536  # rows formatted per write
+
+
+def log_times(stamps_ns: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+    """Bag log times of the published messages: the stamps, kept strictly increasing.
+
+    The node publishes in arrival order, whatever the stamps; a recorder logs receive
+    times, which only grow.  So a message whose stamp is not after the previous message's
+    log time (a stamp that jumped back: the pipeline restarted there) is logged 1 ns after
+    it: the output bag keeps the node's order.  Increasing stamps are their own log times.
+    ``log[k] = max(stamp[k], log[k-1] + 1)``, i.e. a running maximum of ``stamp[k] - k``.
+    """
+    k = np.arange(stamps_ns.size, dtype=np.int64)
+    return np.maximum.accumulate(stamps_ns - k) + k if stamps_ns.size else stamps_ns
+
+
+def encode_outputs(run: ReplayRun, imu: ImuBatch) -> list[TopicData]:
+    """The node's four output topics for every sample with an estimate.
+
+    Returns :data:`double_integrator_ros.bag.TopicData` tuples
+    ``(topic, msgtype, log_times_ns, messages)`` (log times from :func:`log_times`), the
+    messages of each topic as a :class:`~double_integrator_ros.bag.MessageRows` (N
+    equal-size CDR messages, encoded a chunk at a time while the bag is written;
+    ``.materialise()`` gives the ``(N, size)`` array): the messages the node publishes
+    for the same samples (``integrator_node._publish``: msgcodec template encoders,
+    header stamps = the IMU stamps, frames from ``odom_frame``/``base_frame``, the
+    pipeline's normalised orientation, covariance diagonal -1, ``publish_odometry``/
+    ``publish_vectors`` honoured); the identity with the live node over DDS is tested in
+    ``test/cli/test_replay_vs_node.py``.
+    """
+    out = run.output
+    cfg = run.config
+    keep = np.flatnonzero(np.asarray(out.has_estimate))
+    stamps = out.stamp_ns[keep]
+    logged = log_times(stamps)
+    x = out.state[keep]
+    q = np.zeros((keep.size, 4))
+    q[:, 3] = 1.0
+    if cfg.use_orientation:
+        # the pipeline's normalised orientation, same formula and order of operations
+        hq = np.asarray(imu.has_orientation)[keep]
+        qi = np.asarray(imu.orientation_xyzw, dtype=np.float64)[keep][hq]
+        qn = np.sqrt(qi[:, 0] * qi[:, 0] + qi[:, 1] * qi[:, 1] + qi[:, 2] * qi[:, 2]
+                     + qi[:, 3] * qi[:, 3])
+        q[hq] = qi / qn[:, None]
+    # the node's covariance convention: -1 on the diagonal = unknown (never 0 = certain)
+    unknown = np.where(np.arange(36) % 7 == 0, -1.0, 0.0)
+    odom = mc.OdometryEncoder(cfg.odom_frame, cfg.base_frame, unknown, unknown)
+    vec = mc.Vector3StampedEncoder(cfg.odom_frame)
+    pnt = mc.PointStampedEncoder(cfg.odom_frame)
+    vel_body = out.velocity_body_mps[keep]
+    n = int(keep.size)
+
+    def rows(size: int, enc: Callable[[int, int], np.ndarray]) -> MessageRows:
+        return MessageRows(n, size, enc)
+
+    topics: list[TopicData] = []
+    # encoded a chunk at a time while the bag is written: the messages of a long bag
+    # (Odometry is 720 bytes) never sit in memory all at once
+    if cfg['publish_odometry']:
+        topics.append((TOPIC_ODOMETRY, mc.ODOMETRY_TYPE, logged, rows(
+            odom.size, lambda lo, hi: odom.encode_many(
+                stamps[lo:hi], x[lo:hi, :, 0], q[lo:hi], linear=vel_body[lo:hi],
+                as_array=True))))
+    if cfg['publish_vectors']:
+        topics += [
+            (TOPIC_VELOCITY, mc.VECTOR3_STAMPED_TYPE, logged, rows(
+                vec.size, lambda lo, hi: vec.encode_many(stamps[lo:hi], x[lo:hi, :, 1],
+                                                         as_array=True))),
+            (TOPIC_POSITION, mc.POINT_STAMPED_TYPE, logged, rows(
+                pnt.size, lambda lo, hi: pnt.encode_many(stamps[lo:hi], x[lo:hi, :, 0],
+                                                         as_array=True))),
+            (TOPIC_ACCELERATION, mc.VECTOR3_STAMPED_TYPE, logged, rows(
+                vec.size, lambda lo, hi: vec.encode_many(stamps[lo:hi], x[lo:hi, :, 2],
+                                                         as_array=True)))]
+    return topics
+
+
+def write_csv(path: Path, run: ReplayRun, t0_ns: int) -> None:
+    """``estimates.csv``: one row per IMU sample (status by name; world frame)."""
+    out = run.output
+    names = np.array([s.name for s in SampleStatus], dtype=object)
+    codes = np.array([s.value for s in SampleStatus])
+    lut = np.empty(int(codes.max()) + 1, dtype=object)
+    lut[codes] = names
+    st = lut[out.status.astype(np.int64)]
+    cols: list[Any] = [out.stamp_ns.astype(np.int64), (out.stamp_ns - t0_ns) * 1e-9, st,
+                       *out.position_m.T, *out.velocity_mps.T, *out.accel_tracked_mps2.T,
+                       *out.accel_world_mps2.T]
+    header = ('stamp_ns,t_s,status,position_x_m,position_y_m,position_z_m,velocity_x_mps,'
+              'velocity_y_mps,velocity_z_mps,accel_x_mps2,accel_y_mps2,accel_z_mps2,'
+              'input_accel_x_mps2,input_accel_y_mps2,input_accel_z_mps2')
+    with path.open('w', encoding='utf-8', newline='') as fh:
+        fh.write(header + '\n')
+        for s in range(0, out.stamp_ns.size, _CSV_ROWS):
+            e = min(out.stamp_ns.size, s + _CSV_ROWS)
+            block = [c[s:e] for c in cols]
+            lines = [f'{r[0]},{r[1]:.9f},{r[2]},' + ','.join(f'{v:.9g}' for v in r[3:])
+                     for r in zip(*block, strict=True)]
+            fh.write('\n'.join(lines) + '\n')

@@ -1,0 +1,71 @@
+"""The replay's pipeline run: every IMU sample through the live node's ImuPipeline."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..core.errors import InputError
+from ..core.pipeline import ImuPipeline, PipelineOutput
+from ..msgcodec import ImuBatch
+from .progress import progress_bar
+
+if TYPE_CHECKING:
+    from ..settings import PipelineConfig
+
+#: Samples per ImuPipeline.process call (the result does not depend on it).
+CHUNK = 65536
+
+
+@dataclass(frozen=True)
+class ReplayRun:
+    """The pipeline's per-sample output over the whole bag."""
+
+    output: PipelineOutput       #: concatenated over the chunks
+    counters: dict[str, int]     #: :meth:`ImuPipeline.counters` at the end
+    config: PipelineConfig
+
+
+def run_pipeline(imu: ImuBatch, config: PipelineConfig, progress: bool = False) -> ReplayRun:
+    """Feed every IMU sample through :class:`ImuPipeline` (chunked; chunk-invariant)."""
+    pipe = ImuPipeline(config)
+    n = len(imu)
+    fok = None
+    if config.imu_frame:
+        if imu.mixed_frames:
+            msg = (f'imu_frame={config.imu_frame!r} is set but the IMU messages mix frames '
+                   f'{list(imu.frame_ids)!r}; the replay checks one frame per topic only')
+            raise InputError(msg)
+        fok = np.full(n, imu.frame_id == config.imu_frame)
+    parts = []
+    bar = progress_bar(n, 'integrate', progress)
+    for s in range(0, n, CHUNK):
+        e = min(n, s + CHUNK)
+        parts.append(pipe.process(imu.stamp_ns[s:e], imu.linear_acceleration_mps2[s:e],
+                                  imu.orientation_xyzw[s:e], imu.has_orientation[s:e],
+                                  None if fok is None else fok[s:e]))
+        bar.update(e - s)
+    bar.close()
+    if len(parts) == 1:
+        out = parts[0]
+    else:
+        out = PipelineOutput(*(np.concatenate([getattr(p, f) for p in parts])
+                               for f in ('stamp_ns', 'status', 'reset', 'accel_world_mps2',
+                                         'velocity_body_mps', 'state')))
+    return ReplayRun(out, pipe.counters(), config)
+
+
+def require_estimates(run: ReplayRun, imu_topic: str) -> int:
+    """The number of samples with an estimate; :class:`InputError` (with a hint) if none."""
+    n_est = int(np.count_nonzero(run.output.has_estimate))
+    if n_est == 0:
+        worst = max(((k, v) for k, v in run.counters.items()
+                     if k.startswith('reject') and v), key=lambda kv: kv[1], default=None)
+        why = f'; most rejected as {worst[0]} ({worst[1]})' if worst else ''
+        hint = (" (the IMU has no orientation: use --param no_orientation=estimate with a "
+                "still start)" if worst and worst[0] == 'reject_no_orientation' else '')
+        msg = f'no IMU sample of {imu_topic!r} gave an estimate{why}{hint}'
+        raise InputError(msg)
+    return n_est
