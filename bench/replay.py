@@ -31,6 +31,8 @@ import numpy as np
 from double_integrator_ros.bag import read_imu, write_imu_bag
 from double_integrator_ros.cli import replay as R
 from double_integrator_ros.msgcodec import ImuBatch
+from double_integrator_ros.replay.outputs import encode_outputs
+from double_integrator_ros.replay.run import run_pipeline
 from double_integrator_ros.settings import validate
 
 DATA = Path(__file__).resolve().parent / '_data'
@@ -95,11 +97,11 @@ def stages(bag: Path, out: Path) -> dict[str, float]:
     imu = read_imu(bag)
     times['read+decode'] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    run = R.run_pipeline(imu, validate({}), progress=False)
+    run = run_pipeline(imu, validate({}), progress=False)
     times['pipeline'] = time.perf_counter() - t0
     t0 = time.perf_counter()
     # the outputs are encoded a chunk at a time inside write_bag (MessageRows)
-    topics = R.encode_outputs(run, imu)
+    topics = encode_outputs(run, imu)
     write_bag(out, topics, storage='mcap', overwrite=True)
     times['encode + write bag'] = time.perf_counter() - t0
     return times

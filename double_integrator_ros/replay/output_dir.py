@@ -100,6 +100,7 @@ class PartialDir:
 
     def __init__(self, out: Path, suffix: str = '.partial') -> None:
         tmp = Path(tempfile.mkdtemp(prefix=f'.{out.name}.', suffix=_CREATING, dir=out.parent))
+        self.path = tmp
         self._lock: IO[str] | None = None
         try:
             self._lock = (tmp / OWNER_FILE).open('w', encoding='utf-8')
@@ -110,11 +111,11 @@ class PartialDir:
                     fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
                 except OSError:
                     pass  # no lock support here: it is just not cleaned up if killed
-            self.path = tmp.with_name(tmp.name[:-len(_CREATING)] + suffix)
-            os.rename(tmp, self.path)
+            final = tmp.with_name(tmp.name[:-len(_CREATING)] + suffix)
+            os.rename(tmp, final)
+            self.path = final
         except BaseException:
-            self.release()
-            shutil.rmtree(tmp, ignore_errors=True)
+            self.remove()
             raise
         umask = os.umask(0)
         os.umask(umask)
@@ -125,7 +126,7 @@ class PartialDir:
         if self._lock is None:
             return
         try:
-            os.unlink(Path(self._lock.name))
+            os.unlink(self.path / OWNER_FILE)
         except OSError:
             pass
         self._lock.close()

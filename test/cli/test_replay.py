@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from double_integrator_ros import replay as RP
 from double_integrator_ros.bag import GroundTruth, read_imu, read_raw, write_bag, write_imu_bag
 from double_integrator_ros.cli import replay as R
 from double_integrator_ros.core.pipeline import ImuPipeline
@@ -81,16 +82,16 @@ def test_replay_outputs_and_identity_with_pipeline(small_bag: Path, tmp_path: Pa
     ref = ImuPipeline(validate({})).process(imu.stamp_ns, imu.linear_acceleration_mps2,
                                             imu.orientation_xyzw, imu.has_orientation)
     keep = ref.has_estimate
-    st, raw = read_raw(out / 'bag', R.TOPIC_POSITION)
+    st, raw = read_raw(out / 'bag', RP.TOPIC_POSITION)
     pos = decode_point_stamped_many(raw)
     np.testing.assert_array_equal(pos.stamp_ns, ref.stamp_ns[keep])
     np.testing.assert_array_equal(st, ref.stamp_ns[keep])
     np.testing.assert_array_equal(pos.position_m, ref.position_m[keep])
-    vel = decode_vector3_stamped_many(read_raw(out / 'bag', R.TOPIC_VELOCITY)[1])
+    vel = decode_vector3_stamped_many(read_raw(out / 'bag', RP.TOPIC_VELOCITY)[1])
     np.testing.assert_array_equal(vel.xyz, ref.velocity_mps[keep])
-    acc = decode_vector3_stamped_many(read_raw(out / 'bag', R.TOPIC_ACCELERATION)[1])
+    acc = decode_vector3_stamped_many(read_raw(out / 'bag', RP.TOPIC_ACCELERATION)[1])
     np.testing.assert_array_equal(acc.xyz, ref.accel_tracked_mps2[keep])
-    odom = decode_odometry_many(read_raw(out / 'bag', R.TOPIC_ODOMETRY)[1])
+    odom = decode_odometry_many(read_raw(out / 'bag', RP.TOPIC_ODOMETRY)[1])
     np.testing.assert_array_equal(odom.position_m, ref.position_m[keep])
     np.testing.assert_array_equal(odom.linear_velocity_mps, ref.velocity_body_mps[keep])
     assert odom.frame_id == 'odom' and odom.child_frame_id == 'base_link'
@@ -124,7 +125,7 @@ def test_storage_formats_give_the_same_result(small_bag: Path, tmp_path: Path) -
         assert _run([path, '--out', out, '--no-plots', *SMALL_GRID]) == 0
         m = json.loads((out / 'metrics.json').read_text())
         results[storage] = (m['evaluation'], (out / 'estimates.csv').read_bytes(),
-                            read_raw(out / 'bag', R.TOPIC_ODOMETRY)[1])
+                            read_raw(out / 'bag', RP.TOPIC_ODOMETRY)[1])
     ref = results['mcap']
     for storage, res in results.items():
         assert res[0] == ref[0], storage
@@ -220,7 +221,7 @@ def test_parameters_by_node_names(small_bag: Path, tmp_path: Path,
     ref = ImuPipeline(validate({'epsilon': 0.3, 'alpha3': 1.0, 'method': 'exact', 'k1': 0.2}))
     r = ref.process(imu.stamp_ns, imu.linear_acceleration_mps2, imu.orientation_xyzw,
                     imu.has_orientation)
-    pos = decode_point_stamped_many(read_raw(out / 'bag', R.TOPIC_POSITION)[1]).position_m
+    pos = decode_point_stamped_many(read_raw(out / 'bag', RP.TOPIC_POSITION)[1]).position_m
     np.testing.assert_array_equal(pos, r.position_m)
     capsys.readouterr()
     out2 = tmp_path / 'o2'
@@ -304,7 +305,9 @@ def test_progress_bar_point_truth_and_shipped_yaml(small_bag: Path, tmp_path: Pa
     write_bag(bag, [('/imu/data', 'sensor_msgs/msg/Imu', imu.stamp_ns, encode_imu_batch(imu)),
                     ('/mocap/point', POINT_STAMPED_TYPE, gt.stamp_ns,
                      encode_point_stamped_many(gt.stamp_ns, 'world', gt.position_m))])
-    monkeypatch.setattr(R, 'PROGRESS_MIN_MESSAGES', 0)
+    from double_integrator_ros.replay import progress
+
+    monkeypatch.setattr(progress, 'PROGRESS_MIN_MESSAGES', 0)
     out = tmp_path / 'o'
     yml = REPO / 'config' / 'integrator.yaml'
     extra = ['--params-file', yml] if yml.is_file() else []

@@ -26,6 +26,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
+from double_integrator_ros import replay as RP  # noqa: E402
 from double_integrator_ros.bag import read_ground_truth, read_raw, write_bag  # noqa: E402
 from double_integrator_ros.cli import replay as R  # noqa: E402
 from double_integrator_ros.msgcodec import (  # noqa: E402
@@ -91,8 +92,8 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
     stamps, raw = stamps_all[:n], raw_all[:n]
     imu = decode_imu_many(raw)
     node(params)
-    topics = {R.TOPIC_ODOMETRY: Odometry, R.TOPIC_VELOCITY: Vector3Stamped,
-              R.TOPIC_POSITION: PointStamped, R.TOPIC_ACCELERATION: Vector3Stamped}
+    topics = {RP.TOPIC_ODOMETRY: Odometry, RP.TOPIC_VELOCITY: Vector3Stamped,
+              RP.TOPIC_POSITION: PointStamped, RP.TOPIC_ACCELERATION: Vector3Stamped}
     got = {t: ros.collect(cls, t, raw=True) for t, cls in topics.items()}
     pub = ros.node.create_publisher(Imu, '/imu/data', qos_profile_sensor_data)
     ros.wait_matched(pub)
@@ -121,10 +122,10 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
     assert R.main(args) == 0
     # ... and the output bag holds what the node published: every field bit-identical,
     # and on the node's fast path (msgcodec encoders, zero padding) every byte
-    decoders = {R.TOPIC_ODOMETRY: decode_odometry_many,
-                R.TOPIC_VELOCITY: decode_vector3_stamped_many,
-                R.TOPIC_POSITION: decode_point_stamped_many,
-                R.TOPIC_ACCELERATION: decode_vector3_stamped_many}
+    decoders = {RP.TOPIC_ODOMETRY: decode_odometry_many,
+                RP.TOPIC_VELOCITY: decode_vector3_stamped_many,
+                RP.TOPIC_POSITION: decode_point_stamped_many,
+                RP.TOPIC_ACCELERATION: decode_vector3_stamped_many}
     for t in topics:
         st, data = read_raw(out / 'bag', t)
         np.testing.assert_array_equal(st, imu.stamp_ns)
