@@ -87,17 +87,7 @@ def highpass_integration(t_s: npt.ArrayLike, accel_mps2: npt.ArrayLike,
     ``tau = 1/(2 pi fc)``), exact for unequal sample steps.  The initial velocity ``v0``
     is the velocity filter's initial output (it then decays with ``tau``, as a leaky
     integrator does); position is integrated as a displacement and offset by ``p0``.
-
-    Parameters
-    ----------
-    t_s
-        (N,) strictly increasing times in s.
-    accel_mps2
-        (N, 3) gravity-removed world acceleration in m/s^2.
-    cutoff_hz
-        High-pass cut-off in Hz (> 0).
-    p0, v0
-        Initial position (m) and velocity (m/s), default zeros.
+    ``cutoff_hz`` > 0; the other arguments and the result as :func:`naive_integration`.
     """
     fc = float(cutoff_hz)
     if not (math.isfinite(fc) and fc > 0.0):

@@ -195,3 +195,24 @@ def test_partial_of_a_process_that_exited_without_cleanup(tmp_path: Path) -> Non
 
     assert remove_stale_partials(tmp_path) == [left]
     assert not left.exists()
+
+
+def test_ordered_segments_picks_the_largest_time_ordered_chain() -> None:
+    from double_integrator_ros.replay.evaluation import ordered_segments
+
+    def run(stamps: list[int], starts: list[int]) -> tuple[list[int], int, int]:
+        st = np.array(stamps, np.int64)
+        mark = np.zeros(st.size, np.bool_)
+        mark[starts] = True
+        idx, n_seg, n_used = ordered_segments(st, mark)
+        return idx.tolist(), n_seg, n_used
+
+    # increasing stamps (gaps included): everything, whatever the restarts
+    assert run([1, 2, 50, 51], [0, 2]) == ([0, 1, 2, 3], 2, 2)
+    # one stamp far ahead, then back: the outlier segment goes, not the 3 after it
+    assert run([1, 2, 90, 3, 4, 5], [0, 2, 3]) == ([0, 1, 3, 4, 5], 3, 2)
+    # one stamp far back: same
+    assert run([10, 11, 1, 12, 13], [0, 2, 3]) == ([0, 1, 3, 4], 3, 2)
+    # a long later segment beats a greedy early one
+    assert run([5, 6, 1, 2, 3, 4, 7], [0, 2]) == ([2, 3, 4, 5, 6], 2, 1)
+    assert run([7], [0]) == ([0], 1, 1)

@@ -9,17 +9,7 @@ import pytest
 from scipy.integrate import cumulative_trapezoid
 
 from double_integrator_ros.core import baselines as B
-from double_integrator_ros.core import metrics as M
 from double_integrator_ros.core.errors import ConfigError, InputError
-
-
-def _truth_sine(t: np.ndarray, f_hz: float = 0.5, amp: float = 1.0) -> M.TruthArrays:
-    w = 2 * math.pi * f_hz
-    p = np.zeros((t.size, 3))
-    v = np.zeros((t.size, 3))
-    p[:, 0] = amp * np.sin(w * t)
-    v[:, 0] = amp * w * np.cos(w * t)
-    return M.TruthArrays(t, p, v)
 
 
 @pytest.mark.parametrize('kind', ['zero', 'constant', 'ramp'])
@@ -71,15 +61,15 @@ def test_highpass_unequal_steps_matches_rc_formula() -> None:
 
 def test_highpass_passes_band_signal() -> None:
     t = np.arange(0.0, 90.0, 0.005)
-    tr = _truth_sine(t, f_hz=2.0)
+    w = 2 * math.pi * 2.0  # truth: x = sin(w t)
     a = np.zeros((t.size, 3))
-    a[:, 0] = -(2 * math.pi * 2.0) ** 2 * np.sin(2 * math.pi * 2.0 * t)
-    p, v = B.highpass_integration(t, a, cutoff_hz=0.05, v0=tr.velocity_mps[0])
+    a[:, 0] = -w ** 2 * np.sin(w * t)
+    p, v = B.highpass_integration(t, a, cutoff_hz=0.05, v0=[w, 0.0, 0.0])
     late = t > 70.0  # after the filter transients (tau = 3.2 s, 3 stages) have died out
     # steady state: each RC stage leads by atan(fc / f) = 0.025 rad at 2 Hz
     lead = math.atan(0.05 / 2.0)
-    err_v = np.max(np.abs(v[late, 0] - tr.velocity_mps[late, 0])) / (4 * math.pi)
-    err_p = np.max(np.abs(p[late, 0] - tr.position_m[late, 0]))
+    err_v = np.max(np.abs(v[late, 0] - w * np.cos(w * t[late]))) / w
+    err_p = np.max(np.abs(p[late, 0] - np.sin(w * t[late])))
     assert err_v == pytest.approx(2 * lead, rel=0.1)
     assert err_p == pytest.approx(3 * lead, rel=0.1)
 
