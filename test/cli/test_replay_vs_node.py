@@ -36,8 +36,10 @@ from double_integrator_ros.msgcodec import (  # noqa: E402
     decode_point_stamped_many,
     decode_vector3_stamped_many,
 )
+from double_integrator_ros.replay.outputs import log_times  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
+
 QUAD = REPO / 'bags' / 'ansfl_quadrotor' / 'horizontal_path11'
 _spec = importlib.util.spec_from_file_location('_ros_helpers', REPO / 'test' / 'ros' /
                                                'conftest.py')
@@ -80,16 +82,23 @@ def ros(ros_env: dict[str, str]) -> Iterator[Any]:
 
 
 @pytest.mark.skipif(not QUAD.is_dir(), reason='bundled quadrotor bag missing')
-@pytest.mark.parametrize('params', [
-    {'world_frame': 'ned'},
-    {'world_frame': 'ned', 'epsilon': 0.3, 'alpha3': 1.0, 'method': 'exact',
-     'fast_path': 'false'},
+@pytest.mark.parametrize(('params', 'shift_s'), [
+    ({'world_frame': 'ned'}, 0),
+    ({'world_frame': 'ned', 'epsilon': 0.3, 'alpha3': 1.0, 'method': 'exact',
+      'fast_path': 'false'}, 0),
+    # one header stamp 1 s ahead (log time unchanged): a gap restart, then a time jump
+    ({'world_frame': 'ned'}, 1),
 ])
 def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
-                                 params: dict[str, Any]) -> None:
+                                 params: dict[str, Any], shift_s: int) -> None:
     n = 240
     stamps_all, raw_all = read_raw(QUAD, '/imu/data', (IMU_TYPE,))
-    stamps, raw = stamps_all[:n], raw_all[:n]
+    stamps, raw = stamps_all[:n], [bytes(x) for x in raw_all[:n]]
+    if shift_s:
+        moved = bytearray(raw[120])
+        sec = int.from_bytes(moved[4:8], 'little', signed=True) + shift_s
+        moved[4:8] = sec.to_bytes(4, 'little', signed=True)  # header.stamp.sec (after CDR hdr)
+        raw[120] = bytes(moved)
     imu = decode_imu_many(raw)
     node(params)
     topics = {RP.TOPIC_ODOMETRY: Odometry, RP.TOPIC_VELOCITY: Vector3Stamped,
@@ -106,6 +115,9 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
                      f'outputs of IMU message {k}')
     ros.spin_for(0.2)
     assert all(len(v) == n for v in got.values())
+    if shift_s:  # the node published the moved stamp, then went back to the others
+        live_st = decode_point_stamped_many([bytes(x) for x in got[RP.TOPIC_POSITION]])
+        assert np.count_nonzero(np.diff(live_st.stamp_ns) < 0) == 1
     # replay the same messages (a bag of exactly these, with the ground truth) ...
     gt = read_ground_truth(QUAD)
     from double_integrator_ros.bag import encode_ground_truth
@@ -120,6 +132,11 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
     for k, v in params.items():
         args += ['--param', f'{k}={v}']
     assert R.main(args) == 0
+    if shift_s:
+        import json
+
+        c = json.loads((out / 'metrics.json').read_text())['pipeline_counters']
+        assert (c['gap_restarts'], c['time_jump_restarts']) == (1, 1)
     # ... and the output bag holds what the node published: every field bit-identical,
     # and on the node's fast path (msgcodec encoders, zero padding) every byte
     decoders = {RP.TOPIC_ODOMETRY: decode_odometry_many,
@@ -128,7 +145,7 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
                 RP.TOPIC_ACCELERATION: decode_vector3_stamped_many}
     for t in topics:
         st, data = read_raw(out / 'bag', t)
-        np.testing.assert_array_equal(st, imu.stamp_ns)
+        np.testing.assert_array_equal(st, log_times(imu.stamp_ns))
         mine, live = decoders[t](data), decoders[t]([bytes(x) for x in got[t]])
         for field in ('stamp_ns', 'position_m', 'orientation_xyzw', 'linear_velocity_mps',
                       'xyz', 'frame_id', 'child_frame_id'):
