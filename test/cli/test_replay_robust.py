@@ -71,7 +71,7 @@ def test_one_moved_imu_stamp_is_rejected_or_restarts(shift_s: float, tmp_path: P
     assert s['evaluated'] + s['not_evaluated'] == s['estimates']
     assert m['evaluation']['settings']['n_samples'] == s['evaluated']
     # the output bag holds what the node publishes, in the node's order, readable by rosbags
-    ref = ImuPipeline(validate({})).process(bad.stamp_ns, bad.linear_acceleration_mps2,
+    ref = ImuPipeline(validate({}).pipeline).process(bad.stamp_ns, bad.linear_acceleration_mps2,
                                             bad.orientation_xyzw, bad.has_orientation)
     log, raw = read_raw(out / 'bag', TOPIC_POSITION)
     pos = decode_point_stamped_many(raw)
