@@ -1,0 +1,272 @@
+"""Causal windowed stillness detector for zero-velocity updates (issue 12).
+
+Detector: a window of ``window_s`` ending at the current sample holds the samples whose
+interval (t_k - dt_k, t_k] lies inside it, i.e. floor(window_s / dt) samples at a steady rate
+(12 at 120 Hz, 20 at 204.8 Hz for 0.1 s); stamps quantised to microseconds do not change the
+count. The platform is still when the window is full (a sample has aged out of it since the
+last reset or gap, and it holds at least ``min_samples``) and
+
+    std(|a|) < accel_std_max_mps2,  mean(|w|) < gyro_mean_max_rad_s,
+    | mean(|a|) - g | < gravity_tol_mps2.
+
+``margin = max(std/accel_std_max, mean|w|/gyro_mean_max, |mean|a| - g|/gravity_tol)``:
+a full window is still exactly when ``margin < 1``. With ``window_s = 0.1`` and the default
+thresholds the smallest margin on the shipped ANSFL flights is about 2 (never still).
+
+Each update is O(1): a ring buffer of (time, |a|, |w|) with a Welford running mean and sum
+of squared deviations of |a| (added and removed sample by sample, so no catastrophic
+cancellation of a sum of squares) and a running sum of |w|; all three are recomputed exactly
+from the ring every ``capacity`` updates, so round-off cannot build up (amortised O(1)).
+
+The sensor-frame bias estimator that uses the detector's output is :mod:`.bias`.
+
+The kernels are numba functions on flat float64 state arrays (layouts below), callable from
+other compiled kernels; :func:`detect_still` is the batch form over arrays and gives the same
+bits as the per-sample calls.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+import numpy.typing as npt
+
+from .errors import ConfigError, InputError
+from .params import finite_float
+
+FloatArray = npt.NDArray[np.float64]
+
+_JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
+#: Samples within this of the window edge count as on it (ns stamp quantisation, round-off).
+TIME_TOL_S = 1e-6
+
+
+def field_offsets(fields: tuple[tuple[str, int], ...]) -> dict[str, int]:
+    """Offsets of consecutive named fields ``(name, size)`` in a flat array, plus ``'size'``."""
+    out: dict[str, int] = {}
+    pos = 0
+    for name, size in fields:
+        out[name] = pos
+        pos += size
+    out['size'] = pos
+    return out
+
+
+#: Detector state: parameters, running statistics, last outputs; the ring follows at 'ring'.
+DETECTOR_FIELDS: tuple[tuple[str, int], ...] = (
+    ('window_s', 1), ('accel_std_max', 1), ('gyro_mean_max', 1), ('gravity_tol', 1),
+    ('gravity', 1), ('min_samples', 1), ('capacity', 1),
+    ('count', 1), ('head', 1), ('t', 1), ('covered', 1), ('since_refresh', 1),
+    ('mean_a', 1), ('m2_a', 1), ('sum_w', 1),
+    ('still', 1), ('std_a', 1), ('mean_w', 1), ('margin', 1),
+    ('ring', 0),
+)
+DETECTOR_OFFSETS = field_offsets(DETECTOR_FIELDS)
+(D_WINDOW, D_STD_MAX, D_GYRO_MAX, D_GRAV_TOL, D_GRAVITY, D_MIN_SAMPLES, D_CAPACITY,
+ D_COUNT, D_HEAD, D_T, D_COVERED, D_SINCE_REFRESH, D_MEAN_A, D_M2_A, D_SUM_W,
+ D_STILL, D_STD_A, D_MEAN_W, D_MARGIN, D_RING) = (DETECTOR_OFFSETS[n] for n, _ in DETECTOR_FIELDS)
+#: Values per ring slot: start of the sample's interval t_k - dt_k (s since reset), |a|, |w|.
+RING_STRIDE = 3
+
+def _positive(name: str, value: object, lo: float = 0.0) -> float:
+    v = finite_float(name, value)
+    if not v > lo:
+        msg = f'{name} must be > {lo:g}, got {value!r}'
+        raise ConfigError(msg)
+    return v
+
+
+@dataclass(frozen=True)
+class StillnessParams:
+    """Detector window and thresholds (defaults: the flight-safe choice of issue 12)."""
+
+    window_s: float = 0.1
+    accel_std_max_mps2: float = 0.3
+    gyro_mean_max_rad_s: float = 0.75
+    gravity_tol_mps2: float = 0.5
+    gravity_mps2: float = 9.80665
+    min_samples: int = 5
+    max_rate_hz: float = 4000.0  # sizes the ring; above it the window holds fewer seconds
+
+    def __post_init__(self) -> None:
+        for name in ('window_s', 'accel_std_max_mps2', 'gyro_mean_max_rad_s',
+                     'gravity_tol_mps2', 'gravity_mps2', 'max_rate_hz'):
+            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+        if not 1e-3 <= self.window_s <= 10.0:
+            msg = f'window_s must be in [0.001, 10] s, got {self.window_s!r}'
+            raise ConfigError(msg)
+        ms = self.min_samples
+        if isinstance(ms, bool) or not isinstance(ms, int | np.integer) or ms < 2:
+            msg = f'min_samples must be an integer >= 2, got {ms!r}'
+            raise ConfigError(msg)
+        if self.capacity < ms:
+            msg = (f'window_s * max_rate_hz must hold min_samples ({ms}) samples, got '
+                   f'{self.window_s!r} s * {self.max_rate_hz!r} Hz')
+            raise ConfigError(msg)
+
+    @property
+    def capacity(self) -> int:
+        """Ring slots: the samples of one window at ``max_rate_hz``."""
+        return int(math.ceil(self.window_s * self.max_rate_hz)) + 1
+
+
+def new_detector_state(params: StillnessParams) -> FloatArray:
+    """A reset detector state array for ``params``."""
+    p = params
+    state = np.zeros(D_RING + RING_STRIDE * p.capacity)
+    state[D_WINDOW], state[D_STD_MAX], state[D_GYRO_MAX] = (
+        p.window_s, p.accel_std_max_mps2, p.gyro_mean_max_rad_s)
+    state[D_GRAV_TOL], state[D_GRAVITY] = p.gravity_tol_mps2, p.gravity_mps2
+    state[D_MIN_SAMPLES], state[D_CAPACITY] = p.min_samples, p.capacity
+    detector_reset(state)
+    return state
+
+
+@nb.njit(**_JIT)
+def detector_reset(state: FloatArray) -> None:
+    """Empty the window (after a reset, a gap or a bad sample); parameters stay."""
+    for i in range(D_COUNT, D_RING):
+        state[i] = 0.0
+    state[D_STD_A], state[D_MEAN_W], state[D_MARGIN] = np.nan, np.nan, np.nan
+
+
+@nb.njit(**_JIT)
+def _refresh(state: FloatArray) -> None:
+    """Exact two-pass statistics of the window from the ring."""
+    cap, n, head = int(state[D_CAPACITY]), int(state[D_COUNT]), int(state[D_HEAD])
+    s = 0.0
+    sw = 0.0
+    for k in range(n):
+        j = D_RING + RING_STRIDE * ((head + k) % cap)
+        s += state[j + 1]
+        sw += state[j + 2]
+    mean = s / n if n > 0 else 0.0
+    m2 = 0.0
+    for k in range(n):
+        d = state[D_RING + RING_STRIDE * ((head + k) % cap) + 1] - mean
+        m2 += d * d
+    state[D_MEAN_A], state[D_M2_A], state[D_SUM_W], state[D_SINCE_REFRESH] = mean, m2, sw, 0.0
+
+
+@nb.njit(**_JIT)
+def _drop_oldest(state: FloatArray) -> None:
+    cap, n, head = int(state[D_CAPACITY]), int(state[D_COUNT]), int(state[D_HEAD])
+    j = D_RING + RING_STRIDE * head
+    x = state[j + 1]
+    state[D_SUM_W] -= state[j + 2]
+    if n <= 1:
+        state[D_MEAN_A], state[D_M2_A] = 0.0, 0.0
+    else:
+        mean = state[D_MEAN_A]
+        new_mean = mean - (x - mean) / (n - 1)
+        state[D_M2_A] = max(state[D_M2_A] - (x - mean) * (x - new_mean), 0.0)
+        state[D_MEAN_A] = new_mean
+    state[D_COUNT], state[D_HEAD] = n - 1, (head + 1) % cap
+
+
+@nb.njit(**_JIT)
+def detector_update(state: FloatArray, dt_s: float, ax: float, ay: float, az: float,
+                    wx: float, wy: float, wz: float) -> bool:
+    """Add one sample (specific force m/s^2, angular rate rad/s; ``dt_s`` since the last one).
+
+    Returns whether the platform is still now; ``std_a``, ``mean_w``, ``margin`` (NaN until
+    the window is full) are left in the state. A non-finite sample or ``dt_s`` (or a negative
+    ``dt_s``) empties the window, as does a gap of ``window_s`` or more.
+    """
+    an = math.sqrt(ax * ax + ay * ay + az * az)
+    wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+    window = state[D_WINDOW]
+    if not (math.isfinite(an) and math.isfinite(wn) and dt_s >= 0.0 and math.isfinite(dt_s)):
+        detector_reset(state)
+        return False
+    if state[D_COUNT] == 0.0 or dt_s >= window - TIME_TOL_S:
+        detector_reset(state)
+        t = 0.0
+        t_begin = 0.0
+    else:
+        t = state[D_T] + dt_s
+        t_begin = state[D_T]
+    edge = t - window - TIME_TOL_S
+    cap = int(state[D_CAPACITY])
+    while state[D_COUNT] > 0.0 and state[D_RING + RING_STRIDE * int(state[D_HEAD])] < edge:
+        _drop_oldest(state)
+        state[D_COVERED] = 1.0
+    if state[D_COUNT] >= cap:
+        _drop_oldest(state)
+    n = int(state[D_COUNT]) + 1
+    j = D_RING + RING_STRIDE * ((int(state[D_HEAD]) + n - 1) % cap)
+    state[j], state[j + 1], state[j + 2] = t_begin, an, wn
+    mean = state[D_MEAN_A]
+    d = an - mean
+    mean += d / n
+    state[D_M2_A] += d * (an - mean)
+    state[D_MEAN_A], state[D_SUM_W], state[D_COUNT], state[D_T] = (
+        mean, state[D_SUM_W] + wn, float(n), t)
+    state[D_SINCE_REFRESH] += 1.0
+    if state[D_SINCE_REFRESH] >= cap:
+        _refresh(state)
+    full = state[D_COVERED] > 0.0 and n >= state[D_MIN_SAMPLES]
+    if not full:
+        state[D_STILL], state[D_STD_A], state[D_MEAN_W], state[D_MARGIN] = (
+            0.0, np.nan, np.nan, np.nan)
+        return False
+    std_a = math.sqrt(state[D_M2_A] / (n - 1))
+    mean_w = state[D_SUM_W] / n
+    margin = max(std_a / state[D_STD_MAX], mean_w / state[D_GYRO_MAX],
+                 abs(state[D_MEAN_A] - state[D_GRAVITY]) / state[D_GRAV_TOL])
+    still = margin < 1.0
+    state[D_STILL], state[D_STD_A], state[D_MEAN_W], state[D_MARGIN] = (
+        1.0 if still else 0.0, std_a, mean_w, margin)
+    return still
+
+
+class StillnessResult(NamedTuple):
+    """Per-sample outputs of :func:`detect_still` (NaN where the window was not full)."""
+
+    still: npt.NDArray[np.bool_]
+    accel_norm_std_mps2: FloatArray
+    gyro_norm_mean_rad_s: FloatArray
+    margin: FloatArray
+
+
+@nb.njit(**_JIT)
+def _detect_loop(state: FloatArray, dt_s: FloatArray, accel: FloatArray, gyro: FloatArray,
+                 still: npt.NDArray[np.bool_], out: FloatArray) -> None:
+    for k in range(dt_s.shape[0]):
+        still[k] = detector_update(state, dt_s[k], accel[k, 0], accel[k, 1], accel[k, 2],
+                                   gyro[k, 0], gyro[k, 1], gyro[k, 2])
+        out[k, 0], out[k, 1], out[k, 2] = state[D_STD_A], state[D_MEAN_W], state[D_MARGIN]
+
+
+def as_vectors(name: str, arr: npt.ArrayLike, n: int | None) -> FloatArray:
+    """``arr`` as a C-contiguous float64 ``(n, 3)`` array, or an InputError naming ``name``."""
+    out = np.ascontiguousarray(arr, dtype=np.float64)
+    if out.ndim != 2 or out.shape[1] != 3 or (n is not None and out.shape[0] != n):
+        want = f'({n}, 3)' if n is not None else '(N, 3)'
+        msg = f'{name} must have shape {want}, got {out.shape}'
+        raise InputError(msg)
+    return out
+
+
+def detect_still(dt_s: npt.ArrayLike, accel_mps2: npt.ArrayLike, gyro_rad_s: npt.ArrayLike,
+                 params: StillnessParams | None = None) -> StillnessResult:
+    """Batch detector: the same bits as :func:`detector_update` on each sample in turn.
+
+    ``dt_s[k]`` is the time from sample k-1 to sample k (``dt_s[0]`` is not used), as the
+    streaming caller passes it; ``accel_mps2`` and ``gyro_rad_s`` are ``(N, 3)``.
+    """
+    dt = np.ascontiguousarray(dt_s, dtype=np.float64)
+    if dt.ndim != 1:
+        msg = f'dt_s must be one-dimensional, got shape {dt.shape}'
+        raise InputError(msg)
+    acc = as_vectors('accel_mps2', accel_mps2, dt.shape[0])
+    gyr = as_vectors('gyro_rad_s', gyro_rad_s, dt.shape[0])
+    state = new_detector_state(params or StillnessParams())
+    still = np.zeros(dt.shape[0], dtype=np.bool_)
+    out = np.empty((dt.shape[0], 3))
+    _detect_loop(state, dt, acc, gyr, still, out)
+    return StillnessResult(still, out[:, 0], out[:, 1], out[:, 2])
