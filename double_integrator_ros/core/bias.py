@@ -41,7 +41,7 @@ BIAS_FIELDS: tuple[tuple[str, int], ...] = (
     ('status', 1),
 )
 BIAS_OFFSETS = field_offsets(BIAS_FIELDS)
-(B_MIN_STILL, B_MAX_BIAS, B_MAX_STD, B_REST_Z, B_COUNT, B_ELAPSED, B_MEAN, B_M2, B_BIAS,
+(B_MIN_STILL_S, B_MAX_BIAS, B_MAX_STD, B_REST_Z, B_COUNT, B_ELAPSED, B_MEAN, B_M2, B_BIAS,
  B_HAVE, B_STATUS) = (BIAS_OFFSETS[n] for n, _ in BIAS_FIELDS)
 B_SIZE = BIAS_OFFSETS['size']
 
@@ -80,7 +80,7 @@ class BiasParams:
 def new_bias_state(params: BiasParams, rest_z_mps2: float) -> FloatArray:
     """A reset state; ``rest_z_mps2`` is f_rest's world z: +g in ENU, -g in NED (m/s^2)."""
     state = np.zeros(B_SIZE)
-    state[B_MIN_STILL], state[B_MAX_BIAS], state[B_MAX_STD] = (
+    state[B_MIN_STILL_S], state[B_MAX_BIAS], state[B_MAX_STD] = (
         params.min_still_s, params.max_bias_mps2, params.max_std_mps2)
     state[B_REST_Z] = finite_float('rest_z_mps2', rest_z_mps2)
     return state
@@ -131,7 +131,7 @@ def bias_update(state: FloatArray, still: bool, dt_s: float, qx: float, qy: floa
     v1 = _welford(state, 1, ay - c * 2.0 * (qy * qz + qx * qw), n)
     v2 = _welford(state, 2, az - c * (1.0 - 2.0 * (qx * qx + qy * qy)), n)
     m0, m1, m2 = state[B_MEAN], state[B_MEAN + 1], state[B_MEAN + 2]
-    if state[B_ELAPSED] >= state[B_MIN_STILL] - TIME_TOL_S:
+    if state[B_ELAPSED] >= state[B_MIN_STILL_S] - TIME_TOL_S:
         if not math.sqrt(m0 * m0 + m1 * m1 + m2 * m2) <= state[B_MAX_BIAS]:
             status = BIAS_REFUSED_LARGE
         elif not math.sqrt(max(v0, v1, v2)) <= state[B_MAX_STD]:

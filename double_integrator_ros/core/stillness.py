@@ -62,15 +62,17 @@ DETECTOR_FIELDS: tuple[tuple[str, int], ...] = (
     ('gravity', 1), ('min_samples', 1), ('capacity', 1),
     ('count', 1), ('head', 1), ('t', 1), ('covered', 1), ('since_refresh', 1),
     ('mean_a', 1), ('m2_a', 1), ('sum_w', 1),
-    ('still', 1), ('std_a', 1), ('mean_w', 1), ('margin', 1),
+    ('still', 1), ('std_a', 1), ('mean_w', 1), ('margin', 1), ('overflow', 1),
     ('ring', 0),
 )
 DETECTOR_OFFSETS = field_offsets(DETECTOR_FIELDS)
-(D_WINDOW, D_STD_MAX, D_GYRO_MAX, D_GRAV_TOL, D_GRAVITY, D_MIN_SAMPLES, D_CAPACITY,
- D_COUNT, D_HEAD, D_T, D_COVERED, D_SINCE_REFRESH, D_MEAN_A, D_M2_A, D_SUM_W,
- D_STILL, D_STD_A, D_MEAN_W, D_MARGIN, D_RING) = (DETECTOR_OFFSETS[n] for n, _ in DETECTOR_FIELDS)
+(D_WINDOW_S, D_ACCEL_STD_MAX, D_GYRO_MEAN_MAX, D_GRAVITY_TOL, D_GRAVITY, D_MIN_SAMPLES,
+ D_CAPACITY, D_COUNT, D_HEAD, D_T, D_COVERED, D_SINCE_REFRESH, D_MEAN_A, D_M2_A, D_SUM_W,
+ D_STILL, D_STD_A, D_MEAN_W, D_MARGIN, D_OVERFLOW, D_RING) = (
+    DETECTOR_OFFSETS[n] for n, _ in DETECTOR_FIELDS)
 #: Values per ring slot: start of the sample's interval t_k - dt_k (s since reset), |a|, |w|.
 RING_STRIDE = 3
+
 
 def _positive(name: str, value: object, lo: float = 0.0) -> float:
     v = finite_float(name, value)
@@ -90,7 +92,9 @@ class StillnessParams:
     gravity_tol_mps2: float = 0.5
     gravity_mps2: float = 9.80665
     min_samples: int = 5
-    max_rate_hz: float = 4000.0  # sizes the ring; above it the window holds fewer seconds
+    #: Sizes the ring. Faster input overflows it: the detector then sets 'overflow' and
+    #: stays not-still until reset (a shorter window would fire in flight).
+    max_rate_hz: float = 4000.0
 
     def __post_init__(self) -> None:
         for name in ('window_s', 'accel_std_max_mps2', 'gyro_mean_max_rad_s',
@@ -118,9 +122,9 @@ def new_detector_state(params: StillnessParams) -> FloatArray:
     """A reset detector state array for ``params``."""
     p = params
     state = np.zeros(D_RING + RING_STRIDE * p.capacity)
-    state[D_WINDOW], state[D_STD_MAX], state[D_GYRO_MAX] = (
+    state[D_WINDOW_S], state[D_ACCEL_STD_MAX], state[D_GYRO_MEAN_MAX] = (
         p.window_s, p.accel_std_max_mps2, p.gyro_mean_max_rad_s)
-    state[D_GRAV_TOL], state[D_GRAVITY] = p.gravity_tol_mps2, p.gravity_mps2
+    state[D_GRAVITY_TOL], state[D_GRAVITY] = p.gravity_tol_mps2, p.gravity_mps2
     state[D_MIN_SAMPLES], state[D_CAPACITY] = p.min_samples, p.capacity
     detector_reset(state)
     return state
@@ -179,7 +183,7 @@ def detector_update(state: FloatArray, dt_s: float, ax: float, ay: float, az: fl
     """
     an = math.sqrt(ax * ax + ay * ay + az * az)
     wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-    window = state[D_WINDOW]
+    window = state[D_WINDOW_S]
     if not (math.isfinite(an) and math.isfinite(wn) and dt_s >= 0.0 and math.isfinite(dt_s)):
         detector_reset(state)
         return False
@@ -195,8 +199,9 @@ def detector_update(state: FloatArray, dt_s: float, ax: float, ay: float, az: fl
     while state[D_COUNT] > 0.0 and state[D_RING + RING_STRIDE * int(state[D_HEAD])] < edge:
         _drop_oldest(state)
         state[D_COVERED] = 1.0
-    if state[D_COUNT] >= cap:
+    if state[D_COUNT] >= cap:  # faster than max_rate_hz: the window would be too short
         _drop_oldest(state)
+        state[D_OVERFLOW] = 1.0
     n = int(state[D_COUNT]) + 1
     j = D_RING + RING_STRIDE * ((int(state[D_HEAD]) + n - 1) % cap)
     state[j], state[j + 1], state[j + 2] = t_begin, an, wn
@@ -209,15 +214,15 @@ def detector_update(state: FloatArray, dt_s: float, ax: float, ay: float, az: fl
     state[D_SINCE_REFRESH] += 1.0
     if state[D_SINCE_REFRESH] >= cap:
         _refresh(state)
-    full = state[D_COVERED] > 0.0 and n >= state[D_MIN_SAMPLES]
+    full = state[D_COVERED] > 0.0 and n >= state[D_MIN_SAMPLES] and state[D_OVERFLOW] == 0.0
     if not full:
         state[D_STILL], state[D_STD_A], state[D_MEAN_W], state[D_MARGIN] = (
             0.0, np.nan, np.nan, np.nan)
         return False
     std_a = math.sqrt(state[D_M2_A] / (n - 1))
     mean_w = state[D_SUM_W] / n
-    margin = max(std_a / state[D_STD_MAX], mean_w / state[D_GYRO_MAX],
-                 abs(state[D_MEAN_A] - state[D_GRAVITY]) / state[D_GRAV_TOL])
+    margin = max(std_a / state[D_ACCEL_STD_MAX], mean_w / state[D_GYRO_MEAN_MAX],
+                 abs(state[D_MEAN_A] - state[D_GRAVITY]) / state[D_GRAVITY_TOL])
     still = margin < 1.0
     state[D_STILL], state[D_STD_A], state[D_MEAN_W], state[D_MARGIN] = (
         1.0 if still else 0.0, std_a, mean_w, margin)
