@@ -31,6 +31,9 @@
        code (double_integrator_ros/bag) imports rosbags and, directly, its dependencies apsw,
        ruamel.yaml and lz4, and zstandard for zstd-compressed MCAP chunks:
          pip install rosbags zstandard
+       The core's attitude estimator for IMUs without orientation (core/attitude.py) imports
+       imufusion (x-io Technologies' AHRS, C with Python bindings), also pip-only:
+         pip install imufusion
        test/test_package.py checks that every import of the package is declared here. -->
 
   <!-- The ament_python template's test dependencies; the suite lints with ruff
@@ -39,6 +42,8 @@
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <!-- test/core/test_trajectory.py compares alignment, APE and TUM files with evo (pip only,
+       pinned in requirements.txt; the test is skipped without it): pip install evo -->
 
   <export>
     <build_type>ament_python</build_type>

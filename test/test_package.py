@@ -56,7 +56,8 @@ ROSDEP_KEYS = {
 # imports without a rosdep key, installed with pip: import name -> pip distribution (the
 # ones the package imports must be named in a package.xml comment and pinned)
 PIP_ONLY = {'rosbags': 'rosbags', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support',
-            'apsw': 'apsw', 'ruamel': 'ruamel.yaml', 'lz4': 'lz4', 'zstandard': 'zstandard'}
+            'apsw': 'apsw', 'ruamel': 'ruamel.yaml', 'lz4': 'lz4', 'zstandard': 'zstandard',
+            'imufusion': 'imufusion'}
 # import name -> distribution pinned in requirements.txt (the venv path)
 PIP_NAMES = {
     'rclpy': 'ros-jazzy-rclpy',
