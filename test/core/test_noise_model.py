@@ -1,0 +1,71 @@
+"""Covariance model since the last zero-velocity update (core.noise_model)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from double_integrator_ros.core.errors import ConfigError
+from double_integrator_ros.core.noise_model import (
+    NoiseModelParams,
+    position_variance,
+    velocity_variance,
+)
+
+
+@pytest.mark.parametrize(('sv0', 'n', 'b', 't', 'var_v', 'var_p'), [
+    (0.0, 0.0, 0.0, 5.0, 0.0, 0.0),                          # zero
+    (0.1, 0.0, 0.0, 2.0, 0.01, 0.04),                        # constant: v0 only
+    (0.0, 0.0, 0.3, 2.0, 0.36, 0.36),                        # ramp: bias only, b t, b t^2/2
+    (0.0, 0.02, 0.0, 3.0, 0.0004 * 3.0, 0.0004 * 9.0),       # random walk: N^2 t, N^2 t^3/3
+    (0.1, 0.02, 0.3, -1.0, 0.01, 0.0),                       # before the update: as at 0
+])
+def test_closed_forms(sv0: float, n: float, b: float, t: float, var_v: float,
+                      var_p: float) -> None:
+    assert velocity_variance(t, sv0, n, b) == pytest.approx(var_v, rel=1e-12, abs=1e-15)
+    assert position_variance(t, sv0, n, b) == pytest.approx(var_p, rel=1e-12, abs=1e-15)
+
+
+def test_random_walk_simulation_is_consistent() -> None:
+    """Many runs of v0 + bias + white noise integrated at 100 Hz: ~95 % inside 2 sigma."""
+    params = NoiseModelParams(accel_noise_density_mps2_per_sqrt_hz=0.05, bias_sigma_mps2=0.02,
+                              velocity_sigma_at_zupt_mps=0.03)
+    rng = np.random.default_rng(12)
+    runs, rate_hz, steps = 4000, 100.0, 500
+    dt = 1.0 / rate_hz
+    n = params.accel_noise_density_mps2_per_sqrt_hz
+    v0 = rng.normal(0.0, params.velocity_sigma_at_zupt_mps, runs)
+    bias = rng.normal(0.0, params.bias_sigma_mps2, runs)
+    # white noise of density N sampled at rate fs has standard deviation N sqrt(fs)
+    acc = bias[:, None] + rng.normal(0.0, n * math.sqrt(rate_hz), (runs, steps))
+    v = v0[:, None] + np.cumsum(acc, axis=1) * dt
+    p = np.cumsum(v, axis=1) * dt
+    for k in (49, 199, 499):
+        t = (k + 1) * dt
+        sv = math.sqrt(params.velocity_variance(t))
+        sp = math.sqrt(params.position_variance(t))
+        assert np.std(v[:, k]) == pytest.approx(sv, rel=0.05)
+        assert np.std(p[:, k]) == pytest.approx(sp, rel=0.05)
+        assert np.mean(np.abs(v[:, k]) < 2 * sv) == pytest.approx(0.954, abs=0.012)
+        assert np.mean(np.abs(p[:, k]) < 2 * sp) == pytest.approx(0.954, abs=0.012)
+
+
+def test_method_equals_kernel() -> None:
+    params = NoiseModelParams()
+    assert params.velocity_variance(1.5) == velocity_variance(1.5, 0.02, 0.01, 0.2)
+    assert params.position_variance(1.5) == position_variance(1.5, 0.02, 0.01, 0.2)
+
+
+@pytest.mark.parametrize(('kwargs', 'match'), [
+    ({'accel_noise_density_mps2_per_sqrt_hz': -0.01},
+     r'accel_noise_density_mps2_per_sqrt_hz must be in \[0, 10\], got -0.01'),
+    ({'bias_sigma_mps2': float('nan')}, 'bias_sigma_mps2 must be finite'),
+    ({'velocity_sigma_at_zupt_mps': 'fast'},
+     "velocity_sigma_at_zupt_mps must be a real number, got 'fast'"),
+    ({'velocity_sigma_at_zupt_mps': 1e3}, r'velocity_sigma_at_zupt_mps must be in \[0, 100\]'),
+])
+def test_params_refused(kwargs: dict, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        NoiseModelParams(**kwargs)
