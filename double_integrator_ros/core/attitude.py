@@ -24,6 +24,7 @@ import math
 from collections.abc import Sequence
 
 import imufusion
+import numpy as np
 
 from .errors import ConfigError, InputError
 from .frames import WORLD_FRAMES
@@ -128,6 +129,8 @@ class AttitudeEstimator:
         ahrs.set_quaternion(self._initial_wxyz(*self._first))  # type: ignore[misc]
         ahrs.skip_startup()
         self._ahrs = ahrs
+        self._update = ahrs.update_no_magnetometer
+        self._get_quaternion = ahrs.get_quaternion
         return ahrs
 
     def _initial_wxyz(self, ax: float, ay: float, az: float) -> Quat:
@@ -145,34 +148,37 @@ class AttitudeEstimator:
         # Rz(+90 deg) (x) q_nwu: body -> ENU
         return (_H * (x - y), _H * (y + x), _H * (z + w), _H * (w - z))
 
-    def update(self, dt_s: float, gyro_rad_s: Sequence[float],
-               accel_mps2: Sequence[float]) -> Quat:
+    def update(self, dt_s: float, gyro_rad_s: Sequence[float] | np.ndarray,
+               accel_mps2: Sequence[float] | np.ndarray) -> Quat:
         """Advance by one sample; return the attitude (qx, qy, qz, qw), body -> world.
 
         ``dt_s`` is the time since the previous sample (ignored for the first one after a
-        reset, which sets roll and pitch from ``accel_mps2`` and returns them).
+        reset, which sets roll and pitch from ``accel_mps2`` and returns them). Python floats
+        are fastest; numpy rows are converted with ``tolist()``.
         """
+        if isinstance(gyro_rad_s, np.ndarray):
+            gyro_rad_s = gyro_rad_s.tolist()
+        if isinstance(accel_mps2, np.ndarray):
+            accel_mps2 = accel_mps2.tolist()
         gx, gy, gz = gyro_rad_s
         ax, ay, az = accel_mps2
         if not math.isfinite(gx + gy + gz + ax + ay + az) or not ax * ax + ay * ay + az * az > 0:
             msg = (f'gyro and accel must be finite, accel non-zero, got {gyro_rad_s!r}, '
                    f'{accel_mps2!r}')
             raise InputError(msg)
-        ahrs = self._ahrs
-        if ahrs is None:
-            if self._first is None:
+        if dt_s != self._dt:
+            if self._ahrs is None and self._first is None:
                 self._first = (float(ax), float(ay), float(az))
                 return self._output(*self._initial_wxyz(ax, ay, az))
             if not dt_s > 0.0:
                 msg = f'dt_s must be > 0 s, got {dt_s!r}'
                 raise InputError(msg)
-            ahrs = self._start(dt_s)
-        if dt_s != self._dt:
-            if not dt_s > 0.0:
-                msg = f'dt_s must be > 0 s, got {dt_s!r}'
-                raise InputError(msg)
+            ahrs = self._ahrs or self._start(dt_s)
             ahrs.set_sample_period(dt_s)
             self._dt = dt_s
         g = self._inv_g
-        ahrs.update_no_magnetometer((gx * _DEG, gy * _DEG, gz * _DEG), (ax * g, ay * g, az * g))
-        return self._output(*ahrs.get_quaternion().tolist())
+        self._update((gx * _DEG, gy * _DEG, gz * _DEG), (ax * g, ay * g, az * g))
+        w, x, y, z = self._get_quaternion().tolist()
+        if self._enu:  # Rz(+90 deg) (x) q_nwu: body -> ENU, as _output
+            return (_H * (x - y), _H * (y + x), _H * (z + w), _H * (w - z))
+        return (x, y, z, w)
