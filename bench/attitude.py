@@ -4,7 +4,8 @@ Run: .venv/bin/python bench/attitude.py
 Prints microseconds per update and ratios against baselines measured in the same run:
 a bare Python loop doing the same argument packing as ``update`` (unpack gyro and accel,
 convert to deg/s and g, build the tuples, unpack a 4-element result) with no filter call, and
-imufusion's ``update_no_magnetometer`` + ``get_quaternion`` on pre-packed arguments (what any
+imufusion's ``update_no_magnetometer`` + ``get_quaternion`` on pre-packed arguments, same
+settings (what any
 Python caller of the library pays). Issue 12's budget: the node's whole callback with
 stillness and estimated orientation on stays <= 2x 9.9 us.
 """
@@ -59,6 +60,11 @@ def main() -> None:
 
     def library() -> None:
         ahrs = imufusion.Ahrs()
+        ahrs.set_settings(imufusion.AhrsSettings(
+            sample_rate=rate_hz, convention=imufusion.CONVENTION_NWU, gain=0.5,
+            gyroscope_range=2000.0, acceleration_rejection=10.0, magnetic_rejection=0.0,
+            rejection_timeout=5.0))  # the estimator's settings
+        ahrs.skip_startup()
         ahrs.set_sample_period(dt)
         for g3, a3 in packed:
             ahrs.update_no_magnetometer(g3, a3)
