@@ -27,9 +27,10 @@ import numba as nb
 import numpy as np
 import numpy.typing as npt
 
+from .arrays import as_vectors
 from .errors import ConfigError, InputError
 from .params import finite_float
-from .stillness import TIME_TOL_S, as_vectors, field_offsets
+from .stillness import TIME_TOL_S, field_offsets
 
 FloatArray = npt.NDArray[np.float64]
 _JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}

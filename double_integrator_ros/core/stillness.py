@@ -35,6 +35,7 @@ import numba as nb
 import numpy as np
 import numpy.typing as npt
 
+from .arrays import as_vectors
 from .errors import ConfigError, InputError
 from .params import finite_float
 
@@ -245,16 +246,6 @@ def _detect_loop(state: FloatArray, dt_s: FloatArray, accel: FloatArray, gyro: F
         still[k] = detector_update(state, dt_s[k], accel[k, 0], accel[k, 1], accel[k, 2],
                                    gyro[k, 0], gyro[k, 1], gyro[k, 2])
         out[k, 0], out[k, 1], out[k, 2] = state[D_STD_A], state[D_MEAN_W], state[D_MARGIN]
-
-
-def as_vectors(name: str, arr: npt.ArrayLike, n: int | None) -> FloatArray:
-    """``arr`` as a C-contiguous float64 ``(n, 3)`` array, or an InputError naming ``name``."""
-    out = np.ascontiguousarray(arr, dtype=np.float64)
-    if out.ndim != 2 or out.shape[1] != 3 or (n is not None and out.shape[0] != n):
-        want = f'({n}, 3)' if n is not None else '(N, 3)'
-        msg = f'{name} must have shape {want}, got {out.shape}'
-        raise InputError(msg)
-    return out
 
 
 def detect_still(dt_s: npt.ArrayLike, accel_mps2: npt.ArrayLike, gyro_rad_s: npt.ArrayLike,

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from .arrays import as_vectors
 from .errors import ConfigError, InputError
 
 FloatArray = npt.NDArray[np.float64]
@@ -54,7 +55,7 @@ class Alignment:
 
     def apply(self, positions_m: npt.ArrayLike) -> FloatArray:
         """Positions (N, 3) of the estimate moved into the truth's frame."""
-        p = _positions('positions_m', positions_m, None)
+        p = as_vectors('positions_m', positions_m, finite=True)
         return p @ self.rotation.T + self.translation_m
 
 
@@ -82,19 +83,6 @@ class RelativeError:
     max_m: float
 
 
-def _positions(name: str, arr: npt.ArrayLike, n: int | None) -> FloatArray:
-    out = np.asarray(arr, dtype=np.float64)
-    if out.ndim != 2 or out.shape[1] != 3 or (n is not None and out.shape[0] != n):
-        want = f'({n}, 3)' if n is not None else '(N, 3)'
-        msg = f'{name} must have shape {want}, got {out.shape}'
-        raise InputError(msg)
-    if not np.all(np.isfinite(out)):
-        row = int(np.argwhere(~np.isfinite(out))[0, 0])
-        msg = f'{name} must be finite, got a non-finite value in row {row}'
-        raise InputError(msg)
-    return out
-
-
 def _stamps(stamps_s: npt.ArrayLike, n: int) -> FloatArray:
     t = np.asarray(stamps_s, dtype=np.float64)
     if t.shape != (n,):
@@ -104,6 +92,13 @@ def _stamps(stamps_s: npt.ArrayLike, n: int) -> FloatArray:
         msg = 'stamps_s must be finite and non-decreasing'
         raise InputError(msg)
     return t
+
+
+def _pair(stamps_s: npt.ArrayLike, est_m: npt.ArrayLike,
+          ref_m: npt.ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    est = as_vectors('est_m', est_m, finite=True)
+    ref = as_vectors('ref_m', ref_m, est.shape[0], finite=True)
+    return _stamps(stamps_s, est.shape[0]), est, ref
 
 
 def umeyama(est_m: npt.ArrayLike, ref_m: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -134,9 +129,7 @@ def align(stamps_s: npt.ArrayLike, est_m: npt.ArrayLike, ref_m: npt.ArrayLike,
 
     ``span_s = (t0, t1)`` selects the samples with t0 <= stamp <= t1 (s); ``None`` uses all.
     """
-    est = _positions('est_m', est_m, None)
-    ref = _positions('ref_m', ref_m, est.shape[0])
-    t = _stamps(stamps_s, est.shape[0])
+    t, est, ref = _pair(stamps_s, est_m, ref_m)
     if method not in ALIGNMENTS:
         msg = f'method must be one of {", ".join(ALIGNMENTS)}, got {method!r}'
         raise ConfigError(msg)
@@ -166,8 +159,8 @@ def align(stamps_s: npt.ArrayLike, est_m: npt.ArrayLike, ref_m: npt.ArrayLike,
 
 def absolute_error(est_aligned_m: npt.ArrayLike, ref_m: npt.ArrayLike) -> AbsoluteError:
     """ATE (RMS, 3-D and horizontal), largest error and end-point errors, in metres."""
-    est = _positions('est_aligned_m', est_aligned_m, None)
-    ref = _positions('ref_m', ref_m, est.shape[0])
+    est = as_vectors('est_aligned_m', est_aligned_m, finite=True)
+    ref = as_vectors('ref_m', ref_m, est.shape[0], finite=True)
     if est.shape[0] == 0:
         msg = 'absolute_error needs at least one sample, got 0'
         raise InputError(msg)
@@ -181,9 +174,7 @@ def absolute_error(est_aligned_m: npt.ArrayLike, ref_m: npt.ArrayLike) -> Absolu
 def relative_error(stamps_s: npt.ArrayLike, est_m: npt.ArrayLike, ref_m: npt.ArrayLike,
                    delta: float, unit: str = 'm') -> RelativeError:
     """RPE of positions over ``delta`` metres travelled (along ``ref_m``) or seconds."""
-    est = _positions('est_m', est_m, None)
-    ref = _positions('ref_m', ref_m, est.shape[0])
-    t = _stamps(stamps_s, est.shape[0])
+    t, est, ref = _pair(stamps_s, est_m, ref_m)
     if unit not in RPE_UNITS:
         msg = f'unit must be one of {", ".join(RPE_UNITS)}, got {unit!r}'
         raise ConfigError(msg)
@@ -214,7 +205,7 @@ def write_tum(path: str | os.PathLike[str], stamps_s: npt.ArrayLike,
     Numbers are written with 17 significant digits, so ``evo`` (and numpy) read back the
     same float64 values.
     """
-    p = _positions('positions_m', positions_m, None)
+    p = as_vectors('positions_m', positions_m, finite=True)
     t = _stamps(stamps_s, p.shape[0])
     q = np.asarray(quats_xyzw, dtype=np.float64)
     if q.shape != (p.shape[0], 4) or not np.all(np.isfinite(q)):
