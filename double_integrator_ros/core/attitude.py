@@ -33,6 +33,12 @@ from .params import finite_float
 _DEG = 180.0 / math.pi
 _H = math.sqrt(0.5)  # cos and sin of 45 deg: Rz(+-90 deg) as a quaternion
 Quat = tuple[float, float, float, float]
+#: Accepted ranges: (lo, hi, lo included, unit).
+ATTITUDE_RANGES: dict[str, tuple[float, float, bool, str]] = {
+    'gain': (0.0, 10.0, False, ''), 'acceleration_rejection_deg': (0.0, 90.0, True, 'deg'),
+    'rejection_timeout_s': (0.0, 600.0, False, 's'),
+    'gyroscope_range_deg_s': (0.0, 100_000.0, False, 'deg/s'),
+    'gravity_mps2': (9.7, 9.9, False, 'm/s^2'), 'sample_rate_hz': (0.0, 100_000.0, False, 'Hz')}
 
 
 def _tilt_wxyz(ax: float, ay: float, az: float, up_z: float) -> Quat:
@@ -79,22 +85,18 @@ class AttitudeEstimator:
         if world_frame not in WORLD_FRAMES:
             msg = f'world_frame must be one of {", ".join(WORLD_FRAMES)}, got {world_frame!r}'
             raise ConfigError(msg)
-        checks = (('gain', gain, 0.0, False), ('rejection_timeout_s', rejection_timeout_s, 0.0,
-                  False), ('gyroscope_range_deg_s', gyroscope_range_deg_s, 0.0, False),
-                  ('gravity_mps2', gravity_mps2, 0.0, False),
-                  ('acceleration_rejection_deg', acceleration_rejection_deg, 0.0, True))
-        for name, value, lo, closed in checks:
+        values = {'gain': gain, 'acceleration_rejection_deg': acceleration_rejection_deg,
+                  'rejection_timeout_s': rejection_timeout_s,
+                  'gyroscope_range_deg_s': gyroscope_range_deg_s, 'gravity_mps2': gravity_mps2}
+        if sample_rate_hz is not None:
+            values['sample_rate_hz'] = sample_rate_hz
+        for name, value in values.items():
+            lo, hi, lo_ok, unit = ATTITUDE_RANGES[name]
             v = finite_float(name, value)
-            if not (v >= lo if closed else v > lo):
-                msg = f'{name} must be {">=" if closed else ">"} {lo:g}, got {value!r}'
+            if not ((v >= lo if lo_ok else v > lo) and v <= hi):
+                msg = (f'{name} must be in {"[" if lo_ok else "("}{lo:g}, {hi:g}] {unit}, '
+                       f'got {value!r}').replace('] ,', '],')
                 raise ConfigError(msg)
-        if not 0.0 <= float(acceleration_rejection_deg) <= 90.0:
-            msg = ('acceleration_rejection_deg must be in [0, 90], got '
-                   f'{acceleration_rejection_deg!r}')
-            raise ConfigError(msg)
-        if sample_rate_hz is not None and not finite_float('sample_rate_hz', sample_rate_hz) > 0:
-            msg = f'sample_rate_hz must be > 0 Hz or None, got {sample_rate_hz!r}'
-            raise ConfigError(msg)
         self.world_frame = world_frame
         self.gain = float(gain)
         self.acceleration_rejection_deg = float(acceleration_rejection_deg)

@@ -70,10 +70,10 @@ class BiasParams:
         if not 0.0 <= self.min_still_s <= 60.0:
             msg = f'min_still_s must be in [0, 60] s, got {self.min_still_s!r}'
             raise ConfigError(msg)
-        for name in ('max_bias_mps2', 'max_std_mps2'):
+        for name, hi in (('max_bias_mps2', 5.0), ('max_std_mps2', 2.0)):
             value = finite_float(name, getattr(self, name))
-            if not value > 0.0:
-                msg = f'{name} must be > 0 m/s^2, got {value!r}'
+            if not 0.0 < value <= hi:
+                msg = f'{name} must be in (0, {hi:g}] m/s^2, got {value!r}'
                 raise ConfigError(msg)
             object.__setattr__(self, name, value)
 

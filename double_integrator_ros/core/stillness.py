@@ -75,12 +75,12 @@ DETECTOR_OFFSETS = field_offsets(DETECTOR_FIELDS)
 RING_STRIDE = 3
 
 
-def _positive(name: str, value: object, lo: float = 0.0) -> float:
-    v = finite_float(name, value)
-    if not v > lo:
-        msg = f'{name} must be > {lo:g}, got {value!r}'
-        raise ConfigError(msg)
-    return v
+#: Accepted ranges (lo, hi], units: wider thresholds would let flight windows through
+#: (their smallest 0.1 s std(|a|) on the ANSFL flights is 0.66 m/s^2).
+STILLNESS_RANGES: dict[str, tuple[float, float, str]] = {
+    'window_s': (0.001, 10.0, 's'), 'accel_std_max_mps2': (0.0, 1.0, 'm/s^2'),
+    'gyro_mean_max_rad_s': (0.0, 2.0, 'rad/s'), 'gravity_tol_mps2': (0.0, 2.0, 'm/s^2'),
+    'gravity_mps2': (9.7, 9.9, 'm/s^2'), 'max_rate_hz': (0.0, 100_000.0, 'Hz')}
 
 
 @dataclass(frozen=True)
@@ -98,12 +98,12 @@ class StillnessParams:
     max_rate_hz: float = 4000.0
 
     def __post_init__(self) -> None:
-        for name in ('window_s', 'accel_std_max_mps2', 'gyro_mean_max_rad_s',
-                     'gravity_tol_mps2', 'gravity_mps2', 'max_rate_hz'):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        if not 1e-3 <= self.window_s <= 10.0:
-            msg = f'window_s must be in [0.001, 10] s, got {self.window_s!r}'
-            raise ConfigError(msg)
+        for name, (lo, hi, unit) in STILLNESS_RANGES.items():
+            value = finite_float(name, getattr(self, name))
+            if not lo < value <= hi:
+                msg = f'{name} must be in ({lo:g}, {hi:g}] {unit}, got {value!r}'
+                raise ConfigError(msg)
+            object.__setattr__(self, name, value)
         ms = self.min_samples
         if isinstance(ms, bool) or not isinstance(ms, int | np.integer) or ms < 2:
             msg = f'min_samples must be an integer >= 2, got {ms!r}'

@@ -96,12 +96,14 @@ def test_reset_restarts_from_the_accelerometer() -> None:
 
 @pytest.mark.parametrize(('kwargs', 'match'), [
     ({'world_frame': 'nwu'}, "world_frame must be one of enu, ned, got 'nwu'"),
-    ({'gain': 0.0}, 'gain must be > 0, got 0.0'),
+    ({'gain': 0.0}, r'gain must be in \(0, 10\], got 0.0'),
     ({'gain': float('nan')}, 'gain must be finite'),
-    ({'acceleration_rejection_deg': -1.0}, 'acceleration_rejection_deg must be >= 0, got -1.0'),
+    ({'acceleration_rejection_deg': -1.0},
+     r'acceleration_rejection_deg must be in \[0, 90\] deg, got -1.0'),
     ({'acceleration_rejection_deg': 120.0}, r'acceleration_rejection_deg must be in \[0, 90\]'),
-    ({'rejection_timeout_s': 0.0}, 'rejection_timeout_s must be > 0, got 0.0'),
-    ({'sample_rate_hz': -5.0}, 'sample_rate_hz must be > 0 Hz or None, got -5.0'),
+    ({'rejection_timeout_s': 0.0}, r'rejection_timeout_s must be in \(0, 600\] s, got 0.0'),
+    ({'sample_rate_hz': -5.0}, r'sample_rate_hz must be in \(0, 100000\] Hz, got -5.0'),
+    ({'gravity_mps2': 1.62}, r'gravity_mps2 must be in \(9.7, 9.9\] m/s\^2, got 1.62'),
 ])
 def test_settings_refused(kwargs: dict, match: str) -> None:
     with pytest.raises(ConfigError, match=match):

@@ -135,11 +135,13 @@ def test_input_faster_than_max_rate_never_fires_and_flags_overflow() -> None:
 
 
 @pytest.mark.parametrize(('kwargs', 'match'), [
-    ({'window_s': 20.0}, r'window_s must be in \[0.001, 10\] s, got 20.0'),
+    ({'window_s': 20.0}, r'window_s must be in \(0.001, 10\] s, got 20.0'),
     ({'window_s': float('nan')}, 'window_s must be finite'),
-    ({'accel_std_max_mps2': -0.3}, 'accel_std_max_mps2 must be > 0, got -0.3'),
+    ({'accel_std_max_mps2': -0.3}, r'accel_std_max_mps2 must be in \(0, 1\] m/s\^2, got -0.3'),
+    ({'accel_std_max_mps2': 3.0}, r'accel_std_max_mps2 must be in \(0, 1\] m/s\^2, got 3.0'),
+    ({'gravity_mps2': 1.62}, r'gravity_mps2 must be in \(9.7, 9.9\] m/s\^2, got 1.62'),
     ({'gyro_mean_max_rad_s': 'x'}, "gyro_mean_max_rad_s must be a real number, got 'x'"),
-    ({'gravity_tol_mps2': 0.0}, 'gravity_tol_mps2 must be > 0, got 0.0'),
+    ({'gravity_tol_mps2': 0.0}, r'gravity_tol_mps2 must be in \(0, 2\] m/s\^2, got 0.0'),
     ({'min_samples': 1}, 'min_samples must be an integer >= 2, got 1'),
     ({'min_samples': True}, 'min_samples must be an integer >= 2, got True'),
     ({'window_s': 0.01, 'max_rate_hz': 100.0},
@@ -239,7 +241,8 @@ def test_bias_batch_equals_per_sample_bits() -> None:
 
 @pytest.mark.parametrize(('kwargs', 'match'), [
     ({'min_still_s': -1.0}, r'min_still_s must be in \[0, 60\] s, got -1.0'),
-    ({'max_bias_mps2': 0.0}, 'max_bias_mps2 must be > 0 m/s\\^2, got 0.0'),
+    ({'max_bias_mps2': 0.0}, r'max_bias_mps2 must be in \(0, 5\] m/s\^2, got 0.0'),
+    ({'max_std_mps2': 3.0}, r'max_std_mps2 must be in \(0, 2\] m/s\^2, got 3.0'),
     ({'max_std_mps2': float('inf')}, 'max_std_mps2 must be finite'),
 ])
 def test_bias_params_refused(kwargs: dict, match: str) -> None:
