@@ -11,7 +11,7 @@ last reset or gap, and it holds at least ``min_samples``) and
 
 ``margin = max(std/accel_std_max, mean|w|/gyro_mean_max, |mean|a| - g|/gravity_tol)``:
 a full window is still exactly when ``margin < 1``. With ``window_s = 0.1`` and the default
-thresholds the smallest margin on the shipped ANSFL flights is about 2 (never still).
+thresholds the smallest margin on the shipped ANSFL flights is 2.185 (never still).
 
 Each update is O(1): a ring buffer of (time, |a|, |w|) with a Welford running mean and sum
 of squared deviations of |a| (added and removed sample by sample, so no catastrophic
