@@ -31,12 +31,17 @@
        ruamel.yaml and lz4, and zstandard for zstd-compressed MCAP chunks; ruamel.yaml is
        also the one YAML library of the parameter files (double_integrator_ros/settings):
          pip install rosbags zstandard
+       The core's attitude estimator for IMUs without orientation (core/attitude.py) imports
+       imufusion (x-io Technologies' AHRS, C with Python bindings), also pip-only:
+         pip install imufusion
        test/test_package.py checks that every import of the package is declared here. -->
 
   <!-- No ament_copyright / ament_flake8 / ament_pep257: nothing ran them. The linter is
        ruff, run by the test suite (test/test_lint.py) with the flake8 + pep257 equivalent
        rules of pyproject.toml [tool.ruff]. -->
   <test_depend>python3-pytest</test_depend>
+  <!-- test/core/test_trajectory.py compares alignment, APE and TUM files with evo (pip only,
+       pinned in requirements.txt; the test is skipped without it): pip install evo -->
 
   <export>
     <build_type>ament_python</build_type>
