@@ -32,7 +32,7 @@ from ..msgcodec import (
     decode_point_stamped_many,
     decode_pose_stamped_many,
 )
-from ._mcap import FastPathUnavailable, read_topic
+from ._mcap_read import FastPathUnavailable, check_file, read_topic
 
 if TYPE_CHECKING:
     from rosbags.interfaces import Connection
@@ -62,35 +62,20 @@ def _typestore() -> Typestore:
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-@lru_cache(maxsize=1)
-def _library_errors() -> tuple[type[BaseException], ...]:
-    import sqlite3
-    import struct
-
-    from rosbags.highlevel import AnyReaderError
-    from rosbags.rosbag1 import ReaderError as ReaderError1
-    from rosbags.rosbag2 import ReaderError as ReaderError2
-    from rosbags.serde import SerdeError
-    from rosbags.typesys import TypesysError
-    errors: tuple[type[BaseException], ...] = (
-        AnyReaderError, ReaderError1, ReaderError2, SerdeError, TypesysError, struct.error,
-        sqlite3.Error, EOFError, ValueError, KeyError, IndexError, OverflowError,
-        AssertionError, UnicodeDecodeError, OSError)
-    try:  # rosbags reads sqlite3 storage through apsw when it is installed
-        import apsw
-    except ImportError:  # pragma: no cover - depends on the environment
-        return errors
-    return (*errors, apsw.Error)
-
-
 @contextmanager
 def _translated(path: Path, what: str) -> Iterator[None]:
-    """Turn the storage libraries' exceptions into :class:`BagError` (``what`` = context)."""
+    """Turn the storage libraries' exceptions into :class:`BagError` (``what`` = context).
+
+    rosbags (and sqlite3, apsw, zstd, lz4 below it) parse untrusted bytes; whatever they
+    raise on a bad file - their own errors, ``struct.error``, ``TypeError`` from ``ord()``
+    on a short read, a decompressor's error, ``MemoryError`` from a length they trusted -
+    means the file cannot be read, so every ``Exception`` becomes a one-line BagError.
+    """
     try:
         yield
     except BagError:
         raise
-    except _library_errors() as err:
+    except Exception as err:  # noqa: BLE001 - the library boundary, see the docstring
         if type(err) in (OSError, PermissionError, FileNotFoundError, IsADirectoryError):
             # the file system, not the content (e.g. a file listed in metadata.yaml is gone)
             msg = f'cannot {what} {str(path)!r}: {type(err).__name__}: {err}'
@@ -131,6 +116,10 @@ def _open(path: str | os.PathLike[str]) -> Iterator[tuple[object, str, Path]]:
         if p.is_file() and p.stat().st_size == 0:
             msg = f'cannot open bag {str(p)!r}: the file is empty (0 bytes)'
             raise BagError(msg)
+        # rosbags trusts the length fields of MCAP records (a flipped byte allocates
+        # exabytes): check the framing of every MCAP file against its size first
+        for f in _mcap_files(p) or ():
+            check_file(f)
         if kind == 'ros1':
             from rosbags.rosbag1 import Reader as Reader1
             reader: object = Reader1(p)
@@ -311,6 +300,8 @@ def _topic_messages(p: Path, types: dict[str, str], topic: str, msgtypes: Collec
     if files is not None:
         try:
             parts = [read_topic(f, topic) for f in files]
+        except BagError:
+            raise                   # corrupt (the fast path checks chunk CRCs)
         except (FastPathUnavailable, OSError):
             parts = None
         if parts is not None:

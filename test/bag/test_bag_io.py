@@ -261,7 +261,7 @@ def test_not_a_bag(tmp_path: Path) -> None:
 def test_garbage_file(tmp_path: Path, name: str) -> None:
     p = tmp_path / name
     p.write_bytes(np.random.default_rng(0).bytes(5000))
-    with pytest.raises(BagError, match='cannot open bag .* corrupt or truncated'):
+    with pytest.raises(BagError, match='cannot (open|read) bag .* corrupt or truncated'):
         read_imu(p)
 
 

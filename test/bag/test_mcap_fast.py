@@ -11,7 +11,7 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 from double_integrator_ros.bag import MessageRows, read_imu, read_raw, write_bag
 from double_integrator_ros.bag import reader as bag_reader
-from double_integrator_ros.bag._mcap import FastPathUnavailable, read_topic
+from double_integrator_ros.bag._mcap_read import FastPathUnavailable, read_topic
 from double_integrator_ros.core.errors import BagError
 from double_integrator_ros.msgcodec import (
     IMU_TYPE,
@@ -187,10 +187,13 @@ def test_corrupt_payload_detected_by_crc(tmp_path: Path) -> None:
     assert at > 0
     data[at] ^= 0xFF
     f.write_bytes(bytes(data))
-    with pytest.raises(FastPathUnavailable, match='CRC mismatch'):
+    start = data.rfind(b'\x06', 0, at)
+    with pytest.raises(BagError, match=r"b_0.mcap': the file is corrupt or truncated "
+                                       r"\(offset \d+: chunk CRC mismatch \(stored 0x"):
         read_topic(f, '/imu')
-    with pytest.raises(BagError, match='corrupt or truncated .ReaderError: Chunk checksum'):
+    with pytest.raises(BagError, match='chunk CRC mismatch'):
         read_imu(out)
+    assert start > 0
 
 
 def test_unindexed_file_falls_back(tmp_path: Path) -> None:
