@@ -1,25 +1,20 @@
-"""Vectorised MCAP writing and reading for rosbag2 bags (https://mcap.dev/spec).
+"""Vectorised MCAP writing for rosbag2 bags (https://mcap.dev/spec).
 
 rosbags writes and reads MCAP one record at a time in Python (a few microseconds per
 message).  The replay tool writes millions of messages, so this module builds whole chunks
 with numpy: the 31-byte message-record headers of a chunk are one structured array, the
 chunk body one ``b''.join`` of headers and payloads, the message indexes one array per
-channel.  Reading uses the chunk indexes and message indexes of the summary section to
-gather the records of the wanted channels without parsing the others.
+channel.
 
 Files written here are ordinary rosbag2 MCAP files (profile ``ros2``, schemas
 ``ros2msg``, message encoding ``cdr``, the ``rosbag2`` metadata record), readable by
-rosbags, the ``mcap`` library, ``ros2 bag`` and Foxglove; every CRC is filled in.
-The reader handles any indexed MCAP (chunks compressed with zstd or lz4 too) and reports
-anything it cannot handle by :class:`FastPathUnavailable`, so the caller falls back to
-rosbags.
+rosbags, the ``mcap`` library, ``ros2 bag`` and Foxglove; every CRC is filled in (chunks,
+data section, summary).  Reading and validation are in :mod:`._mcap_read`.
 """
 
 from __future__ import annotations
 
 import io
-import mmap
-import os
 import queue
 import struct
 import threading
@@ -156,16 +151,53 @@ def _chunk_from_arrays(hdr: np.ndarray, offsets: np.ndarray, size: int, w: np.nd
     return body
 
 
+_CRC_POLY = 0xEDB88320          # CRC-32 (zlib, MCAP), reflected
+
+
+def _gf2_mulmod(a: int, b: int) -> int:
+    """``a(x) b(x) mod P(x)`` for reflected CRC-32 polynomials (zlib's ``multmodp``)."""
+    m, p = 1 << 31, 0
+    while True:
+        if a & m:
+            p ^= b
+            if not a & (m - 1):
+                return p
+        m >>= 1
+        b = (b >> 1) ^ _CRC_POLY if b & 1 else b >> 1
+
+
+_X2N = [1 << 30]                # x^(2^k) mod P, k = 0..31
+for _ in range(31):
+    _X2N.append(_gf2_mulmod(_X2N[-1], _X2N[-1]))
+
+
+def crc32_combine(crc1: int, crc2: int, len2: int) -> int:
+    """CRC-32 of ``A + B`` from ``crc32(A)``, ``crc32(B)`` and ``len(B)`` (zlib's algorithm).
+
+    The data-section CRC of a file then costs nothing over the chunk CRCs: a chunk body is
+    read once, not twice.  (``zlib.crc32_combine`` exists only from Python 3.14.)
+    """
+    p, k, n = 1 << 31, 3, len2          # x^(8 len2): 2^3 bits per byte
+    while n:
+        if n & 1:
+            p = _gf2_mulmod(_X2N[k & 31], p)
+        n >>= 1
+        k += 1
+    return _gf2_mulmod(p, crc1) ^ crc2
+
+
 class _ChunkWriter:
     """Writes chunk records from a second thread.
 
     Building the next chunk (encoding, row copies) then overlaps the CRC and the write of
-    this one (zlib and file writes release the GIL).  An error in the thread is raised in
-    the caller, at the latest on exit.
+    this one (zlib and file writes release the GIL).  ``crc`` is the running CRC-32 of every
+    byte written so far (the data-section CRC), continued from ``crc`` given at the start.
+    An error in the thread is raised in the caller, at the latest on exit.
     """
 
-    def __init__(self, f: io.BufferedWriter) -> None:
+    def __init__(self, f: io.BufferedWriter, crc: int) -> None:
         self._f = f
+        self.crc = crc
         self._q: queue.Queue = queue.Queue(maxsize=1)
         self._err: list[BaseException] = []
         self._t = threading.Thread(target=self._run, name='mcap-writer', daemon=True)
@@ -183,7 +215,12 @@ class _ChunkWriter:
                 continue            # drain after an error, so the producer never blocks
             before, body, after, tail = item
             try:
-                self._f.write(before + _U32.pack(zlib.crc32(body)) + after)
+                body_crc = zlib.crc32(body)
+                head = before + _U32.pack(body_crc) + after
+                nbody = body.nbytes if isinstance(body, np.ndarray) else len(body)
+                self.crc = zlib.crc32(tail, crc32_combine(zlib.crc32(head, self.crc),
+                                                          body_crc, nbody))
+                self._f.write(head)
                 self._f.write(body)
                 self._f.write(tail)
             except BaseException as err:  # noqa: BLE001 - re-raised in the caller
@@ -273,11 +310,13 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
 
     with path.open('xb') as f:
         pos = 0
+        crc = 0                     # data-section CRC: every byte before the DataEnd record
 
-        def put(data: bytes | np.ndarray) -> None:
-            nonlocal pos
+        def put(data: bytes) -> None:
+            nonlocal pos, crc
             f.write(data)
-            pos += data.nbytes if isinstance(data, np.ndarray) else len(data)
+            pos += len(data)
+            crc = zlib.crc32(data, crc)
 
         put(MAGIC)
         put(_record(_OP_HEADER, _s('ros2') + _s('double_integrator_ros')))
@@ -293,7 +332,7 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
         # three body buffers in turn: the writer thread holds at most two (one being
         # written, one queued) while the next chunk is built
         bufs = [np.empty(max_body if lists is None else 0, np.uint8) for _ in range(3)]
-        with _ChunkWriter(f) as cw:
+        with _ChunkWriter(f, crc) as cw:
             for ci, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
                 w, loc, st = which[a:b], local[a:b], stamps[a:b]
                 m = b - a
@@ -343,11 +382,12 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
                     + _U64.pack(chunk_len) + _b(idx_offsets)
                     + _U64.pack(len(tail)) + _s('') + _U64.pack(nbody)
                     + _U64.pack(nbody)))
+        crc = cw.crc
         meta_start = pos
         put(_record(_OP_METADATA, _s('rosbag2') + _map({'serialized_metadata':
                                                         rosbag2_metadata})))
         meta_len = pos - meta_start
-        put(_record(_OP_DATA_END, _U32.pack(0)))
+        put(_record(_OP_DATA_END, _U32.pack(crc)))
 
         summary_start = pos
         groups: list[tuple[int, int, int]] = []

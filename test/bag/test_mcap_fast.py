@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import io
+import zlib
 from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
+from mcap.reader import NonSeekingReader, make_reader
+from mcap.records import Chunk, DataEnd, Footer
+from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap.writer import CompressionType, IndexType, Writer
 
 from double_integrator_ros.bag import MessageRows, read_imu, read_raw, write_bag
 from double_integrator_ros.bag import reader as bag_reader
+from double_integrator_ros.bag._mcap import crc32_combine
 from double_integrator_ros.bag._mcap_read import FastPathUnavailable, read_topic
 from double_integrator_ros.core.errors import BagError
 from double_integrator_ros.msgcodec import (
@@ -213,3 +218,37 @@ def test_unindexed_file_falls_back(tmp_path: Path) -> None:
     with pytest.raises(FastPathUnavailable):
         read_topic(p, '/imu')
     assert np.array_equal(read_imu(p).stamp_ns, st_i)
+
+
+def test_crc32_combine_equals_zlib() -> None:
+    rng = np.random.default_rng(5)
+    for n1, n2 in [(0, 0), (0, 7), (5, 0), (1, 1), (1000, 1 << 20), (333, 12345)]:
+        a, b = rng.bytes(n1), rng.bytes(n2)
+        assert crc32_combine(zlib.crc32(a), zlib.crc32(b), n2) == zlib.crc32(a + b)
+
+
+def test_written_file_carries_every_crc(tmp_path: Path) -> None:
+    """Issue 14 item 11: chunk, data-section and summary CRCs are stored and validate."""
+    st_i, imu, st_v, vec = _interleaved(np.random.default_rng(6), 6000)
+    out = write_bag(tmp_path / 'b', [('/imu', IMU_TYPE, st_i, imu),
+                                     ('/v', VECTOR3_STAMPED_TYPE, st_v, vec)])
+    f = out / 'b_0.mcap'
+    with f.open('rb') as fh:
+        recs = list(StreamReader(fh, emit_chunks=True, validate_crcs=True).records)
+    chunks = [r for r in recs if isinstance(r, Chunk)]
+    assert len(chunks) > 1 and all(c.uncompressed_crc != 0 for c in chunks)
+    assert [r.data_section_crc != 0 for r in recs if isinstance(r, DataEnd)] == [True]
+    assert [r.summary_crc != 0 for r in recs if isinstance(r, Footer)] == [True]
+    # every message through both readers of the mcap library, CRCs validated
+    with f.open('rb') as fh:
+        seek = [(c.topic, m.log_time, m.data)
+                for _, c, m in make_reader(fh, validate_crcs=True).iter_messages()]
+    with f.open('rb') as fh:
+        stream = [(c.topic, m.log_time, m.data) for _, c, m in
+                  NonSeekingReader(fh, validate_crcs=True).iter_messages()]
+    assert seek == stream and len(seek) == len(imu) + len(vec)
+    # one flipped byte anywhere in the data section is seen by the data-section CRC
+    raw = bytearray(f.read_bytes())
+    raw[len(raw) // 3] ^= 0x01
+    with pytest.raises(CRCValidationError):
+        list(StreamReader(io.BytesIO(bytes(raw)), validate_crcs=True).records)
