@@ -13,13 +13,13 @@ rosbag2_bagfile_information:
   - duration:
       nanoseconds: 40000000000
     message_count: 10002
-    path: synthetic_section4.mcap
+    path: synthetic_section4_0.mcap
     starting_time:
       nanoseconds_since_epoch: 1685620800000000000
   message_count: 10002
   relative_file_paths:
-  - synthetic_section4.mcap
-  ros_distro: rosbags
+  - synthetic_section4_0.mcap
+  ros_distro: jazzy
   starting_time:
     nanoseconds_since_epoch: 1685620800000000000
   storage_identifier: mcap

@@ -30,6 +30,7 @@ from ._mcap import (
     _OP_CHANNEL,
     _OP_CHUNK,
     _OP_CHUNK_INDEX,
+    _OP_DATA_END,
     _OP_FOOTER,
     _OP_HEADER,
     _OP_MESSAGE,
@@ -385,3 +386,42 @@ def _read_topic(path: Path, data: memoryview, summary: Summary, topic: str
                        else p)
     return ChannelMessages(t[order], payload if in_order else [payload[i] for i in
                                                                order.tolist()])
+
+
+def fill_crcs(src: Path, dst: Path) -> int:
+    """Copy an MCAP file with every CRC filled in; all other bytes stay as they are.
+
+    Chunk CRCs (of the decompressed records), the data-section CRC (DataEnd) and the
+    summary CRC (Footer) of ``src`` are computed and written into ``dst`` (a new file);
+    records, their order and layout are untouched, so the messages are the same bit for
+    bit.  Existing non-zero CRCs are checked first (a mismatch is a BagError).
+
+    Returns
+    -------
+    int
+        Number of chunk CRCs that were 0 and are now filled in.
+    """
+    data = _mapped(src)
+    summary = _summary(src, data)
+    out = bytearray(data)
+    filled = 0
+    data_end_at = None
+    for pos, op, _ in _records(src, data, 8, summary.data_end, 'data section'):
+        if op == _OP_CHUNK:
+            body = chunk_body(src, data, pos)       # checks a stored CRC
+            at = pos + 9 + 24
+            if not _U32.unpack_from(data, at)[0]:
+                _U32.pack_into(out, at, zlib.crc32(body))
+                filled += 1
+        elif op == _OP_DATA_END:
+            data_end_at = pos
+    if data_end_at is None:
+        raise corrupt(src, summary.data_end, 'no DataEnd record at the end of the data section')
+    _U32.pack_into(out, data_end_at + 9, zlib.crc32(memoryview(out)[:data_end_at]))
+    foot = len(out) - 8 - _FOOTER_LEN
+    if summary.has_summary:
+        start = _U64.unpack_from(out, foot + 9)[0]
+        _U32.pack_into(out, foot + 25, zlib.crc32(memoryview(out)[start:foot + 25]))
+    with dst.open('xb') as f:
+        f.write(out)
+    return filled

@@ -12,11 +12,13 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Chunk, DataEnd, Footer
 from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap.writer import CompressionType, IndexType, Writer
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Writer2
 
 from double_integrator_ros.bag import MessageRows, read_imu, read_raw, write_bag
 from double_integrator_ros.bag import reader as bag_reader
 from double_integrator_ros.bag._mcap import crc32_combine
-from double_integrator_ros.bag._mcap_read import FastPathUnavailable, read_topic
+from double_integrator_ros.bag._mcap_read import FastPathUnavailable, fill_crcs, read_topic
 from double_integrator_ros.core.errors import BagError
 from double_integrator_ros.msgcodec import (
     IMU_TYPE,
@@ -252,3 +254,37 @@ def test_written_file_carries_every_crc(tmp_path: Path) -> None:
     raw[len(raw) // 3] ^= 0x01
     with pytest.raises(CRCValidationError):
         list(StreamReader(io.BytesIO(bytes(raw)), validate_crcs=True).records)
+
+
+BUNDLED = sorted((Path(__file__).resolve().parents[2] / 'bags').glob('**/*.mcap'))
+
+
+@pytest.mark.parametrize('path', BUNDLED, ids=lambda p: p.parent.name)
+def test_bundled_bags_carry_crcs(path: Path) -> None:
+    """Issue 14 item 11: corruption inside a bundled bag's chunks is detectable."""
+    with path.open('rb') as fh:
+        recs = list(StreamReader(fh, emit_chunks=True, validate_crcs=True).records)
+    assert all(r.uncompressed_crc for r in recs if isinstance(r, Chunk))
+    assert all(r.data_section_crc for r in recs if isinstance(r, DataEnd))
+    assert all(r.summary_crc for r in recs if isinstance(r, Footer))
+
+
+def test_fill_crcs_is_lossless(tmp_path: Path) -> None:
+    """A CRC-less file of rosbags' writer gets its CRCs; only those 4-byte fields change."""
+    st_i, imu, _, _ = _interleaved(np.random.default_rng(7), 5000)
+    ts = bag_reader._typestore()
+    with Writer2(tmp_path / 'rb', version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection('/imu', IMU_TYPE, typestore=ts)
+        for t, d in zip(st_i.tolist(), imu, strict=True):
+            w.write(conn, t, d)
+    src = tmp_path / 'rb' / 'rb.mcap'
+    dst = tmp_path / 'filled.mcap'
+    assert fill_crcs(src, dst) >= 2
+    a = np.frombuffer(src.read_bytes(), np.uint8)
+    b2 = np.frombuffer(dst.read_bytes(), np.uint8)
+    with dst.open('rb') as fh:
+        recs = list(StreamReader(fh, emit_chunks=True, validate_crcs=True).records)
+    n_chunks = sum(isinstance(r, Chunk) for r in recs)
+    assert a.size == b2.size and np.count_nonzero(a != b2) <= 4 * (n_chunks + 2)
+    assert all(r.uncompressed_crc for r in recs if isinstance(r, Chunk))
+    assert read_topic(dst, '/imu').payload == read_topic(src, '/imu').payload == imu
