@@ -240,7 +240,10 @@ def test_written_file_carries_every_crc(tmp_path: Path) -> None:
     chunks = [r for r in recs if isinstance(r, Chunk)]
     assert len(chunks) > 1 and all(c.uncompressed_crc != 0 for c in chunks)
     assert [r.data_section_crc != 0 for r in recs if isinstance(r, DataEnd)] == [True]
-    assert [r.summary_crc != 0 for r in recs if isinstance(r, Footer)] == [True]
+    (footer,) = [r for r in recs if isinstance(r, Footer)]
+    raw = f.read_bytes()
+    # the mcap library does not check it: the summary CRC covers summary + footer fields
+    assert footer.summary_crc == zlib.crc32(raw[footer.summary_start:len(raw) - 8 - 4])
     # every message through both readers of the mcap library, CRCs validated
     with f.open('rb') as fh:
         seek = [(c.topic, m.log_time, m.data)
@@ -266,7 +269,9 @@ def test_bundled_bags_carry_crcs(path: Path) -> None:
         recs = list(StreamReader(fh, emit_chunks=True, validate_crcs=True).records)
     assert all(r.uncompressed_crc for r in recs if isinstance(r, Chunk))
     assert all(r.data_section_crc for r in recs if isinstance(r, DataEnd))
-    assert all(r.summary_crc for r in recs if isinstance(r, Footer))
+    raw = path.read_bytes()
+    assert [r.summary_crc for r in recs if isinstance(r, Footer)] == [
+        zlib.crc32(raw[r.summary_start:len(raw) - 12]) for r in recs if isinstance(r, Footer)]
 
 
 def test_fill_crcs_is_lossless(tmp_path: Path) -> None:
@@ -287,4 +292,6 @@ def test_fill_crcs_is_lossless(tmp_path: Path) -> None:
     n_chunks = sum(isinstance(r, Chunk) for r in recs)
     assert a.size == b2.size and np.count_nonzero(a != b2) <= 4 * (n_chunks + 2)
     assert all(r.uncompressed_crc for r in recs if isinstance(r, Chunk))
+    raw = dst.read_bytes()
+    assert recs[-1].summary_crc == zlib.crc32(raw[recs[-1].summary_start:len(raw) - 12])
     assert read_topic(dst, '/imu').payload == read_topic(src, '/imu').payload == imu
