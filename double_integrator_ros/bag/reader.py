@@ -76,12 +76,13 @@ def _translated(path: Path, what: str) -> Iterator[None]:
     except BagError:
         raise
     except Exception as err:  # noqa: BLE001 - the library boundary, see the docstring
+        # one line: YAML and sqlite errors span several (the CLI prints one line)
+        why = f'{type(err).__name__}: {" ".join(str(err).split())}'[:500]
         if type(err) in (OSError, PermissionError, FileNotFoundError, IsADirectoryError):
             # the file system, not the content (e.g. a file listed in metadata.yaml is gone)
-            msg = f'cannot {what} {str(path)!r}: {type(err).__name__}: {err}'
+            msg = f'cannot {what} {str(path)!r}: {why}'
         else:
-            msg = (f'cannot {what} {str(path)!r}: the file is corrupt or truncated '
-                   f'({type(err).__name__}: {err})')
+            msg = f'cannot {what} {str(path)!r}: the file is corrupt or truncated ({why})'
         raise BagError(msg) from err
 
 
