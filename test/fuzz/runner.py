@@ -10,6 +10,7 @@ this process's peak), so memory growth over the valid inputs is visible.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import os
 import resource
@@ -39,6 +40,7 @@ class Result:
     seconds: float
     rss_mb: float
     traceback: bool
+    mode: str = 'inprocess'     # or 'subprocess' (rss_mb: the child's own peak)
 
 
 def _classify(case: Case, rc: int | None, err: str, out: Path, seconds: float, rss_mb: float,
@@ -86,8 +88,9 @@ def run_subprocess(case: Case, work: Path, timeout_s: float = 120.0) -> Result:
         proc.returncode = os.waitstatus_to_exitcode(status)
         errf.seek(0)
         err = errf.read().decode('utf-8', 'replace')
-    return _classify(case, None if hung else proc.returncode, err, out,
-                     time.perf_counter() - t0, usage.ru_maxrss / 1024, hung)
+    r = _classify(case, None if hung else proc.returncode, err, out,
+                  time.perf_counter() - t0, usage.ru_maxrss / 1024, hung)
+    return dataclasses.replace(r, mode='subprocess')
 
 
 class _Timeout(BaseException):
@@ -142,9 +145,15 @@ def warm_up(case: Case, work: Path) -> None:
 def report(results: Sequence[Result], rss_limit_mb: float) -> tuple[str, list[Result]]:
     """The campaign's report text and the failing results (incl. memory growth)."""
     by = {k: [r for r in results if r.status == k] for k in ('ok', 'clean', *FAILURES)}
-    base = sorted(r.rss_mb for r in results if r.case.mutation == 'none') or [0.0]
-    ref = base[len(base) // 2]
-    grown = [r for r in results if r.rss_mb - ref > rss_limit_mb]
+    # memory growth per mode: a child's own peak RSS against the valid inputs' children,
+    # the in-process growth of the peak against the valid inputs' growth
+    refs: dict[str, float] = {}
+    for mode in ('subprocess', 'inprocess'):
+        rss = sorted(r.rss_mb for r in results if r.mode == mode and r.case.mutation == 'none')
+        rss = rss or sorted(r.rss_mb for r in results if r.mode == mode) or [0.0]
+        refs[mode] = rss[len(rss) // 2]
+    grown = [r for r in results if r.rss_mb - refs[r.mode] > rss_limit_mb]
+    ref = refs['subprocess']
     worst = max(results, key=lambda r: r.rss_mb)
     slow = max(results, key=lambda r: r.seconds)
     lines = [f'cases: {len(results)}',
@@ -155,8 +164,13 @@ def report(results: Sequence[Result], rss_limit_mb: float) -> tuple[str, list[Re
              f'  tracebacks:         {sum(r.traceback for r in results)}',
              f'  partial outputs:    {len(by["partial"])}',
              f'  memory growth:      {len(grown)} cases > {rss_limit_mb:g} MB over the valid '
-             f'inputs\' peak RSS ({ref:.0f} MB); largest {worst.rss_mb:.0f} MB '
-             f'({worst.case.name})',
+             f'inputs\' peak RSS (subprocess {ref:.0f} MB, in-process growth '
+             f'{refs["inprocess"]:.0f} MB); largest {worst.rss_mb:.0f} MB ({worst.mode}, '
+             f'{worst.case.name})',
+             f'  peak RSS:           subprocesses max '
+             f'{max([r.rss_mb for r in results if r.mode == "subprocess"], default=0):.0f} MB,'
+             f' in-process growth max '
+             f'{max([r.rss_mb for r in results if r.mode == "inprocess"], default=0):.0f} MB',
              f'  slowest case:       {slow.seconds:.1f} s ({slow.case.name})']
     bad = [r for r in results if r.status in FAILURES] + grown
     for r in bad:
