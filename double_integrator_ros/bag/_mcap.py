@@ -1,25 +1,20 @@
-"""Vectorised MCAP writing and reading for rosbag2 bags (https://mcap.dev/spec).
+"""Vectorised MCAP writing for rosbag2 bags (https://mcap.dev/spec).
 
 rosbags writes and reads MCAP one record at a time in Python (a few microseconds per
 message).  The replay tool writes millions of messages, so this module builds whole chunks
 with numpy: the 31-byte message-record headers of a chunk are one structured array, the
 chunk body one ``b''.join`` of headers and payloads, the message indexes one array per
-channel.  Reading uses the chunk indexes and message indexes of the summary section to
-gather the records of the wanted channels without parsing the others.
+channel.
 
 Files written here are ordinary rosbag2 MCAP files (profile ``ros2``, schemas
 ``ros2msg``, message encoding ``cdr``, the ``rosbag2`` metadata record), readable by
-rosbags, the ``mcap`` library, ``ros2 bag`` and Foxglove; every CRC is filled in.
-The reader handles any indexed MCAP (chunks compressed with zstd or lz4 too) and reports
-anything it cannot handle by :class:`FastPathUnavailable`, so the caller falls back to
-rosbags.
+rosbags, the ``mcap`` library, ``ros2 bag`` and Foxglove; every CRC is filled in (chunks,
+data section, summary).  Reading and validation are in :mod:`._mcap_read`.
 """
 
 from __future__ import annotations
 
 import io
-import mmap
-import os
 import queue
 import struct
 import threading
@@ -156,16 +151,53 @@ def _chunk_from_arrays(hdr: np.ndarray, offsets: np.ndarray, size: int, w: np.nd
     return body
 
 
+_CRC_POLY = 0xEDB88320          # CRC-32 (zlib, MCAP), reflected
+
+
+def _gf2_mulmod(a: int, b: int) -> int:
+    """``a(x) b(x) mod P(x)`` for reflected CRC-32 polynomials (zlib's ``multmodp``)."""
+    m, p = 1 << 31, 0
+    while True:
+        if a & m:
+            p ^= b
+            if not a & (m - 1):
+                return p
+        m >>= 1
+        b = (b >> 1) ^ _CRC_POLY if b & 1 else b >> 1
+
+
+_X2N = [1 << 30]                # x^(2^k) mod P, k = 0..31
+for _ in range(31):
+    _X2N.append(_gf2_mulmod(_X2N[-1], _X2N[-1]))
+
+
+def crc32_combine(crc1: int, crc2: int, len2: int) -> int:
+    """CRC-32 of ``A + B`` from ``crc32(A)``, ``crc32(B)`` and ``len(B)`` (zlib's algorithm).
+
+    The data-section CRC of a file then costs nothing over the chunk CRCs: a chunk body is
+    read once, not twice.  (``zlib.crc32_combine`` exists only from Python 3.14.)
+    """
+    p, k, n = 1 << 31, 3, len2          # x^(8 len2): 2^3 bits per byte
+    while n:
+        if n & 1:
+            p = _gf2_mulmod(_X2N[k & 31], p)
+        n >>= 1
+        k += 1
+    return _gf2_mulmod(p, crc1) ^ crc2
+
+
 class _ChunkWriter:
     """Writes chunk records from a second thread.
 
     Building the next chunk (encoding, row copies) then overlaps the CRC and the write of
-    this one (zlib and file writes release the GIL).  An error in the thread is raised in
-    the caller, at the latest on exit.
+    this one (zlib and file writes release the GIL).  ``crc`` is the running CRC-32 of every
+    byte written so far (the data-section CRC), continued from ``crc`` given at the start.
+    An error in the thread is raised in the caller, at the latest on exit.
     """
 
-    def __init__(self, f: io.BufferedWriter) -> None:
+    def __init__(self, f: io.BufferedWriter, crc: int) -> None:
         self._f = f
+        self.crc = crc
         self._q: queue.Queue = queue.Queue(maxsize=1)
         self._err: list[BaseException] = []
         self._t = threading.Thread(target=self._run, name='mcap-writer', daemon=True)
@@ -183,7 +215,12 @@ class _ChunkWriter:
                 continue            # drain after an error, so the producer never blocks
             before, body, after, tail = item
             try:
-                self._f.write(before + _U32.pack(zlib.crc32(body)) + after)
+                body_crc = zlib.crc32(body)
+                head = before + _U32.pack(body_crc) + after
+                nbody = body.nbytes if isinstance(body, np.ndarray) else len(body)
+                self.crc = zlib.crc32(tail, crc32_combine(zlib.crc32(head, self.crc),
+                                                          body_crc, nbody))
+                self._f.write(head)
                 self._f.write(body)
                 self._f.write(tail)
             except BaseException as err:  # noqa: BLE001 - re-raised in the caller
@@ -273,11 +310,13 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
 
     with path.open('xb') as f:
         pos = 0
+        crc = 0                     # data-section CRC: every byte before the DataEnd record
 
-        def put(data: bytes | np.ndarray) -> None:
-            nonlocal pos
+        def put(data: bytes) -> None:
+            nonlocal pos, crc
             f.write(data)
-            pos += data.nbytes if isinstance(data, np.ndarray) else len(data)
+            pos += len(data)
+            crc = zlib.crc32(data, crc)
 
         put(MAGIC)
         put(_record(_OP_HEADER, _s('ros2') + _s('double_integrator_ros')))
@@ -293,7 +332,7 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
         # three body buffers in turn: the writer thread holds at most two (one being
         # written, one queued) while the next chunk is built
         bufs = [np.empty(max_body if lists is None else 0, np.uint8) for _ in range(3)]
-        with _ChunkWriter(f) as cw:
+        with _ChunkWriter(f, crc) as cw:
             for ci, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
                 w, loc, st = which[a:b], local[a:b], stamps[a:b]
                 m = b - a
@@ -343,11 +382,12 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
                     + _U64.pack(chunk_len) + _b(idx_offsets)
                     + _U64.pack(len(tail)) + _s('') + _U64.pack(nbody)
                     + _U64.pack(nbody)))
+        crc = cw.crc
         meta_start = pos
         put(_record(_OP_METADATA, _s('rosbag2') + _map({'serialized_metadata':
                                                         rosbag2_metadata})))
         meta_len = pos - meta_start
-        put(_record(_OP_DATA_END, _U32.pack(0)))
+        put(_record(_OP_DATA_END, _U32.pack(crc)))
 
         summary_start = pos
         groups: list[tuple[int, int, int]] = []
@@ -380,174 +420,7 @@ def write_mcap(path: Path, channels: Sequence[ChannelSpec],
         summary_data = b''.join(summary)
         footer_head = (bytes((_OP_FOOTER,)) + _U64.pack(20) + _U64.pack(summary_start)
                        + _U64.pack(summary_offset_start))
-        crc = zlib.crc32(footer_head, zlib.crc32(summary_data))
+        summary_crc = zlib.crc32(footer_head, zlib.crc32(summary_data))
         put(summary_data)
-        put(footer_head + _U32.pack(crc))
+        put(footer_head + _U32.pack(summary_crc))
         put(MAGIC)
-
-
-# --------------------------------------------------------------------------- reading
-@dataclass(frozen=True)
-class _Chunk:
-    start: int
-    length: int
-    index_offsets: dict[int, int]
-    compression: str
-    compressed_size: int
-    uncompressed_size: int
-
-
-def _read_str(buf: memoryview, pos: int) -> tuple[str, int]:
-    (ln,) = _U32.unpack_from(buf, pos)
-    return bytes(buf[pos + 4:pos + 4 + ln]).decode('utf-8'), pos + 4 + ln
-
-
-def _summary(data: memoryview) -> tuple[dict[int, tuple[str, int]], dict[int, str], list[_Chunk]]:
-    """Channels {id: (topic, schema_id)}, schemas {id: name}, chunk indexes of an MCAP."""
-    if len(data) < 2 * len(MAGIC) + 29 or data[:8] != MAGIC or data[-8:] != MAGIC:
-        raise FastPathUnavailable('no MCAP magic at both ends')
-    foot = len(data) - 8 - 29
-    if data[foot] != _OP_FOOTER:
-        raise FastPathUnavailable('no footer record')
-    summary_start, _ = struct.unpack_from('<QQ', data, foot + 9)
-    if summary_start == 0:
-        raise FastPathUnavailable('no summary section')
-    channels: dict[int, tuple[str, int]] = {}
-    schemas: dict[int, str] = {}
-    chunks: list[_Chunk] = []
-    pos = summary_start
-    while pos < foot:
-        op = data[pos]
-        (ln,) = _U64.unpack_from(data, pos + 1)
-        body = pos + 9
-        if op == _OP_SCHEMA:
-            (sid,) = _U16.unpack_from(data, body)
-            schemas[sid], _ = _read_str(data, body + 2)
-        elif op == _OP_CHANNEL:
-            cid, sid = struct.unpack_from('<HH', data, body)
-            topic, _ = _read_str(data, body + 4)
-            channels[cid] = (topic, sid)
-        elif op == _OP_CHUNK_INDEX:
-            _, _, start, length = struct.unpack_from('<QQQQ', data, body)
-            (mlen,) = _U32.unpack_from(data, body + 32)
-            offs = dict(struct.iter_unpack('<HQ', bytes(data[body + 36:body + 36 + mlen])))
-            p = body + 36 + mlen + 8
-            comp, p = _read_str(data, p)
-            csize, usize = struct.unpack_from('<QQ', data, p)
-            chunks.append(_Chunk(start, length, offs, comp, csize, usize))
-        pos = body + ln
-    if pos != foot:
-        raise FastPathUnavailable('summary section overruns the footer')
-    return channels, schemas, chunks
-
-
-def _decompress(raw: memoryview, compression: str, size: int) -> bytes | memoryview:
-    if compression == '':
-        return raw
-    if compression == 'zstd':
-        import zstandard
-        return zstandard.ZstdDecompressor().decompress(raw, max_output_size=size)
-    if compression == 'lz4':
-        import lz4.frame
-        return lz4.frame.decompress(raw)
-    raise FastPathUnavailable(f'chunk compression {compression!r}')
-
-
-@dataclass(frozen=True)
-class ChannelMessages:
-    """Messages of one channel: log times and payloads (a 2-D array when sizes agree)."""
-
-    log_time_ns: np.ndarray               # (N,) int64
-    payload: np.ndarray | list[bytes]     # (N, size) uint8, or N bytes objects
-
-
-def read_topic(path: Path, topic: str) -> ChannelMessages:
-    """All messages of ``topic`` in an indexed MCAP file, in log-time order.
-
-    Raises
-    ------
-    FastPathUnavailable
-        Unindexed file, unknown compression, a chunk without message index, or anything
-        inconsistent (the caller then reads the file with rosbags, which reports errors).
-    """
-    with path.open('rb') as f:
-        if os.fstat(f.fileno()).st_size == 0:
-            raise FastPathUnavailable('empty file')
-        # mapped, not read: chunks are checked and gathered straight from the page cache.
-        # Every array returned is a copy, so the mapping is released with the last view.
-        data = memoryview(mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ))
-    try:
-        return _read_topic(data, topic)
-    except (struct.error, IndexError, ValueError, KeyError, UnicodeDecodeError) as err:
-        raise FastPathUnavailable(f'{type(err).__name__}: {err}') from err
-
-
-def _rows(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
-    """``buf[s:s + width]`` for every start, as one (N, width) copy (row-wise memcpy)."""
-    win = np.ndarray((buf.size - width + 1,), f'V{width}', buf, 0, (1,))
-    return win[starts].view(np.uint8).reshape(-1, width)
-
-
-def _read_topic(data: memoryview, topic: str) -> ChannelMessages:
-    channels, _, chunks = _summary(data)
-    cids = {cid for cid, (t, _) in channels.items() if t == topic}
-    times: list[np.ndarray] = []
-    parts: list[np.ndarray | list[bytes]] = []   # per chunk: (m, size) array or bytes
-    for ch in chunks:
-        want = [(cid, off) for cid, off in ch.index_offsets.items() if cid in cids]
-        if not want:
-            continue
-        body_at = ch.start + 9 + 8 * 3 + 4
-        (clen,) = _U32.unpack_from(data, body_at)
-        comp = bytes(data[body_at + 4:body_at + 4 + clen]).decode('ascii')
-        (csize,) = _U64.unpack_from(data, body_at + 4 + clen)
-        raw_start = body_at + 4 + clen + 8
-        (crc,) = _U32.unpack_from(data, ch.start + 9 + 24)
-        raw = data[raw_start:raw_start + csize]
-        if data[ch.start] != _OP_CHUNK or len(raw) != csize:
-            raise FastPathUnavailable('chunk index does not point at a complete chunk')
-        body = _decompress(raw, comp, ch.uncompressed_size)
-        if len(body) != ch.uncompressed_size or (crc and zlib.crc32(body) != crc):
-            raise FastPathUnavailable('chunk size or CRC mismatch')
-        ents = []
-        for cid, off in want:
-            if data[off] != _OP_MSG_INDEX or _U16.unpack_from(data, off + 9)[0] != cid:
-                raise FastPathUnavailable('bad message index record')
-            (elen,) = _U32.unpack_from(data, off + 11)
-            ents.append(np.frombuffer(data, '<u8', elen // 8, off + 15).reshape(-1, 2))
-        ent = np.concatenate(ents) if len(ents) > 1 else ents[0]
-        if not ent.size:
-            continue
-        ent = ent[np.lexsort((ent[:, 1], ent[:, 0]))]
-        off = ent[:, 1].astype(np.int64)
-        buf = np.frombuffer(body, np.uint8)
-        if off.max() + 31 > buf.size:
-            raise FastPathUnavailable('message index points outside the chunk')
-        hdr = _rows(buf, off, 31).view(_MSG_HDR).ravel()
-        if (np.any(hdr['op'] != _OP_MESSAGE) or not np.isin(hdr['cid'], list(cids)).all()
-                or not np.array_equal(hdr['log'], ent[:, 0])):
-            raise FastPathUnavailable('message index disagrees with the records')
-        sizes = hdr['len'].astype(np.int64) - 22
-        if np.any(sizes < 0) or np.any(off + 31 + sizes > buf.size):
-            raise FastPathUnavailable('message record overruns the chunk')
-        times.append(ent[:, 0].astype(np.int64))
-        if sizes.min() == sizes.max():
-            parts.append(_rows(buf, off + 31, int(sizes[0])))
-        else:
-            parts.append([bytes(body[o + 31:o + 31 + n])
-                          for o, n in zip(off.tolist(), sizes.tolist(), strict=True)])
-    if not times:
-        return ChannelMessages(np.empty(0, np.int64), [])
-    t = np.concatenate(times)
-    order = np.argsort(t, kind='stable')
-    in_order = bool(np.all(order[1:] > order[:-1]))
-    widths = {p.shape[1] for p in parts if isinstance(p, np.ndarray)}
-    if all(isinstance(p, np.ndarray) for p in parts) and len(widths) == 1:
-        arr = parts[0] if len(parts) == 1 else np.concatenate(parts)  # type: ignore[arg-type]
-        return ChannelMessages(t[order] if not in_order else t, arr if in_order else arr[order])
-    payload: list[bytes] = []
-    for p in parts:
-        payload.extend(p.view(f'V{p.shape[1]}').ravel().tolist() if isinstance(p, np.ndarray)
-                       else p)
-    return ChannelMessages(t[order], payload if in_order else [payload[i] for i in
-                                                               order.tolist()])

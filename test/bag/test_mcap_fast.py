@@ -2,16 +2,23 @@
 
 from __future__ import annotations
 
+import io
+import zlib
 from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
+from mcap.reader import NonSeekingReader, make_reader
+from mcap.records import Chunk, DataEnd, Footer
+from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap.writer import CompressionType, IndexType, Writer
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Writer2
 
 from double_integrator_ros.bag import MessageRows, read_imu, read_raw, write_bag
 from double_integrator_ros.bag import reader as bag_reader
-from double_integrator_ros.bag._mcap import FastPathUnavailable, read_topic
+from double_integrator_ros.bag._mcap import crc32_combine
+from double_integrator_ros.bag._mcap_read import FastPathUnavailable, fill_crcs, read_topic
 from double_integrator_ros.core.errors import BagError
 from double_integrator_ros.msgcodec import (
     IMU_TYPE,
@@ -187,10 +194,13 @@ def test_corrupt_payload_detected_by_crc(tmp_path: Path) -> None:
     assert at > 0
     data[at] ^= 0xFF
     f.write_bytes(bytes(data))
-    with pytest.raises(FastPathUnavailable, match='CRC mismatch'):
+    start = data.rfind(b'\x06', 0, at)
+    with pytest.raises(BagError, match=r"b_0.mcap': the file is corrupt or truncated "
+                                       r"\(offset \d+: chunk CRC mismatch \(stored 0x"):
         read_topic(f, '/imu')
-    with pytest.raises(BagError, match='corrupt or truncated .ReaderError: Chunk checksum'):
+    with pytest.raises(BagError, match='chunk CRC mismatch'):
         read_imu(out)
+    assert start > 0
 
 
 def test_unindexed_file_falls_back(tmp_path: Path) -> None:
@@ -210,3 +220,78 @@ def test_unindexed_file_falls_back(tmp_path: Path) -> None:
     with pytest.raises(FastPathUnavailable):
         read_topic(p, '/imu')
     assert np.array_equal(read_imu(p).stamp_ns, st_i)
+
+
+def test_crc32_combine_equals_zlib() -> None:
+    rng = np.random.default_rng(5)
+    for n1, n2 in [(0, 0), (0, 7), (5, 0), (1, 1), (1000, 1 << 20), (333, 12345)]:
+        a, b = rng.bytes(n1), rng.bytes(n2)
+        assert crc32_combine(zlib.crc32(a), zlib.crc32(b), n2) == zlib.crc32(a + b)
+
+
+def test_written_file_carries_every_crc(tmp_path: Path) -> None:
+    """Issue 14 item 11: chunk, data-section and summary CRCs are stored and validate."""
+    st_i, imu, st_v, vec = _interleaved(np.random.default_rng(6), 6000)
+    out = write_bag(tmp_path / 'b', [('/imu', IMU_TYPE, st_i, imu),
+                                     ('/v', VECTOR3_STAMPED_TYPE, st_v, vec)])
+    f = out / 'b_0.mcap'
+    with f.open('rb') as fh:
+        recs = list(StreamReader(fh, emit_chunks=True, validate_crcs=True).records)
+    chunks = [r for r in recs if isinstance(r, Chunk)]
+    assert len(chunks) > 1 and all(c.uncompressed_crc != 0 for c in chunks)
+    assert [r.data_section_crc != 0 for r in recs if isinstance(r, DataEnd)] == [True]
+    (footer,) = [r for r in recs if isinstance(r, Footer)]
+    raw = f.read_bytes()
+    # the mcap library does not check it: the summary CRC covers summary + footer fields
+    assert footer.summary_crc == zlib.crc32(raw[footer.summary_start:len(raw) - 8 - 4])
+    # every message through both readers of the mcap library, CRCs validated
+    with f.open('rb') as fh:
+        seek = [(c.topic, m.log_time, m.data)
+                for _, c, m in make_reader(fh, validate_crcs=True).iter_messages()]
+    with f.open('rb') as fh:
+        stream = [(c.topic, m.log_time, m.data) for _, c, m in
+                  NonSeekingReader(fh, validate_crcs=True).iter_messages()]
+    assert seek == stream and len(seek) == len(imu) + len(vec)
+    # one flipped byte anywhere in the data section is seen by the data-section CRC
+    raw = bytearray(f.read_bytes())
+    raw[len(raw) // 3] ^= 0x01
+    with pytest.raises(CRCValidationError):
+        list(StreamReader(io.BytesIO(bytes(raw)), validate_crcs=True).records)
+
+
+BUNDLED = sorted((Path(__file__).resolve().parents[2] / 'bags').glob('**/*.mcap'))
+
+
+@pytest.mark.parametrize('path', BUNDLED, ids=lambda p: p.parent.name)
+def test_bundled_bags_carry_crcs(path: Path) -> None:
+    """Issue 14 item 11: corruption inside a bundled bag's chunks is detectable."""
+    with path.open('rb') as fh:
+        recs = list(StreamReader(fh, emit_chunks=True, validate_crcs=True).records)
+    assert all(r.uncompressed_crc for r in recs if isinstance(r, Chunk))
+    assert all(r.data_section_crc for r in recs if isinstance(r, DataEnd))
+    raw = path.read_bytes()
+    assert [r.summary_crc for r in recs if isinstance(r, Footer)] == [
+        zlib.crc32(raw[r.summary_start:len(raw) - 12]) for r in recs if isinstance(r, Footer)]
+
+
+def test_fill_crcs_is_lossless(tmp_path: Path) -> None:
+    """A CRC-less file of rosbags' writer gets its CRCs; only those 4-byte fields change."""
+    st_i, imu, _, _ = _interleaved(np.random.default_rng(7), 5000)
+    ts = bag_reader._typestore()
+    with Writer2(tmp_path / 'rb', version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection('/imu', IMU_TYPE, typestore=ts)
+        for t, d in zip(st_i.tolist(), imu, strict=True):
+            w.write(conn, t, d)
+    src = tmp_path / 'rb' / 'rb.mcap'
+    dst = tmp_path / 'filled.mcap'
+    assert fill_crcs(src, dst) >= 2
+    a = np.frombuffer(src.read_bytes(), np.uint8)
+    b2 = np.frombuffer(dst.read_bytes(), np.uint8)
+    with dst.open('rb') as fh:
+        recs = list(StreamReader(fh, emit_chunks=True, validate_crcs=True).records)
+    n_chunks = sum(isinstance(r, Chunk) for r in recs)
+    assert a.size == b2.size and np.count_nonzero(a != b2) <= 4 * (n_chunks + 2)
+    assert all(r.uncompressed_crc for r in recs if isinstance(r, Chunk))
+    raw = dst.read_bytes()
+    assert recs[-1].summary_crc == zlib.crc32(raw[recs[-1].summary_start:len(raw) - 12])
+    assert read_topic(dst, '/imu').payload == read_topic(src, '/imu').payload == imu
