@@ -264,7 +264,11 @@ def dead_reckoning_errors(t_s: npt.ArrayLike, accel_mps2: npt.ArrayLike, truth: 
     result: dict[str, list[dict[str, float]]] = {}
     for name in estimators:
         if not perr[name]:
-            result[name] = [{f'h{h:g}_windows': 0.0 for h in hs}]
+            # no window fits (data shorter than every horizon): one empty row per batch
+            # member, as many as the estimator returns for any segment
+            pos = estimators[name](t[:2], a[:2], np.zeros(3), np.zeros(3))[0]
+            n_batch = pos.reshape(-1, 2, 3).shape[0]
+            result[name] = [{f'h{h:g}_windows': 0.0 for h in hs} for _ in range(n_batch)]
             continue
         pe = np.stack(perr[name], axis=0)  # (W, B, n_h)
         ve = np.stack(verr[name], axis=0)

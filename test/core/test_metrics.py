@@ -92,6 +92,10 @@ def test_dead_reckoning_batch_variants_and_short_data() -> None:
     assert rows[1]['h5_position_median_m'] > rows[0]['h5_position_median_m']
     with pytest.raises(ConfigError, match='horizons_s'):
         M.dead_reckoning_errors(t, a, tr, {'two': two}, horizons_s=(-1,))
+    # shorter than every horizon: still one (empty) row per batch member (was one row in
+    # all, and evaluate() then failed with an IndexError on a 3 s bag)
+    short = M.dead_reckoning_errors(t[:300], a[:300], tr, {'two': two}, horizons_s=(5, 20))
+    assert [r['h5_windows'] for r in short['two']] == [0.0, 0.0]
 
 
 def test_boundedness_bias_vs_bounded() -> None:
