@@ -99,6 +99,11 @@ integrator_node:
     # minimum time between two log lines about the same bad-input class [double; s; [0, 3600];
     # default 5.0]
     log_throttle: 5.0
+    # depth of the integrator/reset service queues (reliable, keep last; 10 =
+    # qos_profile_services_default): a burst of more calls than this loses the excess in the
+    # middleware, so a client sending many at once needs this depth (and as deep a queue of
+    # its own) [int; requests; [1, 10000]; default 10; read-only: set at start]
+    reset_queue_depth: 10
     # raw (serialized) subscription decoded by msgcodec, pre-encoded raw publishing and the
     # EventsExecutor; false: deserialised messages and the default executor [bool; default
     # true; read-only: set at start]

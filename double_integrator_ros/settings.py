@@ -164,6 +164,11 @@ PARAMS: tuple[ParamSpec, ...] = (
     _p('log_throttle', 'double', 5.0, 's',
        'minimum time between two log lines about the same bad-input class',
        0.0, 3600.0, group='output'),
+    _p('reset_queue_depth', 'int', 10, 'requests',
+       'depth of the integrator/reset service queues (reliable, keep last; 10 = '
+       'qos_profile_services_default): a burst of more calls than this loses the excess '
+       'in the middleware, so a client sending many at once needs this depth (and as deep '
+       'a queue of its own)', 1, 10000, read_only=True, group='output'),
     _p('fast_path', 'bool', True, '',
        'raw (serialized) subscription decoded by msgcodec, pre-encoded raw publishing and '
        'the EventsExecutor; false: deserialised messages and the default executor',

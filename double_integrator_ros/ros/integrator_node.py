@@ -36,11 +36,23 @@ from geometry_msgs.msg import PointStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import PublisherEventCallbacks, QoSPublisherMatchedInfo
+from rclpy.event_handler import (
+    PublisherEventCallbacks,
+    QoSMessageLostInfo,
+    QoSPublisherMatchedInfo,
+    SubscriptionEventCallbacks,
+)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import (
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+    qos_profile_services_default,
+)
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
@@ -72,6 +84,18 @@ _REASONS = {
     SampleStatus.REJECT_OUT_OF_ORDER: 'stamp older than the last accepted one (out of order)',
     SampleStatus.REJECT_ORIENTATION_CHANGED: (
         'orientation appeared or disappeared since the last restart'),
+}
+#: Short names of the rejection classes in the diagnostics text.
+_LABELS = {
+    SampleStatus.REJECT_STAMP: 'bad stamp',
+    SampleStatus.REJECT_NONFINITE: 'non-finite',
+    SampleStatus.REJECT_FRAME: 'wrong frame',
+    SampleStatus.REJECT_ABSURD: 'absurd acceleration',
+    SampleStatus.REJECT_BAD_ORIENTATION: 'bad quaternion',
+    SampleStatus.REJECT_NO_ORIENTATION: 'no orientation (no_orientation=refuse)',
+    SampleStatus.REJECT_DUPLICATE: 'duplicate stamp',
+    SampleStatus.REJECT_OUT_OF_ORDER: 'out of order',
+    SampleStatus.REJECT_ORIENTATION_CHANGED: 'orientation changed',
 }
 
 
@@ -113,18 +137,29 @@ class IntegratorNode(Node):
                             depth=int(self._cfg['imu_queue_depth']),
                             reliability=qos_profile_sensor_data.reliability,
                             durability=qos_profile_sensor_data.durability)
-        if self.fast_path:
-            self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu_raw, in_qos,
-                                                 raw=True)
-        else:
-            self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu, in_qos)
-        self._srv = self.create_service(Trigger, 'integrator/reset', self._on_reset)
+        # Both paths take the serialized message: rclpy's typed take drops a buffer it
+        # cannot deserialise inside rmw_take, without an error, a log line or a message-lost
+        # event, so the plain path deserialises it itself (_on_imu_cdr) and counts failures.
+        self._sub = self.create_subscription(
+            Imu, 'imu/data', self._on_imu_raw if self.fast_path else self._on_imu_cdr, in_qos,
+            raw=True, event_callbacks=SubscriptionEventCallbacks(
+                message_lost=self._on_message_lost))
+        # Requests beyond the depth of the service's queues are dropped by the middleware
+        # (KEEP_LAST): a burst of more than reset_queue_depth calls loses the excess.
+        reset_qos = QoSProfile(history=qos_profile_services_default.history,
+                               depth=int(self._cfg['reset_queue_depth']),
+                               reliability=qos_profile_services_default.reliability,
+                               durability=qos_profile_services_default.durability)
+        self._srv = self.create_service(Trigger, 'integrator/reset', self._on_reset,
+                                        qos_profile=reset_qos)
 
         # diagnostics bookkeeping (cheap integer updates in the hot path)
         self._received = 0
         self._published = 0
         self._decode_errors = 0
         self._internal_errors = 0
+        self._lost = 0
+        self._totals_at_period = (0, 0, 0)    # decode errors, internal errors, lost
         self._period_received = 0
         self._period_max_gap_ns = 0
         self._last_rx_stamp = 0
@@ -211,6 +246,21 @@ class IntegratorNode(Node):
                          m.orientation_covariance[0] != -1.0)
         except Exception:  # noqa: BLE001 - a live node must survive; counted and logged
             self._internal_error()
+
+    def _on_imu_cdr(self, buf: bytes) -> None:
+        """Plain path: rclpy's deserialiser, then :meth:`_on_imu` (failures counted)."""
+        try:
+            msg = deserialize_message(buf, Imu)
+        except Exception as err:  # noqa: BLE001 - rclpy raises RMWError (a RuntimeError)
+            self._decode_errors += 1
+            self._log_throttled('decode', f'undecodable Imu message dropped: {err}')
+            return
+        self._on_imu(msg)
+
+    def _on_message_lost(self, info: QoSMessageLostInfo) -> None:
+        self._lost = int(info.total_count)
+        self._log_throttled('lost', f'{info.total_count_change} Imu messages lost in the '
+                            f'middleware ({info.total_count} in total)')
 
     def _on_imu(self, msg: Imu) -> None:
         st = msg.header.stamp
@@ -300,7 +350,8 @@ class IntegratorNode(Node):
                   ) -> Trigger.Response:
         self._pipeline.reset()
         self._last_rx_stamp = 0
-        self.get_logger().info('reset requested (integrator/reset): estimate restarted')
+        self._log_throttled('reset', 'reset requested (integrator/reset): estimate restarted',
+                            'info')
         response.success = True
         response.message = ('estimate restarted: the next accepted sample starts from the '
                             'initial state')
@@ -339,37 +390,52 @@ class IntegratorNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def diagnostic_status(self) -> DiagnosticStatus:
-        """The node's current ``DiagnosticStatus`` (input rate, rejections, gaps, state)."""
+        """The node's ``DiagnosticStatus``; level and text follow the period since the last call.
+
+        Rejections, undecodable and lost messages, internal errors and restarts count in the
+        window since the previous status (one ``diagnostics_period``); the values keep the
+        totals since start.
+        """
         now = time.monotonic()
         elapsed = max(now - self._period_start, 1e-9)
         counts = self._pipeline.counters()
         delta = {k: v - self._counts_at_period.get(k, 0) for k, v in counts.items()}
+        totals = (self._decode_errors, self._internal_errors, self._lost)
+        undecodable, internal, lost = (
+            a - b for a, b in zip(totals, self._totals_at_period, strict=True))
         rate = self._period_received / elapsed
         cfg = self._cfg
+        window = [(n, _LABELS[s]) for s in SampleStatus if s >= 10
+                  if (n := delta[s.name.lower()])]
+        if undecodable:
+            window.insert(0, (undecodable, 'undecodable'))
+        rejected = sum(n for n, _ in window)
+        classes = ', '.join(f'{n} {label}' for n, label in window)
+        since = f'in the last {elapsed:.3g} s'
         level, text = DiagnosticStatus.OK, 'integrating'
-        rejected_now = delta['rejected']
-        if self._period_received == 0:
+        if self._period_received + undecodable == 0:
             level, text = DiagnosticStatus.WARN, 'no IMU messages'
         elif delta['accepted'] == 0:
-            level = DiagnosticStatus.ERROR
-            text = 'every IMU message rejected'
-            if delta['reject_no_orientation']:
-                text += ' (no orientation and no_orientation=refuse)'
+            level, text = DiagnosticStatus.ERROR, f'every IMU message rejected {since}: {classes}'
+        elif rejected:
+            level, text = DiagnosticStatus.WARN, f'{rejected} messages rejected {since}: {classes}'
         elif delta['still'] and not self._pipeline.integrating:
             level, text = DiagnosticStatus.OK, 'collecting the still-period gravity estimate'
-        elif rejected_now or self._decode_errors:
-            level, text = DiagnosticStatus.WARN, f'{rejected_now} messages rejected'
-        if self._internal_errors:
+        if internal:
             level = DiagnosticStatus.ERROR
-            text = f'{self._internal_errors} internal errors (see the log)'
+            text = f'{internal} internal errors {since} (see the log)'
         restarts = delta['gap_restarts'] + delta['time_jump_restarts']
         if restarts and level == DiagnosticStatus.OK:
-            level, text = DiagnosticStatus.WARN, f'{restarts} automatic restarts'
+            level, text = DiagnosticStatus.WARN, f'{restarts} automatic restarts {since}'
+        if lost and level == DiagnosticStatus.OK:
+            level, text = DiagnosticStatus.WARN, f'{lost} messages lost in the middleware {since}'
         values: list[tuple[str, str]] = [
             ('input rate [Hz]', f'{rate:.3f}'),
             ('messages received', str(self._received)),
             ('messages published', str(self._published)),
             ('undecodable messages', str(self._decode_errors)),
+            ('messages lost (middleware)', str(self._lost)),
+            ('rejected in period', str(rejected)),
             ('internal errors', str(self._internal_errors)),
             ('max stamp gap in period [s]', f'{self._period_max_gap_ns * 1e-9:.6f}'),
             ('mode', self._pipeline.mode),
@@ -393,6 +459,7 @@ class IntegratorNode(Node):
         self._period_received = 0
         self._period_max_gap_ns = 0
         self._counts_at_period = counts
+        self._totals_at_period = totals
         return DiagnosticStatus(level=level, name=f'{self.get_name()}: IMU integrator',
                                 message=text, hardware_id=cfg.imu_frame or 'imu',
                                 values=[KeyValue(key=k, value=v) for k, v in values])

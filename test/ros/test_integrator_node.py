@@ -7,6 +7,7 @@ samples (bit-identical), then stops the node with SIGINT (exit status 0, via ``l
 from __future__ import annotations
 
 import math
+import struct
 import time
 
 import numpy as np
@@ -327,6 +328,57 @@ def test_parameters_and_reset_service(launch, ros):
     assert out.odom[-20].pose.pose.position.x == 0.0
 
 
+def _malformed_cdr():
+    """Truncated, huge frame_id length, garbage: what rclpy cannot deserialise either."""
+    whole = msgcodec.encode_imu(T0, 'imu_link', (0, 0, 0, 1), [0.0] * 9, (0, 0, 0),
+                                [0.0] * 9, (0, 0, 9.8), [0.0] * 9)
+    huge = bytearray(whole)
+    struct.pack_into('<I', huge, 12, 0x7FFF_FFFF)     # header.frame_id length
+    return [whole[:60], bytes(huge), b'\x00\x01\x00\x00garbage']
+
+
+def test_plain_path_counts_malformed_cdr(launch, ros):
+    """Issue 14.7: with fast_path:=false, malformed CDR is counted, logged, and recovered from."""
+    params = {'fast_path': False, 'diagnostics_period': 0.2, 'log_throttle': 0.0}
+    node = launch('integrator_node', params)
+    pub, out = connect(ros)
+    bad = _malformed_cdr() * 10
+    for buf in bad:
+        pub.publish(buf)
+        ros.spin_for(0.02)
+    d = wait_diag(ros, out, lambda m: diag_values(m)['undecodable messages'] == str(len(bad)),
+                  what=f'{len(bad)} undecodable messages counted')
+    assert diag_values(d)['messages received'] == '0'
+    assert any('undecodable' in m.status[0].message and m.status[0].level ==
+               DiagnosticStatus.ERROR for m in out.diag)
+    samples = profile(20, seed=5)
+    expected = samples.expected(ImuPipeline(validate(params)))
+    n_diag = len(out.diag)
+    drive(ros, pub, out, samples, expected, node)
+    check_outputs(out, [samples], [expected], validate(params))
+    ros.wait_for(lambda: any(m.status[0].level == DiagnosticStatus.OK
+                             for m in out.diag[n_diag:]), 10.0, 'OK diagnostics after clean input')
+    assert 'undecodable Imu message dropped' in node.output()
+
+
+@pytest.mark.parametrize('fast', [True, False])
+def test_reset_burst_within_queue_depth_all_answered(launch, ros, fast):
+    """Issue 14.10: a burst of reset calls within reset_queue_depth is answered in full."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    n = 200
+    launch('integrator_node', {'fast_path': fast, 'reset_queue_depth': n})
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=n,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    cli = ros.node.create_client(Trigger, 'integrator/reset', qos_profile=qos)
+    ros.wait_for(cli.service_is_ready, 45.0, 'service integrator/reset')
+    futures = [cli.call_async(Trigger.Request()) for _ in range(n)]
+    ros.wait_for(lambda: all(f.done() for f in futures), 60.0,
+                 f'answers to {n} reset calls sent at once')
+    assert all(f.result().success for f in futures)
+    assert ros.get_parameters(NODE, 'reset_queue_depth') == [n]
+
+
 def test_invalid_startup_parameters_exit_with_reason(ros_env, tmp_path):
     from conftest import RosProcess
 
@@ -362,8 +414,9 @@ def test_sigterm_is_a_clean_external_shutdown(ros_env, tmp_path, fast):
     assert 'Traceback' not in p.output()
 
 
-def test_in_process_diagnostics_and_log_throttling(ros_env):
-    """The node class without DDS round trips: callbacks fed directly."""
+@pytest.fixture
+def inproc(ros_env):
+    """A factory of in-process nodes (callbacks fed directly, no DDS round trips)."""
     import rclpy
     from rclpy.parameter import Parameter
 
@@ -371,39 +424,97 @@ def test_in_process_diagnostics_and_log_throttling(ros_env):
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
-    try:
+    nodes = []
+
+    def make(**params):
+        params = {'log_throttle': 60.0, 'fast_path': True} | params
         node = IntegratorNode(context=ctx, parameter_overrides=[
-            Parameter('log_throttle', value=60.0), Parameter('fast_path', value=True)])
-        enc = msgcodec.ImuEncoder('imu_link')
-        cov = [0.0] * 9
+            Parameter(k, value=v) for k, v in params.items()])
+        nodes.append(node)
+        return node
 
-        def buf(k, f=(0.0, 0.0, 9.80665), cov0=0.0):
-            return enc.encode(T0 + k * DT_NS, (0.0, 0.0, 0.0, 1.0), [cov0] + cov[1:],
-                              (0.0, 0.0, 0.0), cov, f, cov)
-
-
-        for k in range(10):
-            node._on_imu_raw(buf(k))
-        for k in range(10, 15):
-            node._on_imu_raw(buf(k, f=(float('nan'), 0.0, 9.8)))
-        node._on_imu_raw(b'\x00\x01\x00\x00garbage')
-        status = node.diagnostic_status()
-        values = {kv.key: kv.value for kv in status.values}
-        assert values['messages received'] == '15' and values['rejected: nonfinite'] == '5'
-        assert values['undecodable messages'] == '1' and values['mode'] == 'world'
-        assert float(values['input rate [Hz]']) > 0.0
-        assert status.level == DiagnosticStatus.WARN and '5 messages rejected' in status.message
-        # one log line for five NaN messages within log_throttle; the rest counted
-        assert node._log_suppressed.get('REJECT_NONFINITE') == 4
-        # a period with only refused messages: ERROR naming the cause
-        for k in range(20, 25):
-            node._on_imu_raw(buf(k, cov0=-1.0))
-        status = node.diagnostic_status()
-        assert status.level == DiagnosticStatus.ERROR
-        assert 'no_orientation=refuse' in status.message
-        # a quiet period: WARN, no input
-        status = node.diagnostic_status()
-        assert status.level == DiagnosticStatus.WARN and status.message == 'no IMU messages'
-        node.destroy_node()
+    try:
+        yield make
     finally:
+        for node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+_ENC = msgcodec.ImuEncoder('imu_link')
+_COV = [0.0] * 9
+
+
+def _buf(k, f=(0.0, 0.0, 9.80665), cov0=0.0):
+    return _ENC.encode(T0 + k * DT_NS, (0.0, 0.0, 0.0, 1.0), [cov0] + _COV[1:],
+                       (0.0, 0.0, 0.0), _COV, f, _COV)
+
+
+def _status(node):
+    status = node.diagnostic_status()
+    return status, {kv.key: kv.value for kv in status.values}
+
+
+def test_in_process_diagnostics_and_log_throttling(inproc):
+    """The node class without DDS round trips: callbacks fed directly."""
+    node = inproc()
+    for k in range(10):
+        node._on_imu_raw(_buf(k))
+    for k in range(10, 15):
+        node._on_imu_raw(_buf(k, f=(float('nan'), 0.0, 9.8)))
+    node._on_imu_raw(b'\x00\x01\x00\x00garbage')
+    status, values = _status(node)
+    assert values['messages received'] == '15' and values['rejected: nonfinite'] == '5'
+    assert values['undecodable messages'] == '1' and values['mode'] == 'world'
+    assert float(values['input rate [Hz]']) > 0.0
+    assert status.level == DiagnosticStatus.WARN and '6 messages rejected' in status.message
+    assert '5 non-finite' in status.message and '1 undecodable' in status.message
+    # one log line for five NaN messages within log_throttle; the rest counted
+    assert node._log_suppressed.get('REJECT_NONFINITE') == 4
+    # a period with only refused messages: ERROR naming the cause
+    for k in range(20, 25):
+        node._on_imu_raw(_buf(k, cov0=-1.0))
+    status, _ = _status(node)
+    assert status.level == DiagnosticStatus.ERROR
+    assert 'no_orientation=refuse' in status.message
+    # a quiet period: WARN, no input
+    status, _ = _status(node)
+    assert status.level == DiagnosticStatus.WARN and status.message == 'no IMU messages'
+
+
+@pytest.mark.parametrize('fast', [True, False])
+def test_in_process_diagnostics_recover_after_bad_input(inproc, fast):
+    """Issue 14.6: the level and text follow the last period; totals stay as values."""
+    node = inproc(fast_path=fast)
+    feed = node._on_imu_raw if fast else node._on_imu_cdr
+    for k in range(20):
+        feed(_buf(k)[:60])                  # truncated CDR: undecodable
+    status, values = _status(node)
+    assert status.level == DiagnosticStatus.ERROR, status.message
+    assert '20 undecodable' in status.message, status.message
+    assert values['undecodable messages'] == '20'
+    for k in range(20, 40):
+        feed(_buf(k))
+    status, values = _status(node)
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert status.message == 'integrating'
+    assert values['undecodable messages'] == '20'          # cumulative total kept
+    assert values['rejected in period'] == '0'
+    for k in range(40, 50):                # mixed: some rejected, some accepted
+        feed(_buf(k, f=(float('inf'), 0.0, 9.8)) if k % 5 == 0 else _buf(k))
+    feed(b'\x00\x01\x00\x00garbage')
+    stamp_back = _ENC.encode(T0 + 45 * DT_NS - 1, (0.0, 0.0, 0.0, 1.0), _COV,
+                             (0.0, 0.0, 0.0), _COV, (0.0, 0.0, 9.8), _COV)
+    feed(stamp_back)                        # out of order
+    status, values = _status(node)
+    assert status.level == DiagnosticStatus.WARN, status.message
+    assert status.message.startswith('4 messages rejected in the last '), status.message
+    for part in ('2 non-finite', '1 undecodable', '1 out of order'):
+        assert part in status.message, status.message
+    assert values['rejected in period'] == '4'
+    status, _ = _status(node)
+    assert status.level == DiagnosticStatus.WARN and status.message == 'no IMU messages'
+    for k in range(50, 60):
+        feed(_buf(k))
+    status, _ = _status(node)
+    assert status.level == DiagnosticStatus.OK, status.message
