@@ -1,0 +1,531 @@
+"""Live-node attack campaign: malformed and adversarial input against a running integrator_node.
+
+The node runs as a subprocess on a private ROS domain (``ROS_AUTOMATIC_DISCOVERY_RANGE=
+LOCALHOST``); a client in this process sends, in a seeded random order:
+
+* ``typed``: valid ``sensor_msgs/Imu`` objects with hostile content - huge ``frame_id``
+  strings, NaN/Inf anywhere, absurd accelerations, bad quaternions (zero, tiny, huge,
+  non-unit), orientation appearing and disappearing;
+* ``stamp``: serialized messages with zero, negative, out-of-range-nanosecond,
+  duplicate, out-of-order, far-future and jumping-back stamps;
+* ``raw``: CDR the decoder must refuse - truncations at random offsets, huge and off-by-one
+  string lengths, random bytes, flipped bytes, unknown encapsulations, trailing data,
+  invalid UTF-8 and missing NUL terminators;
+* ``param``: parameter attacks - out-of-range and non-finite values, wrong types, huge
+  strings, wrong array lengths, read-only parameters, and valid changes in between.
+
+Every ``check_every`` cases the node must still answer a parameter get within ``bound_s``
+(else a hang is recorded). At the end: the node is alive, answers a parameter get and a
+reset within ``bound_s``, publishes finite odometry for a clean burst, its RSS growth is
+reported, and SIGTERM stops it with exit status 0. The node's log is scanned for
+tracebacks. ``test/ros/test_fuzz_node.py`` runs a CI-sized campaign with these checks.
+
+Usage: .venv/bin/python bench/fuzz_node.py [--cases 100000] [--paths fast,plain] [--seed 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import random
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+NODE = 'integrator_node'
+T0 = 1_700_000_000_000_000_000
+DT_NS = 5_000_000
+_NS = 1_000_000_000
+_COV = [0.0] * 9
+_Q1 = (0.0, 0.0, 0.0, 1.0)
+_G = (0.0, 0.0, 9.80665)
+_BAD_FLOATS = (math.nan, -math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, 1e200, 0.0)
+
+#: Parameter values that every version of the node must refuse.
+REFUSE: tuple[tuple[str, Any], ...] = (
+    ('epsilon', 5.0), ('epsilon', -1.0), ('epsilon', math.nan), ('epsilon', math.inf),
+    ('epsilon', 0.0), ('epsilon', 'x'), ('epsilon', [0.1, 0.2]), ('epsilon', True),
+    ('k1', 0.0), ('k1', -math.inf), ('k2', math.nan), ('k3', -1.0), ('alpha3', 1.5),
+    ('alpha3', 0.0), ('method', 'rk4'), ('method', 'x' * 1_000_000), ('method', 3),
+    ('max_step', 0.0), ('max_step', -1.0), ('max_step', 2.0), ('max_step', math.nan),
+    ('gravity', 1e9), ('gravity', -9.8), ('gravity', math.inf), ('max_gap', -1.0),
+    ('max_gap', 1e9), ('max_accel', 0.0), ('max_accel', math.nan),
+    ('initial_position', [1.0, 2.0]), ('initial_position', [0.0] * 100_000),
+    ('initial_velocity', [math.nan, 0.0, 0.0]), ('initial_acceleration', 'abc'),
+    ('diagnostics_period', 0.0), ('diagnostics_period', -1.0), ('log_throttle', -1.0),
+    ('publish_odometry', 'yes'), ('world_frame', 'ned'), ('world_frame', 'x' * 1_000_000),
+    ('fast_path', False), ('imu_queue_depth', 1), ('reset_queue_depth', 1000),
+    ('no_orientation', 'estimate'), ('use_orientation', False), ('still_period', 2.0),
+)
+#: Valid changes sent between the attacks (the final checks restore the start values).
+ACCEPT: tuple[tuple[str, Any], ...] = (
+    ('epsilon', 0.1), ('epsilon', 0.2), ('method', 'implicit'), ('max_gap', 1.0),
+    ('imu_frame', 'imu_link'), ('imu_frame', ''), ('log_throttle', 0.5),
+    ('initial_velocity', [0.1, 0.0, 0.0]),
+)
+#: In-range values that stalled or bloated the node before issue 14 items 2 and 8 were
+#: fixed; sent only with ``extreme=True`` (``--extreme``) and reported, not judged.
+EXTREME: tuple[tuple[str, Any], ...] = (
+    ('max_step', 1e-10), ('max_step', 1e-300), ('odom_frame', 'o' * 1_000_000),
+    ('odom_frame', ''), ('base_frame', ''), ('imu_frame', 'i' * 1_000_000),
+)
+
+
+@dataclass
+class Report:
+    """What one campaign against one node found."""
+
+    path: str
+    cases: Counter = field(default_factory=Counter)
+    send_errors: int = 0
+    params_refused: int = 0
+    params_accepted: int = 0
+    wrongly_accepted: list[str] = field(default_factory=list)
+    wrongly_refused: list[str] = field(default_factory=list)
+    param_timeouts: int = 0
+    crashed: bool = False
+    hangs: list[str] = field(default_factory=list)
+    tracebacks: int = 0
+    internal_error_lines: int = 0
+    diag: dict[str, str] = field(default_factory=dict)
+    rss_start_mb: float = math.nan
+    rss_end_mb: float = math.nan
+    rss_peak_mb: float = math.nan
+    get_param_s: float | None = None
+    reset_s: float | None = None
+    burst_sent: int = 0
+    burst_answered: int = 0
+    burst_finite: bool = False
+    sigterm_exit: int | None = None
+    sigterm_s: float | None = None
+    seconds: float = 0.0
+    log_tail: str = ''
+
+    @property
+    def rss_growth_mb(self) -> float:
+        """RSS at the end minus RSS after start-up (MB)."""
+        return self.rss_end_mb - self.rss_start_mb
+
+    def lines(self) -> list[str]:
+        """The report as text lines."""
+        d = self.diag
+        out = [f'[{self.path}] {sum(self.cases.values())} cases in {self.seconds:.1f} s: '
+               + ', '.join(f'{k} {v}' for k, v in sorted(self.cases.items())),
+               f'  crashes {int(self.crashed)}, hangs {len(self.hangs)}, tracebacks '
+               f'{self.tracebacks}, internal-error log lines {self.internal_error_lines}, '
+               f'send errors {self.send_errors}',
+               f'  params: {self.params_refused} refused, {self.params_accepted} accepted, '
+               f'{self.param_timeouts} unanswered; wrongly accepted: {self.wrongly_accepted}, '
+               f'wrongly refused: {self.wrongly_refused}',
+               f'  node counted: received {d.get("messages received")}, undecodable '
+               f'{d.get("undecodable messages")}, lost {d.get("messages lost (middleware)")}, '
+               f'published {d.get("messages published")}, internal errors '
+               f'{d.get("internal errors")}',
+               f'  RSS start {self.rss_start_mb:.1f} MB, end {self.rss_end_mb:.1f} MB '
+               f'(growth {self.rss_growth_mb:+.1f} MB), peak {self.rss_peak_mb:.1f} MB',
+               f'  after the attack: get_parameters {_s(self.get_param_s)}, reset '
+               f'{_s(self.reset_s)}, clean burst {self.burst_answered}/{self.burst_sent} '
+               f'answered, all finite {self.burst_finite}; SIGTERM exit {self.sigterm_exit} '
+               f'in {_s(self.sigterm_s)}']
+        out += [f'  hang: {h}' for h in self.hangs]
+        if self.crashed or self.tracebacks:
+            out.append('  log tail:\n' + self.log_tail)
+        return out
+
+
+def _s(v: float | None) -> str:
+    return 'no answer' if v is None else f'{v:.3f} s'
+
+
+# ----------------------------------------------------------------------------- cases
+def _imu_bytes(stamp_ns: int, frame: str = 'imu_link', q: Any = _Q1, f: Any = _G,
+               cov0: float = 0.0) -> bytes:
+    from double_integrator_ros import msgcodec
+
+    return msgcodec.encode_imu(stamp_ns, frame, q, [cov0] + _COV[1:], (0.0, 0.0, 0.0), _COV,
+                               f, _COV)
+
+
+def _with_stamp(buf: bytes, sec: int, nsec: int) -> bytes:
+    b = bytearray(buf)
+    struct.pack_into('<iI', b, 4, sec, nsec)
+    return bytes(b)
+
+
+def _typed(rng: random.Random, stamp_ns: int, huge: int) -> Any:
+    from sensor_msgs.msg import Imu
+
+    m = Imu()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, _NS)
+    m.header.frame_id = 'imu_link'
+    m.orientation.w = 1.0
+    m.linear_acceleration.z = 9.80665
+    kind = rng.randrange(7)
+    a, q = m.linear_acceleration, m.orientation
+    if kind == 0:        # huge (and distinct) frame ids
+        m.header.frame_id = f'{rng.random()}' + 'f' * rng.randrange(huge)
+    elif kind == 1:      # non-finite / extreme specific force
+        setattr(a, 'xyz'[rng.randrange(3)], rng.choice(_BAD_FLOATS))
+    elif kind == 2:      # absurd but finite acceleration
+        a.x, a.y, a.z = (rng.uniform(-1e6, 1e6) for _ in range(3))
+    elif kind == 3:      # bad quaternions
+        q.x, q.y, q.z, q.w = rng.choice(((0.0, 0.0, 0.0, 0.0), (1e-200, 0, 0, 0),
+                                         (1e200, 1e200, 0, 0), (0.5, 0.5, 0.5, 0.9),
+                                         (math.nan, 0, 0, 1), (0, 0, 0, -math.inf)))
+    elif kind == 4:      # orientation appears / disappears
+        m.orientation_covariance[0] = rng.choice((-1.0, 0.0, math.nan))
+    elif kind == 5:      # hostile covariances and angular velocity (ignored by the node)
+        m.angular_velocity.x = rng.choice(_BAD_FLOATS)
+        m.linear_acceleration_covariance[rng.randrange(9)] = rng.choice(_BAD_FLOATS)
+    else:                # non-UTF-8-like and control characters in frame ids
+        m.header.frame_id = rng.choice(('\x00imu', 'imu\ufffd', '\u202eknil_umi', ' ' * 300,
+                                        '\n', 'imu_link\x00tail'))
+    return m
+
+
+def _stamp(rng: random.Random, good_ns: int) -> bytes:
+    buf = _imu_bytes(good_ns)
+    sec, nsec = divmod(good_ns, _NS)
+    choice = rng.randrange(8)
+    if choice == 0:
+        return _with_stamp(buf, 0, 0)
+    if choice == 1:
+        return _with_stamp(buf, -rng.randrange(1, 2**31), rng.randrange(2**32))
+    if choice == 2:
+        return _with_stamp(buf, sec, rng.randrange(_NS, 2**32))       # nanosec >= 1e9
+    if choice == 3:
+        return buf                                                   # duplicate
+    if choice == 4:
+        return _imu_bytes(good_ns - rng.randrange(1, 400_000_000))   # out of order
+    if choice == 5:
+        return _with_stamp(buf, 2**31 - 1, 999_999_999)              # far future
+    if choice == 6:
+        return _imu_bytes(good_ns - rng.randrange(1, 10**6) * _NS)   # jump back
+    return _imu_bytes(good_ns + rng.randrange(1, 10**4) * _NS)       # jump forward
+
+
+def _raw(rng: random.Random, good_ns: int) -> bytes:
+    whole = _imu_bytes(good_ns)
+    b = bytearray(whole)
+    choice = rng.randrange(9)
+    if choice == 0:                                    # truncated anywhere
+        return whole[:rng.randrange(len(whole))]
+    if choice == 1:                                    # huge / off-by-one string lengths
+        n = rng.choice((0x7FFF_FFFF, 0xFFFF_FFFF, 2**24, len(whole) - 15, len(whole), 0))
+        struct.pack_into('<I', b, 12, n)
+        return bytes(b)
+    if choice == 2:                                    # random bytes
+        return rng.randbytes(rng.randrange(1, 1024))
+    if choice == 3:                                    # flipped bytes
+        for _ in range(rng.randrange(1, 8)):
+            b[rng.randrange(len(b))] ^= 1 << rng.randrange(8)
+        return bytes(b)
+    if choice == 4:                                    # unknown encapsulation
+        b[0:2] = rng.choice((b'\x00\x02', b'\x00\x07', b'\x01\x01', b'\xff\xff'))
+        return bytes(b)
+    if choice == 5:                                    # trailing data
+        return whole + rng.randbytes(rng.randrange(1, 4096))
+    if choice == 6:                                    # invalid UTF-8 in frame_id
+        b[16:18] = b'\xff\xfe'
+        return bytes(b)
+    if choice == 7:                                    # no NUL terminator
+        b[16 + len('imu_link')] = ord('x')
+        return bytes(b)
+    return whole[:16] + rng.randbytes(len(whole) - 16)  # valid head, random body
+
+
+def cases(rng: random.Random, n: int, huge: int = 4096, extreme: bool = False,
+          param_every: int = 20) -> Iterator[tuple[str, Any]]:
+    """``n`` attack cases ``(category, payload)``; good messages are interleaved (``good``).
+
+    A payload is an Imu object or bytes to publish, or ``(name, value, refuse)`` for
+    ``param`` (every ``param_every``-th case, cycling through the attack list; ``refuse``
+    says what the node must do, None: not judged). Huge frame ids are up to ``huge``
+    characters long.
+    """
+    params = [(k, v, True) for k, v in REFUSE] + [(k, v, False) for k, v in ACCEPT]
+    if extreme:
+        params += [(k, v, None) for k, v in EXTREME]
+    stamp = T0
+    for i in range(n):
+        stamp += DT_NS
+        r = rng.random()
+        if i % param_every == param_every - 1:
+            yield 'param', params[(i // param_every) % len(params)]
+        elif r < 0.25:
+            yield 'good', _imu_bytes(stamp)
+        elif r < 0.45:
+            yield 'typed', _typed(rng, stamp, huge)
+        elif r < 0.6:
+            yield 'stamp', _stamp(rng, stamp)
+        else:
+            yield 'raw', _raw(rng, stamp)
+
+
+# ----------------------------------------------------------------------------- driver
+def _rss_mb(pid: int, key: str = 'VmRSS') -> float:
+    try:
+        for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+            if line.startswith(key + ':'):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return math.nan
+
+
+class _Client:
+    """The attacking side: an rclpy node in its own context."""
+
+    def __init__(self, domain: int) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import Imu
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(f'fuzz_client_{os.getpid()}', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._clients: dict[str, Any] = {}
+        self.pub = self.node.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
+        self.odom: list[Any] = []
+        self.diag: list[Any] = []
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(Odometry, 'integrator/odometry', self.odom.append, qos)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, qos)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    def wait(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > end:
+                return False
+            self.executor.spin_once(timeout_sec=0.01)
+        return True
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float) -> Any:
+        """Call a service; the response, or None after ``timeout`` s."""
+        cli = self._clients.get(name)
+        if cli is None:
+            cli = self._clients[name] = self.node.create_client(srv_type, name)
+        if not self.wait(cli.service_is_ready, timeout):
+            return None
+        fut = cli.call_async(request)
+        if self.wait(fut.done, timeout):
+            return fut.result()
+        cli.remove_pending_request(fut)
+        return None
+
+    def get_param(self, name: str, timeout: float) -> tuple[Any, float | None]:
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        t = time.monotonic()
+        res = self.call(GetParameters, f'/{NODE}/get_parameters',
+                        GetParameters.Request(names=[name]), timeout)
+        if res is None:
+            return None, None
+        return parameter_value_to_python(res.values[0]), time.monotonic() - t
+
+    def set_param(self, name: str, value: Any, timeout: float) -> Any:
+        """SetParametersResult, or None without an answer (or a value rclpy cannot send)."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        try:
+            msg = Parameter(name, value=value).to_parameter_msg()
+        except (TypeError, ValueError):
+            return None
+        res = self.call(SetParameters, f'/{NODE}/set_parameters',
+                        SetParameters.Request(parameters=[msg]), timeout)
+        return None if res is None else res.results[0]
+
+
+#: Parameters the node is started with (besides ``fast_path``).
+START_PARAMS = {'diagnostics_period': 0.5, 'log_throttle': 1.0}
+
+
+def _node_cmd(fast: bool) -> list[str]:
+    exe = Path(sys.executable).parent / NODE
+    cmd = [str(exe)] if exe.exists() else [sys.executable, '-m',
+                                           'double_integrator_ros.ros.integrator_node']
+    cmd += ['--ros-args', '-p', f'fast_path:={str(fast).lower()}']
+    for k, v in START_PARAMS.items():
+        cmd += ['-p', f'{k}:={v!r}']
+    return cmd
+
+
+def run_campaign(n_cases: int, fast: bool, seed: int = 1, env: dict[str, str] | None = None,
+                 log_dir: Path | None = None, huge: int = 4096, extreme: bool = False,
+                 check_every: int = 500, bound_s: float = 10.0, burst: int = 100,
+                 rate_hz: float = 2000.0) -> Report:
+    """Start a node, attack it with ``n_cases`` cases, check it, stop it; the report."""
+    from std_srvs.srv import Trigger
+
+    from double_integrator_ros.settings import defaults
+
+    env = dict(os.environ if env is None else env)
+    env.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    env['PYTHONUNBUFFERED'] = '1'
+    log_dir = Path(tempfile.mkdtemp(prefix='fuzz_node_')) if log_dir is None else log_dir
+    log = log_dir / f'node-{"fast" if fast else "plain"}-{seed}.log'
+    report = Report(path='fast' if fast else 'plain')
+    start = time.monotonic()
+    with log.open('wb') as fh:
+        proc = subprocess.Popen(_node_cmd(fast), env=env, stdout=fh, stderr=subprocess.STDOUT)
+    client = _Client(int(env['ROS_DOMAIN_ID']))
+    try:
+        _attack(client, proc, report, n_cases, seed, huge, extreme, check_every, bound_s,
+                rate_hz)
+        if proc.poll() is None:
+            # restore the start values, then the final checks
+            start_values = defaults() | START_PARAMS
+            for name in sorted({k for k, _ in ACCEPT + EXTREME}):
+                client.set_param(name, start_values[name], bound_s)
+            _value, report.get_param_s = client.get_param('epsilon', bound_s)
+            t = time.monotonic()
+            res = client.call(Trigger, 'integrator/reset', Trigger.Request(), bound_s)
+            report.reset_s = None if res is None else time.monotonic() - t
+            _final_burst(client, report, burst, bound_s)
+            client.wait(lambda: False, 1.2)          # one more diagnostics period
+            report.rss_end_mb = _rss_mb(proc.pid)
+            report.rss_peak_mb = _rss_mb(proc.pid, 'VmHWM')
+    finally:
+        if client.diag:
+            report.diag = {kv.key: kv.value for kv in client.diag[-1].status[0].values}
+        client.close()
+        if proc.poll() is None:
+            t = time.monotonic()
+            proc.send_signal(signal.SIGTERM)
+            try:
+                report.sigterm_exit = proc.wait(timeout=bound_s)
+                report.sigterm_s = time.monotonic() - t
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        else:
+            report.crashed = True
+        text = log.read_text(encoding='utf-8', errors='replace')
+        report.tracebacks = text.count('Traceback')
+        report.internal_error_lines = text.count('internal error')
+        report.log_tail = text[-3000:]
+        report.seconds = time.monotonic() - start
+    return report
+
+
+def _attack(client: _Client, proc: subprocess.Popen, report: Report, n_cases: int,
+            seed: int, huge: int, extreme: bool, check_every: int, bound_s: float,
+            rate_hz: float) -> None:
+    if not client.wait(lambda: client.pub.get_subscription_count() > 0, 60.0):
+        report.hangs.append('the node never subscribed to imu/data (60 s)')
+        return
+    client.wait(lambda: False, 1.5)                  # let discovery settle on both sides
+    value, _ = client.get_param('epsilon', 30.0)
+    report.rss_start_mb = _rss_mb(proc.pid)
+    if value is None:
+        report.hangs.append('no parameter answer after start-up (30 s)')
+    rng = random.Random(seed)
+    period = 1.0 / rate_hz
+    next_send = time.monotonic()
+    for i, (kind, payload) in enumerate(cases(rng, n_cases, huge, extreme)):
+        report.cases[kind] += 1
+        if kind == 'param':
+            name, val, refuse = payload
+            res = client.set_param(name, val, bound_s)
+            if res is None:
+                report.param_timeouts += 1
+            elif res.successful:
+                report.params_accepted += 1
+                if refuse:
+                    report.wrongly_accepted.append(f'{name}={_short(val)}')
+            else:
+                report.params_refused += 1
+                if refuse is False:
+                    report.wrongly_refused.append(f'{name}={_short(val)}: {res.reason}')
+        else:
+            try:
+                client.pub.publish(payload)
+            except Exception:  # noqa: BLE001 - a payload rclpy refuses to send is counted
+                report.send_errors += 1
+        next_send += period
+        delay = next_send - time.monotonic()
+        if delay > 0:
+            client.executor.spin_once(timeout_sec=delay)
+        if (i + 1) % check_every == 0:
+            if proc.poll() is not None:
+                return
+            t = time.monotonic()
+            if client.get_param('epsilon', bound_s)[0] is None:
+                report.hangs.append(f'no parameter answer within {bound_s} s after case {i}')
+            next_send += time.monotonic() - t
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) < 40 else f'{text[:30]}... ({len(text)} chars)'
+
+
+def _final_burst(client: _Client, report: Report, n: int, bound_s: float) -> None:
+    """Lockstep clean messages after the reset: each must give a finite odometry."""
+    n0 = len(client.odom)
+    stamp = T0 + 10**6 * _NS
+    for k in range(n):
+        client.pub.publish(_imu_bytes(stamp + k * DT_NS, f=(0.1, 0.0, 9.80665)))
+        report.burst_sent += 1
+        client.wait(lambda k=k: len(client.odom) - n0 > k, min(bound_s, 2.0))
+    got = client.odom[n0:]
+    report.burst_answered = len(got)
+    report.burst_finite = bool(got) and all(
+        math.isfinite(v) for m in got for v in (
+            m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z,
+            m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the campaign on each path and print the reports (exit 1 on any finding)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--cases', type=int, default=100_000, help='attack cases per path')
+    ap.add_argument('--paths', default='fast,plain', help='fast, plain or both')
+    ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--huge', type=int, default=1_000_000,
+                    help='longest hostile frame_id (characters)')
+    ap.add_argument('--rate', type=float, default=2000.0, help='send rate (messages/s)')
+    ap.add_argument('--extreme', action='store_true',
+                    help='also send the in-range parameter values of issue 14 items 2 and 8')
+    ns = ap.parse_args(argv)
+    bad = 0
+    for path in ns.paths.split(','):
+        rep = run_campaign(ns.cases, path == 'fast', ns.seed, huge=ns.huge,
+                           extreme=ns.extreme, rate_hz=ns.rate)
+        print('\n'.join(rep.lines()), flush=True)
+        bad += (rep.crashed or bool(rep.hangs) or rep.tracebacks > 0 or
+                rep.sigterm_exit != 0 or not rep.burst_finite or bool(rep.wrongly_accepted)
+                or bool(rep.wrongly_refused))
+    return 1 if bad else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
