@@ -333,7 +333,7 @@ def inprocess(n: int = 3000, repeats: int = 5) -> None:
         echo_pub.publish(deserialize_message(b, Imu))
 
     def node_plain(b: bytes) -> None:
-        node._on_imu(deserialize_message(b, Imu))
+        node._on_imu_cdr(b)         # rclpy's deserialiser + the plain callback
 
     cases = {'echo-fast (publish bytes)': lambda: (echo_pub.publish, bufs),
              'node raw, 1 output': lambda: (node_raw((True, False, False, False)), bufs),

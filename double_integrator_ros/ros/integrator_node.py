@@ -11,7 +11,7 @@ Interfaces (relative names, remappable)
   (``geometry_msgs/Vector3Stamped``, x3, gravity removed);
 * publishes ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every
   ``diagnostics_period``;
-* serves ``integrator/reset`` (``std_srvs/Trigger``).
+* serves ``integrator/reset`` (``std_srvs/Trigger``; queues of depth ``reset_queue_depth``).
 
 Each callback does message -> :class:`~double_integrator_ros.core.pipeline.ImuPipeline`
 call -> messages; the replay tool calls the same pipeline with the same parameter table,
@@ -20,7 +20,9 @@ so both give the same numbers for the same messages.
 Fast path (``fast_path``, default true): raw subscription decoded by
 :func:`double_integrator_ros.msgcodec.decode_imu`, outputs encoded by the msgcodec
 template encoders and published as serialized bytes, ``EventsExecutor``. With
-``fast_path:=false``: deserialised messages and the default single-threaded executor.
+``fast_path:=false``: the same raw subscription deserialised by rclpy
+(``rclpy.serialization.deserialize_message``), message objects and the default
+single-threaded executor. Both paths count an undecodable message the same way.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ from .. import msgcodec
 from ..core.errors import ConfigError, InputError
 from ..core.pipeline import ImuPipeline, SampleStatus
 from ..settings import NODE_NAME, SPECS, PipelineConfig, validate
+from .diagnostics import Window, level_and_text
 from .parameters import current_values, declare_table
 
 #: Odometry covariance convention: the integrator provides no uncertainty, so every
@@ -85,19 +88,6 @@ _REASONS = {
     SampleStatus.REJECT_ORIENTATION_CHANGED: (
         'orientation appeared or disappeared since the last restart'),
 }
-#: Short names of the rejection classes in the diagnostics text.
-_LABELS = {
-    SampleStatus.REJECT_STAMP: 'bad stamp',
-    SampleStatus.REJECT_NONFINITE: 'non-finite',
-    SampleStatus.REJECT_FRAME: 'wrong frame',
-    SampleStatus.REJECT_ABSURD: 'absurd acceleration',
-    SampleStatus.REJECT_BAD_ORIENTATION: 'bad quaternion',
-    SampleStatus.REJECT_NO_ORIENTATION: 'no orientation (no_orientation=refuse)',
-    SampleStatus.REJECT_DUPLICATE: 'duplicate stamp',
-    SampleStatus.REJECT_OUT_OF_ORDER: 'out of order',
-    SampleStatus.REJECT_ORIENTATION_CHANGED: 'orientation changed',
-}
-
 
 class IntegratorNode(Node):
     """The live node: one :class:`ImuPipeline`, thin message adapters around it."""
@@ -258,9 +248,11 @@ class IntegratorNode(Node):
         self._on_imu(msg)
 
     def _on_message_lost(self, info: QoSMessageLostInfo) -> None:
-        self._lost = int(info.total_count)
-        self._log_throttled('lost', f'{info.total_count_change} Imu messages lost in the '
-                            f'middleware ({info.total_count} in total)')
+        # rmw_fastrtps (Jazzy) hands on Fast DDS's int32 counts as size_t, and they jump by
+        # +-2^31 at times (seen in bench/fuzz_node.py campaigns); modulo 2^31 they agree
+        self._lost = int(info.total_count) % 2**31
+        self._log_throttled('lost', f'Imu messages lost in the middleware: {self._lost} in '
+                            'total')
 
     def _on_imu(self, msg: Imu) -> None:
         st = msg.header.stamp
@@ -377,7 +369,10 @@ class IntegratorNode(Node):
             self.get_logger().warning(text)
 
     def _log_rejected(self, status: SampleStatus, stamp_ns: int, frame_id: str) -> None:
-        extra = f', frame_id {frame_id!r}' if status == SampleStatus.REJECT_FRAME else ''
+        extra = ''
+        if status == SampleStatus.REJECT_FRAME:     # a hostile frame id may be megabytes long
+            extra = f', frame_id {frame_id[:64]!r}' + (
+                f'... ({len(frame_id)} characters)' if len(frame_id) > 64 else '')
         level = 'error' if status == SampleStatus.REJECT_NO_ORIENTATION else 'warn'
         self._log_throttled(status.name, f'Imu message rejected ({_REASONS[status]}): '
                             f'stamp {stamp_ns} ns{extra}', level)
@@ -402,40 +397,18 @@ class IntegratorNode(Node):
         delta = {k: v - self._counts_at_period.get(k, 0) for k, v in counts.items()}
         totals = (self._decode_errors, self._internal_errors, self._lost)
         undecodable, internal, lost = (
-            a - b for a, b in zip(totals, self._totals_at_period, strict=True))
+            max(a - b, 0) for a, b in zip(totals, self._totals_at_period, strict=True))
+        window = Window(elapsed, self._period_received, delta, undecodable, internal, lost)
+        level, text = level_and_text(window, not self._pipeline.integrating)
         rate = self._period_received / elapsed
         cfg = self._cfg
-        window = [(n, _LABELS[s]) for s in SampleStatus if s >= 10
-                  if (n := delta[s.name.lower()])]
-        if undecodable:
-            window.insert(0, (undecodable, 'undecodable'))
-        rejected = sum(n for n, _ in window)
-        classes = ', '.join(f'{n} {label}' for n, label in window)
-        since = f'in the last {elapsed:.3g} s'
-        level, text = DiagnosticStatus.OK, 'integrating'
-        if self._period_received + undecodable == 0:
-            level, text = DiagnosticStatus.WARN, 'no IMU messages'
-        elif delta['accepted'] == 0:
-            level, text = DiagnosticStatus.ERROR, f'every IMU message rejected {since}: {classes}'
-        elif rejected:
-            level, text = DiagnosticStatus.WARN, f'{rejected} messages rejected {since}: {classes}'
-        elif delta['still'] and not self._pipeline.integrating:
-            level, text = DiagnosticStatus.OK, 'collecting the still-period gravity estimate'
-        if internal:
-            level = DiagnosticStatus.ERROR
-            text = f'{internal} internal errors {since} (see the log)'
-        restarts = delta['gap_restarts'] + delta['time_jump_restarts']
-        if restarts and level == DiagnosticStatus.OK:
-            level, text = DiagnosticStatus.WARN, f'{restarts} automatic restarts {since}'
-        if lost and level == DiagnosticStatus.OK:
-            level, text = DiagnosticStatus.WARN, f'{lost} messages lost in the middleware {since}'
         values: list[tuple[str, str]] = [
             ('input rate [Hz]', f'{rate:.3f}'),
             ('messages received', str(self._received)),
             ('messages published', str(self._published)),
             ('undecodable messages', str(self._decode_errors)),
             ('messages lost (middleware)', str(self._lost)),
-            ('rejected in period', str(rejected)),
+            ('rejected in period', str(window.rejected)),
             ('internal errors', str(self._internal_errors)),
             ('max stamp gap in period [s]', f'{self._period_max_gap_ns * 1e-9:.6f}'),
             ('mode', self._pipeline.mode),

@@ -518,3 +518,14 @@ def test_in_process_diagnostics_recover_after_bad_input(inproc, fast):
         feed(_buf(k))
     status, _ = _status(node)
     assert status.level == DiagnosticStatus.OK, status.message
+
+
+def test_in_process_log_line_of_a_huge_frame_id_is_clipped(inproc):
+    node = inproc(imu_frame='imu_link', log_throttle=0.0, fast_path=False)
+    lines = []
+    node._log_throttled = lambda key, text, level='warn': lines.append(text)
+    enc = msgcodec.ImuEncoder('x' * 1_000_000)
+    node._on_imu_cdr(enc.encode(T0, (0.0, 0.0, 0.0, 1.0), _COV, (0.0, 0.0, 0.0), _COV,
+                                (0.0, 0.0, 9.8), _COV))   # the plain path: no frame-id limit
+    (line,) = lines
+    assert len(line) < 300 and '(1000000 characters)' in line, line[:300]

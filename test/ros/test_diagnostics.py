@@ -1,0 +1,37 @@
+"""Level and text of the node's diagnostics from one period's counts (no DDS)."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticStatus as DS  # noqa: E402
+
+from double_integrator_ros.core.pipeline import ImuPipeline  # noqa: E402
+from double_integrator_ros.ros.diagnostics import Window, level_and_text  # noqa: E402
+
+ZERO = dict.fromkeys(ImuPipeline({}).counters(), 0)
+
+
+def _w(received=0, undecodable=0, internal=0, lost=0, **counts):
+    return Window(1.0, received, ZERO | counts, undecodable, internal, lost)
+
+
+@pytest.mark.parametrize(('window', 'level', 'text'), [
+    (_w(), DS.WARN, 'no IMU messages'),
+    (_w(10, accepted=10, ok=10), DS.OK, 'integrating'),
+    (_w(0, undecodable=20), DS.ERROR, 'every IMU message rejected in the last 1 s: '
+                                      '20 undecodable'),
+    (_w(5, accepted=0, reject_no_orientation=5), DS.ERROR,
+     'every IMU message rejected in the last 1 s: 5 no orientation (no_orientation=refuse)'),
+    (_w(10, 2, accepted=7, reject_nonfinite=2, reject_stamp=1), DS.WARN,
+     '5 messages rejected in the last 1 s: 2 undecodable, 1 bad stamp, 2 non-finite'),
+    (_w(10, accepted=10, still=10), DS.OK, 'collecting the still-period gravity estimate'),
+    (_w(10, accepted=10, gap_restarts=1), DS.WARN, '1 automatic restarts in the last 1 s'),
+    (_w(10, lost=3, accepted=10), DS.WARN, '3 messages lost in the middleware in the last 1 s'),
+    (_w(10, internal=1, accepted=9, reject_absurd=1), DS.ERROR,
+     '1 internal errors in the last 1 s (see the log)'),
+])
+def test_level_and_text_follow_the_window(window, level, text):
+    assert level_and_text(window, collecting_still=True) == (level, text)
