@@ -80,6 +80,10 @@ EXTREME: tuple[tuple[str, Any], ...] = (
 )
 
 
+#: The attack categories (``good``: clean messages in between).
+KINDS = frozenset({'good', 'typed', 'stamp', 'raw', 'param'})
+
+
 @dataclass
 class Report:
     """What one campaign against one node found."""
@@ -100,6 +104,7 @@ class Report:
     rss_start_mb: float = math.nan
     rss_end_mb: float = math.nan
     rss_peak_mb: float = math.nan
+    rss_trace_mb: list[float] = field(default_factory=list)
     get_param_s: float | None = None
     reset_s: float | None = None
     burst_sent: int = 0
@@ -108,6 +113,7 @@ class Report:
     sigterm_exit: int | None = None
     sigterm_s: float | None = None
     seconds: float = 0.0
+    log: str = ''
     log_tail: str = ''
 
     @property
@@ -118,6 +124,9 @@ class Report:
     def lines(self) -> list[str]:
         """The report as text lines."""
         d = self.diag
+        sent = sum(self.cases.values()) - self.cases['param'] + self.burst_sent
+        seen = sum(int(d.get(k, '0')) for k in ('messages received', 'undecodable messages',
+                                                'messages lost (middleware)'))
         out = [f'[{self.path}] {sum(self.cases.values())} cases in {self.seconds:.1f} s: '
                + ', '.join(f'{k} {v}' for k, v in sorted(self.cases.items())),
                f'  crashes {int(self.crashed)}, hangs {len(self.hangs)}, tracebacks '
@@ -129,17 +138,24 @@ class Report:
                f'  node counted: received {d.get("messages received")}, undecodable '
                f'{d.get("undecodable messages")}, lost {d.get("messages lost (middleware)")}, '
                f'published {d.get("messages published")}, internal errors '
-               f'{d.get("internal errors")}',
+               f'{d.get("internal errors")}; of {sent} messages sent, {sent - seen} not '
+               'seen by the node (overwritten in its input queue)',
                f'  RSS start {self.rss_start_mb:.1f} MB, end {self.rss_end_mb:.1f} MB '
-               f'(growth {self.rss_growth_mb:+.1f} MB), peak {self.rss_peak_mb:.1f} MB',
+               f'(growth {self.rss_growth_mb:+.1f} MB), peak {self.rss_peak_mb:.1f} MB; at the '
+               f'checks: {_trace(self.rss_trace_mb)}',
                f'  after the attack: get_parameters {_s(self.get_param_s)}, reset '
                f'{_s(self.reset_s)}, clean burst {self.burst_answered}/{self.burst_sent} '
                f'answered, all finite {self.burst_finite}; SIGTERM exit {self.sigterm_exit} '
                f'in {_s(self.sigterm_s)}']
-        out += [f'  hang: {h}' for h in self.hangs]
+        out += [f'  hang: {h}' for h in self.hangs] + [f'  node log: {self.log}']
         if self.crashed or self.tracebacks:
             out.append('  log tail:\n' + self.log_tail)
         return out
+
+
+def _trace(values: list[float], n: int = 8) -> str:
+    step = max(1, math.ceil(len(values) / n))
+    return ' '.join(f'{v:.0f}' for v in values[::step] + values[-1:]) + ' MB'
 
 
 def _s(v: float | None) -> str:
@@ -244,13 +260,14 @@ def _raw(rng: random.Random, good_ns: int) -> bytes:
 
 
 def cases(rng: random.Random, n: int, huge: int = 4096, extreme: bool = False,
-          param_every: int = 20) -> Iterator[tuple[str, Any]]:
+          param_every: int = 20, kinds: frozenset[str] = KINDS
+          ) -> Iterator[tuple[str, Any]]:
     """``n`` attack cases ``(category, payload)``; good messages are interleaved (``good``).
 
     A payload is an Imu object or bytes to publish, or ``(name, value, refuse)`` for
     ``param`` (every ``param_every``-th case, cycling through the attack list; ``refuse``
     says what the node must do, None: not judged). Huge frame ids are up to ``huge``
-    characters long.
+    characters long. Categories not in ``kinds`` are replaced by good messages.
     """
     params = [(k, v, True) for k, v in REFUSE] + [(k, v, False) for k, v in ACCEPT]
     if extreme:
@@ -259,16 +276,20 @@ def cases(rng: random.Random, n: int, huge: int = 4096, extreme: bool = False,
     for i in range(n):
         stamp += DT_NS
         r = rng.random()
-        if i % param_every == param_every - 1:
-            yield 'param', params[(i // param_every) % len(params)]
-        elif r < 0.25:
-            yield 'good', _imu_bytes(stamp)
-        elif r < 0.45:
-            yield 'typed', _typed(rng, stamp, huge)
-        elif r < 0.6:
-            yield 'stamp', _stamp(rng, stamp)
+        kind = ('param' if i % param_every == param_every - 1 else 'good' if r < 0.25
+                else 'typed' if r < 0.45 else 'stamp' if r < 0.6 else 'raw')
+        if kind not in kinds:
+            kind = 'good'
+        if kind == 'param':
+            yield kind, params[(i // param_every) % len(params)]
+        elif kind == 'good':
+            yield kind, _imu_bytes(stamp)
+        elif kind == 'typed':
+            yield kind, _typed(rng, stamp, huge)
+        elif kind == 'stamp':
+            yield kind, _stamp(rng, stamp)
         else:
-            yield 'raw', _raw(rng, stamp)
+            yield kind, _raw(rng, stamp)
 
 
 # ----------------------------------------------------------------------------- driver
@@ -379,7 +400,7 @@ def _node_cmd(fast: bool) -> list[str]:
 def run_campaign(n_cases: int, fast: bool, seed: int = 1, env: dict[str, str] | None = None,
                  log_dir: Path | None = None, huge: int = 4096, extreme: bool = False,
                  check_every: int = 500, bound_s: float = 10.0, burst: int = 100,
-                 rate_hz: float = 2000.0) -> Report:
+                 rate_hz: float = 2000.0, kinds: frozenset[str] = KINDS) -> Report:
     """Start a node, attack it with ``n_cases`` cases, check it, stop it; the report."""
     from std_srvs.srv import Trigger
 
@@ -392,14 +413,14 @@ def run_campaign(n_cases: int, fast: bool, seed: int = 1, env: dict[str, str] | 
     env['PYTHONUNBUFFERED'] = '1'
     log_dir = Path(tempfile.mkdtemp(prefix='fuzz_node_')) if log_dir is None else log_dir
     log = log_dir / f'node-{"fast" if fast else "plain"}-{seed}.log'
-    report = Report(path='fast' if fast else 'plain')
+    report = Report(path='fast' if fast else 'plain', log=str(log))
     start = time.monotonic()
     with log.open('wb') as fh:
         proc = subprocess.Popen(_node_cmd(fast), env=env, stdout=fh, stderr=subprocess.STDOUT)
     client = _Client(int(env['ROS_DOMAIN_ID']))
     try:
-        _attack(client, proc, report, n_cases, seed, huge, extreme, check_every, bound_s,
-                rate_hz)
+        _attack(client, proc, report, cases(random.Random(seed), n_cases, huge, extreme,
+                                            kinds=kinds), check_every, bound_s, rate_hz)
         if proc.poll() is None:
             # restore the start values, then the final checks
             start_values = defaults() | START_PARAMS
@@ -436,21 +457,20 @@ def run_campaign(n_cases: int, fast: bool, seed: int = 1, env: dict[str, str] | 
     return report
 
 
-def _attack(client: _Client, proc: subprocess.Popen, report: Report, n_cases: int,
-            seed: int, huge: int, extreme: bool, check_every: int, bound_s: float,
+def _attack(client: _Client, proc: subprocess.Popen, report: Report,
+            attacks: Iterator[tuple[str, Any]], check_every: int, bound_s: float,
             rate_hz: float) -> None:
-    if not client.wait(lambda: client.pub.get_subscription_count() > 0, 60.0):
-        report.hangs.append('the node never subscribed to imu/data (60 s)')
+    if not client.wait(lambda: client.pub.get_subscription_count() > 0, 120.0):
+        report.hangs.append('the node never subscribed to imu/data (120 s)')
         return
     client.wait(lambda: False, 1.5)                  # let discovery settle on both sides
     value, _ = client.get_param('epsilon', 30.0)
     report.rss_start_mb = _rss_mb(proc.pid)
     if value is None:
         report.hangs.append('no parameter answer after start-up (30 s)')
-    rng = random.Random(seed)
     period = 1.0 / rate_hz
     next_send = time.monotonic()
-    for i, (kind, payload) in enumerate(cases(rng, n_cases, huge, extreme)):
+    for i, (kind, payload) in enumerate(attacks):
         report.cases[kind] += 1
         if kind == 'param':
             name, val, refuse = payload
@@ -480,6 +500,7 @@ def _attack(client: _Client, proc: subprocess.Popen, report: Report, n_cases: in
             t = time.monotonic()
             if client.get_param('epsilon', bound_s)[0] is None:
                 report.hangs.append(f'no parameter answer within {bound_s} s after case {i}')
+            report.rss_trace_mb.append(_rss_mb(proc.pid))
             next_send += time.monotonic() - t
 
 
@@ -513,13 +534,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--huge', type=int, default=1_000_000,
                     help='longest hostile frame_id (characters)')
     ap.add_argument('--rate', type=float, default=2000.0, help='send rate (messages/s)')
+    ap.add_argument('--kinds', default=','.join(sorted(KINDS)),
+                    help='attack categories to send (the others become good messages)')
     ap.add_argument('--extreme', action='store_true',
                     help='also send the in-range parameter values of issue 14 items 2 and 8')
     ns = ap.parse_args(argv)
     bad = 0
     for path in ns.paths.split(','):
         rep = run_campaign(ns.cases, path == 'fast', ns.seed, huge=ns.huge,
-                           extreme=ns.extreme, rate_hz=ns.rate)
+                           extreme=ns.extreme, rate_hz=ns.rate,
+                           kinds=frozenset(ns.kinds.split(',')))
         print('\n'.join(rep.lines()), flush=True)
         bad += (rep.crashed or bool(rep.hangs) or rep.tracebacks > 0 or
                 rep.sigterm_exit != 0 or not rep.burst_finite or bool(rep.wrongly_accepted)
