@@ -89,6 +89,7 @@ _REASONS = {
         'orientation appeared or disappeared since the last restart'),
 }
 
+
 class IntegratorNode(Node):
     """The live node: one :class:`ImuPipeline`, thin message adapters around it."""
 
