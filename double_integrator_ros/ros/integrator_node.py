@@ -11,7 +11,7 @@ Interfaces (relative names, remappable)
   (``geometry_msgs/Vector3Stamped``, x3, gravity removed);
 * publishes ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every
   ``diagnostics_period``;
-* serves ``integrator/reset`` (``std_srvs/Trigger``).
+* serves ``integrator/reset`` (``std_srvs/Trigger``; queues of depth ``reset_queue_depth``).
 
 Each callback does message -> :class:`~double_integrator_ros.core.pipeline.ImuPipeline`
 call -> messages; the replay tool calls the same pipeline with the same parameter table,
@@ -20,7 +20,9 @@ so both give the same numbers for the same messages.
 Fast path (``fast_path``, default true): raw subscription decoded by
 :func:`double_integrator_ros.msgcodec.decode_imu`, outputs encoded by the msgcodec
 template encoders and published as serialized bytes, ``EventsExecutor``. With
-``fast_path:=false``: deserialised messages and the default single-threaded executor.
+``fast_path:=false``: the same raw subscription deserialised by rclpy
+(``rclpy.serialization.deserialize_message``), message objects and the default
+single-threaded executor. Both paths count an undecodable message the same way.
 """
 
 from __future__ import annotations
@@ -36,11 +38,23 @@ from geometry_msgs.msg import PointStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import PublisherEventCallbacks, QoSPublisherMatchedInfo
+from rclpy.event_handler import (
+    PublisherEventCallbacks,
+    QoSMessageLostInfo,
+    QoSPublisherMatchedInfo,
+    SubscriptionEventCallbacks,
+)
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import (
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+    qos_profile_services_default,
+)
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
@@ -54,6 +68,7 @@ from ..core.pipeline import (
     SampleStatus,
 )
 from ..settings import INTEGRATOR_PARAMS, NODE_NAME, IntegratorSettings, validate
+from .diagnostics import Window, level_and_text
 from .parameters import current_values, declare_table
 from .spin import spin
 
@@ -120,18 +135,29 @@ class IntegratorNode(Node):
                             depth=self._cfg.imu_queue_depth,
                             reliability=qos_profile_sensor_data.reliability,
                             durability=qos_profile_sensor_data.durability)
-        if self.fast_path:
-            self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu_raw, in_qos,
-                                                 raw=True)
-        else:
-            self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu, in_qos)
-        self._srv = self.create_service(Trigger, 'integrator/reset', self._on_reset)
+        # Both paths take the serialized message: rclpy's typed take drops a buffer it
+        # cannot deserialise inside rmw_take, without an error, a log line or a message-lost
+        # event, so the plain path deserialises it itself (_on_imu_cdr) and counts failures.
+        self._sub = self.create_subscription(
+            Imu, 'imu/data', self._on_imu_raw if self.fast_path else self._on_imu_cdr, in_qos,
+            raw=True, event_callbacks=SubscriptionEventCallbacks(
+                message_lost=self._on_message_lost))
+        # Requests beyond the depth of the service's queues are dropped by the middleware
+        # (KEEP_LAST): a burst of more than reset_queue_depth calls loses the excess.
+        reset_qos = QoSProfile(history=qos_profile_services_default.history,
+                               depth=self._cfg.reset_queue_depth,
+                               reliability=qos_profile_services_default.reliability,
+                               durability=qos_profile_services_default.durability)
+        self._srv = self.create_service(Trigger, 'integrator/reset', self._on_reset,
+                                        qos_profile=reset_qos)
 
         # diagnostics bookkeeping (cheap integer updates in the hot path)
         self._received = 0
         self._published = 0
         self._decode_errors = 0
         self._internal_errors = 0
+        self._lost = 0
+        self._totals_at_period = (0, 0, 0)    # decode errors, internal errors, lost
         self._period_received = 0
         self._period_max_gap_ns = 0
         self._last_rx_stamp = 0
@@ -219,6 +245,23 @@ class IntegratorNode(Node):
                          m.orientation_covariance[0] != -1.0)
         except Exception:  # noqa: BLE001 - a live node must survive; counted and logged
             self._internal_error()
+
+    def _on_imu_cdr(self, buf: bytes) -> None:
+        """Plain path: rclpy's deserialiser, then :meth:`_on_imu` (failures counted)."""
+        try:
+            msg = deserialize_message(buf, Imu)
+        except Exception as err:  # noqa: BLE001 - rclpy raises RMWError (a RuntimeError)
+            self._decode_errors += 1
+            self._log_throttled('decode', f'undecodable Imu message dropped: {err}')
+            return
+        self._on_imu(msg)
+
+    def _on_message_lost(self, info: QoSMessageLostInfo) -> None:
+        # rmw_fastrtps (Jazzy) hands on Fast DDS's int32 counts as size_t, and they jump by
+        # +-2^31 at times (seen in bench/fuzz_node.py campaigns); modulo 2^31 they agree
+        self._lost = int(info.total_count) % 2**31
+        self._log_throttled('lost', f'Imu messages lost in the middleware: {self._lost} in '
+                            'total')
 
     def _on_imu(self, msg: Imu) -> None:
         st = msg.header.stamp
@@ -311,7 +354,8 @@ class IntegratorNode(Node):
                   ) -> Trigger.Response:
         self._pipeline.reset()
         self._last_rx_stamp = 0
-        self.get_logger().info('reset requested (integrator/reset): estimate restarted')
+        self._log_throttled('reset', 'reset requested (integrator/reset): estimate restarted',
+                            'info')
         response.success = True
         response.message = ('estimate restarted: the next accepted sample starts from the '
                             'initial state')
@@ -337,7 +381,10 @@ class IntegratorNode(Node):
             self.get_logger().warning(text)
 
     def _log_rejected(self, status: SampleStatus, stamp_ns: int, frame_id: str) -> None:
-        extra = f', frame_id {frame_id!r}' if status == SampleStatus.REJECT_FRAME else ''
+        extra = ''
+        if status == SampleStatus.REJECT_FRAME:     # a hostile frame id may be megabytes long
+            extra = f', frame_id {frame_id[:64]!r}' + (
+                f'... ({len(frame_id)} characters)' if len(frame_id) > 64 else '')
         level = 'error' if status == SampleStatus.REJECT_NO_ORIENTATION else 'warn'
         self._log_throttled(status.name, f'Imu message rejected ({_REASONS[status]}): '
                             f'stamp {stamp_ns} ns{extra}', level)
@@ -355,37 +402,30 @@ class IntegratorNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def diagnostic_status(self) -> DiagnosticStatus:
-        """The node's current ``DiagnosticStatus`` (input rate, rejections, gaps, state)."""
+        """The node's ``DiagnosticStatus``; level and text follow the period since the last call.
+
+        Rejections, undecodable and lost messages, internal errors and restarts count in the
+        window since the previous status (one ``diagnostics_period``); the values keep the
+        totals since start.
+        """
         now = time.monotonic()
         elapsed = max(now - self._period_start, 1e-9)
         counts = self._pipeline.counters()
         delta = {k: v - self._counts_at_period.get(k, 0) for k, v in counts.items()}
+        totals = (self._decode_errors, self._internal_errors, self._lost)
+        undecodable, internal, lost = (
+            max(a - b, 0) for a, b in zip(totals, self._totals_at_period, strict=True))
+        window = Window(elapsed, self._period_received, delta, undecodable, internal, lost)
+        level, text = level_and_text(window, not self._pipeline.integrating)
         rate = self._period_received / elapsed
         cfg = self._cfg.pipeline
-        level, text = DiagnosticStatus.OK, 'integrating'
-        rejected_now = delta['rejected']
-        if self._period_received == 0:
-            level, text = DiagnosticStatus.WARN, 'no IMU messages'
-        elif delta['accepted'] == 0:
-            level = DiagnosticStatus.ERROR
-            text = 'every IMU message rejected'
-            if delta['reject_no_orientation']:
-                text += ' (no orientation and no_orientation=refuse)'
-        elif delta['still'] and not self._pipeline.integrating:
-            level, text = DiagnosticStatus.OK, 'collecting the still-period gravity estimate'
-        elif rejected_now or self._decode_errors:
-            level, text = DiagnosticStatus.WARN, f'{rejected_now} messages rejected'
-        if self._internal_errors:
-            level = DiagnosticStatus.ERROR
-            text = f'{self._internal_errors} internal errors (see the log)'
-        restarts = delta['gap_restarts'] + delta['time_jump_restarts']
-        if restarts and level == DiagnosticStatus.OK:
-            level, text = DiagnosticStatus.WARN, f'{restarts} automatic restarts'
         values: list[tuple[str, str]] = [
             ('input rate [Hz]', f'{rate:.3f}'),
             ('messages received', str(self._received)),
             ('messages published', str(self._published)),
             ('undecodable messages', str(self._decode_errors)),
+            ('messages lost (middleware)', str(self._lost)),
+            ('rejected in period', str(window.rejected)),
             ('internal errors', str(self._internal_errors)),
             ('max stamp gap in period [s]', f'{self._period_max_gap_ns * 1e-9:.6f}'),
             ('mode', self._pipeline.mode),
@@ -409,6 +449,7 @@ class IntegratorNode(Node):
         self._period_received = 0
         self._period_max_gap_ns = 0
         self._counts_at_period = counts
+        self._totals_at_period = totals
         return DiagnosticStatus(level=level, name=f'{self.get_name()}: IMU integrator',
                                 message=text, hardware_id=cfg.imu_frame or 'imu',
                                 values=[KeyValue(key=k, value=v) for k, v in values])

@@ -126,6 +126,11 @@ _SPECS = (
     _P('log_throttle', 'double', 5.0, 's',
        'minimum time between two log lines about the same bad-input class',
        0.0, 3600.0, group='output'),
+    _P('reset_queue_depth', 'int', 10, 'requests',
+       'depth of the integrator/reset service queues (reliable, keep last; 10 = '
+       'qos_profile_services_default): a burst of more calls than this loses the excess '
+       'in the middleware, so a client sending many at once needs this depth (and as deep '
+       'a queue of its own)', 1, 10000, read_only=True, group='output'),
     _P('fast_path', 'bool', True, '',
        'raw (serialized) subscription decoded by msgcodec, pre-encoded raw publishing and '
        'the EventsExecutor; false: deserialised messages and the default executor',
@@ -173,6 +178,7 @@ class IntegratorSettings:
     publish_vectors: bool
     diagnostics_period_s: float
     log_throttle_s: float
+    reset_queue_depth: int
     fast_path: bool
 
     def replace(self, **changes: Any) -> IntegratorSettings:
@@ -215,5 +221,6 @@ def validate(params: Mapping[str, Any] | None = None, *,
         values=v, pipeline=pipeline, odom_frame=v['odom_frame'], base_frame=v['base_frame'],
         imu_queue_depth=v['imu_queue_depth'], publish_odometry=v['publish_odometry'],
         publish_vectors=v['publish_vectors'], diagnostics_period_s=v['diagnostics_period'],
-        log_throttle_s=v['log_throttle'], fast_path=v['fast_path'])
+        log_throttle_s=v['log_throttle'], reset_queue_depth=v['reset_queue_depth'],
+        fast_path=v['fast_path'])
 
