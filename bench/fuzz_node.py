@@ -404,7 +404,7 @@ def run_campaign(n_cases: int, fast: bool, seed: int = 1, env: dict[str, str] | 
     """Start a node, attack it with ``n_cases`` cases, check it, stop it; the report."""
     from std_srvs.srv import Trigger
 
-    from double_integrator_ros.settings import defaults
+    from double_integrator_ros.settings import INTEGRATOR_PARAMS
 
     env = dict(os.environ if env is None else env)
     env.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
@@ -423,7 +423,7 @@ def run_campaign(n_cases: int, fast: bool, seed: int = 1, env: dict[str, str] | 
                                             kinds=kinds), check_every, bound_s, rate_hz)
         if proc.poll() is None:
             # restore the start values, then the final checks
-            start_values = defaults() | START_PARAMS
+            start_values = INTEGRATOR_PARAMS.defaults() | START_PARAMS
             for name in sorted({k for k, _ in ACCEPT + EXTREME}):
                 client.set_param(name, start_values[name], bound_s)
             _value, report.get_param_s = client.get_param('epsilon', bound_s)

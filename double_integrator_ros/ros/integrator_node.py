@@ -380,9 +380,12 @@ class IntegratorNode(Node):
         else:
             self.get_logger().warning(text)
 
-    def _log_rejected(self, status: SampleStatus, stamp_ns: int, frame_id: str) -> None:
+    def _log_rejected(self, status: SampleStatus, stamp_ns: int, frame_id: str | None) -> None:
         extra = ''
-        if status == SampleStatus.REJECT_FRAME:     # a hostile frame id may be megabytes long
+        if status == SampleStatus.REJECT_FRAME and frame_id is None:
+            # the fast path's decoder does not decode an absurd frame id at all
+            extra = f', frame_id longer than {msgcodec.MAX_FRAME_ID_BYTES} bytes'
+        elif status == SampleStatus.REJECT_FRAME:   # a hostile frame id may be megabytes long
             extra = f', frame_id {frame_id[:64]!r}' + (
                 f'... ({len(frame_id)} characters)' if len(frame_id) > 64 else '')
         level = 'error' if status == SampleStatus.REJECT_NO_ORIENTATION else 'warn'

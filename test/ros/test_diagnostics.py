@@ -11,7 +11,7 @@ from diagnostic_msgs.msg import DiagnosticStatus as DS  # noqa: E402
 from double_integrator_ros.core.pipeline import ImuPipeline  # noqa: E402
 from double_integrator_ros.ros.diagnostics import Window, level_and_text  # noqa: E402
 
-ZERO = dict.fromkeys(ImuPipeline({}).counters(), 0)
+ZERO = dict.fromkeys(ImuPipeline().counters(), 0)
 
 
 def _w(received=0, undecodable=0, internal=0, lost=0, **counts):

@@ -279,8 +279,10 @@ def test_parameters_and_reset_service(launch, ros):
     bad = [({'k2': 0.001, 'epsilon': 0.9, 'alpha3': 1.0}, r'k2=0.001'),   # eq. 7, atomic
            ({'method': 'exact'}, r'alpha3=0.3'),
            ({'method': 'euler', 'max_step': 0.01}, r'max_step=0.01'),
-           ({'max_step': 1e-10}, r'max_step=1e-10'),     # issue 14: would stall the node
-           ({'max_step': 1e-300}, r'max_step=1e-300'),   # issue 14: overflowed to 1 substep
+           # issue 14: would stall the node / overflowed to 1 substep; refused by the
+           # descriptor's range [MIN_MAX_STEP_S, 1] (rclpy's message names it and the value)
+           ({'max_step': 1e-10}, r'max_step out of range Min: 1e-06'),
+           ({'max_step': 1e-300}, r'max_step out of range Min: 1e-06'),
            ({'epsilon': 1.0}, r'epsilon=1.0'),
            ({'epsilon': 1.5}, r'1.5'),
            ({'method': 'rk4'}, r"'rk4'"),
@@ -361,7 +363,7 @@ def test_plain_path_counts_malformed_cdr(launch, ros):
     assert any('undecodable' in m.status[0].message and m.status[0].level ==
                DiagnosticStatus.ERROR for m in out.diag)
     samples = profile(20, seed=5)
-    expected = samples.expected(ImuPipeline(validate(params)))
+    expected = samples.expected(ImuPipeline(validate(params).pipeline))
     n_diag = len(out.diag)
     drive(ros, pub, out, samples, expected, node)
     check_outputs(out, [samples], [expected], validate(params))
