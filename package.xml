@@ -31,6 +31,9 @@
        ruamel.yaml and lz4, and zstandard for zstd-compressed MCAP chunks; ruamel.yaml is
        also the one YAML library of the parameter files (double_integrator_ros/settings):
          pip install rosbags zstandard
+       tune-bags (double_integrator_ros/fleet/executors.py) imports distributed (Dask's
+       cluster client, with dask) for its optional Dask scheduler:
+         pip install "dask[distributed]"
        test/test_package.py checks that every import of the package is declared here. -->
 
   <!-- No ament_copyright / ament_flake8 / ament_pep257: nothing ran them. The linter is

@@ -40,6 +40,7 @@ setup(
             'figures = double_integrator_ros.cli.figures:main',
             'simulate = double_integrator_ros.cli.simulate:main',
             'tune = double_integrator_ros.cli.tune:main',
+            'tune-bags = double_integrator_ros.cli.tune_bags:main',
         ],
     },
 )

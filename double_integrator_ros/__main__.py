@@ -15,6 +15,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'figures': ('double_integrator_ros.cli.figures', "the paper's figures, paper vs converged"),
     'simulate': ('double_integrator_ros.cli.simulate', 'time-domain scenario (Section IV)'),
     'tune': ('double_integrator_ros.cli.tune', 'choose epsilon and alpha3 for a band'),
+    'tune-bags': ('double_integrator_ros.cli.tune_bags',
+                  'cross-validated parameter tuning over many bags (local or Dask)'),
 }
 
 
@@ -24,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args or args[0] in ('-h', '--help'):
         print('usage: python -m double_integrator_ros COMMAND [options]\n\ncommands:')
         for name, (_, text) in COMMANDS.items():
-            print(f'  {name:<9} {text}')
+            print(f'  {name:<10} {text}')
         return 0 if args else 2
     name = args[0]
     if name not in COMMANDS:

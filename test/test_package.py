@@ -24,7 +24,8 @@ from catkin_pkg.package import parse_package
 
 REPO = Path(__file__).resolve().parents[1]
 PKG = 'double_integrator_ros'
-EXECUTABLES = ('integrator_node', 'sweep_node', 'replay', 'sweep', 'figures', 'simulate', 'tune')
+EXECUTABLES = ('integrator_node', 'sweep_node', 'replay', 'sweep', 'figures', 'simulate', 'tune',
+               'tune-bags')
 # config files other roles' issues promise; every config/*.yaml is checked as well
 REQUIRED_CONFIG = ('integrator.yaml',)
 BUILD_TIMEOUT_S = 600.0
@@ -55,7 +56,8 @@ ROSDEP_KEYS = {
 # imports without a rosdep key, installed with pip: import name -> pip distribution (the
 # ones the package imports must be named in a package.xml comment and pinned)
 PIP_ONLY = {'rosbags': 'rosbags', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support',
-            'apsw': 'apsw', 'ruamel': 'ruamel.yaml', 'lz4': 'lz4', 'zstandard': 'zstandard'}
+            'apsw': 'apsw', 'ruamel': 'ruamel.yaml', 'lz4': 'lz4', 'zstandard': 'zstandard',
+            'distributed': 'distributed'}
 # import name -> distribution pinned in requirements.txt (the venv path)
 PIP_NAMES = {
     'rclpy': 'ros-jazzy-rclpy',

@@ -1,0 +1,149 @@
+"""The one adapter between ``tune-bags`` and the replay pipeline: load a bag, score a setting.
+
+Everything the fleet tuning knows about reading bags, running the node's pipeline and
+computing metrics goes through this module (today :mod:`double_integrator_ros.cli.replay`'s
+``read_input``, ``run_pipeline`` and ``truth_arrays`` and :func:`core.metrics.evaluate`, the
+same calls ``replay`` makes), so re-pointing it to another replay implementation touches this
+file only.
+
+* :func:`load_bag` decodes a bag once: IMU arrays, world-frame truth and the bag's
+  :data:`KINDS` (``moving``, ``stationary``: truth ``p = v = 0`` as in
+  ``/work/shared/bags/px4_rest``; ``no_truth``: no truth topic, scored at rest when the IMU
+  is still, refused otherwise).
+* :func:`score` runs the node's pipeline with a mapping of ``integrator_node`` parameter
+  values and returns flat metrics: the setting's own (``dr5_position_median_m``, ...), the
+  baselines' with a ``naive.`` / ``highpass.`` prefix (same pipeline input), and for a bag at
+  rest :data:`REST_VELOCITY` and :data:`REST_DRIFT`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core.errors import InputError
+from ..core.metrics import DEFAULT_HIGHPASS_HZ, Estimator, TruthArrays, evaluate
+
+KINDS = ('moving', 'stationary', 'no_truth')
+#: Dead-reckoning horizons and window spacing of every score (s): the replay's defaults.
+HORIZONS_S: tuple[float, ...] = (5.0, 10.0, 20.0)
+WINDOW_STEP_S = 2.0
+#: Truth with every |p| and |v| at most this is "stationary" (m, m/s).
+STATIONARY_TOL = 1e-6
+#: A bag without truth counts as at rest when its specific-force norm has at most this
+#: standard deviation (m/s^2); the ANSFL flights have 3-7 m/s^2 in 1 s windows.
+REST_MAX_STD_MPS2 = 0.3
+REST_VELOCITY = 'rest_velocity_rms_mps'
+REST_DRIFT = 'rest_position_drift_m'
+BASELINES = ('naive', 'highpass')
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedBag:
+    """A decoded bag, ready to be scored with any parameter setting."""
+
+    path: str
+    kind: str                       #: one of :data:`KINDS`
+    imu_topic: str
+    gt_topic: str | None
+    imu: Any                        #: msgcodec.ImuBatch
+    truth: TruthArrays              #: world-frame truth (zeros for a still bag without truth)
+    t0_ns: int
+    base_values: Mapping[str, Any]  #: parameters taken from the bag (world_frame=ned)
+    notes: tuple[str, ...] = ()
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-able description (no arrays)."""
+        stamps = np.asarray(self.imu.stamp_ns)
+        return {'path': self.path, 'kind': self.kind, 'imu_topic': self.imu_topic,
+                'gt_topic': self.gt_topic, 'imu_messages': len(self.imu),
+                'duration_s': float((stamps[-1] - stamps[0]) * 1e-9),
+                'base_values': dict(self.base_values), 'notes': list(self.notes)}
+
+
+def load_bag(path: str | Path, imu_topic: str | None = None,
+             gt_topic: str | None = None) -> PreparedBag:
+    """Decode ``path`` once (IMU and truth topics found as ``replay`` finds them).
+
+    Raises
+    ------
+    BagError
+        The bag cannot be read (missing, corrupt, no IMU topic, truth too short).
+    InputError
+        No truth and the IMU is not still: nothing to score the bag against.
+    """
+    from ..cli.replay import read_input, truth_arrays
+
+    inp = read_input(Path(path), imu_topic, gt_topic, progress=False)
+    base: dict[str, Any] = {}
+    notes: list[str] = []
+    if inp.gt is not None and 'ned' in str(getattr(inp.gt, 'frame_id', '')).lower():
+        base['world_frame'] = 'ned'       # the replay's rule, from the truth's frame id
+        notes.append(f'world_frame=ned from the truth frame {inp.gt.frame_id!r}')
+    if inp.gt is not None:
+        truth = truth_arrays(inp.gt, inp.t0_ns)
+        still = (np.all(np.abs(truth.position_m) <= STATIONARY_TOL)
+                 and np.all(np.abs(truth.velocity_mps) <= STATIONARY_TOL))
+        kind = 'stationary' if still else 'moving'
+    else:
+        norm = np.linalg.norm(np.asarray(inp.imu.linear_acceleration_mps2), axis=1)
+        std = float(np.std(norm))
+        if std > REST_MAX_STD_MPS2:
+            msg = (f'bag {str(path)!r} has no ground truth and its IMU is not still '
+                   f'(specific-force norm std {std:.3g} m/s^2 > {REST_MAX_STD_MPS2:g}); '
+                   f'nothing to score it against')
+            raise InputError(msg)
+        t = (np.asarray(inp.imu.stamp_ns, dtype=np.int64) - inp.t0_ns) * 1e-9
+        t = np.unique(t)
+        truth = TruthArrays(t, np.zeros((t.size, 3)), np.zeros((t.size, 3)))
+        kind = 'no_truth'
+        notes.append(f'no ground truth: scored at rest (norm std {std:.3g} m/s^2)')
+    return PreparedBag(str(path), kind, inp.imu_topic, inp.gt_topic, inp.imu, truth,
+                       inp.t0_ns, base, tuple(notes))
+
+
+def at_rest(prepared: PreparedBag) -> bool:
+    """True for a bag scored by the at-rest metrics (stationary truth or none)."""
+    return prepared.kind != 'moving'
+
+
+def score(prepared: PreparedBag, values: Mapping[str, Any]) -> dict[str, float]:
+    """Every metric of one setting on one bag (NaN where a metric does not apply).
+
+    ``values`` are ``integrator_node`` parameters by table name, over the bag's own
+    :attr:`PreparedBag.base_values`; they are validated by
+    :func:`double_integrator_ros.settings.validate` (ConfigError when invalid).
+    """
+    from ..cli.replay import run_pipeline
+    from ..settings import validate
+
+    cfg = validate({**prepared.base_values, **values})
+    run = run_pipeline(prepared.imu, cfg, progress=False)
+    out = run.output
+    keep = np.asarray(out.has_estimate)
+    if np.count_nonzero(keep) < 2:
+        msg = f'fewer than 2 IMU samples of {prepared.path!r} gave an estimate'
+        raise InputError(msg)
+    t = (out.stamp_ns[keep] - prepared.t0_ns) * 1e-9
+    pc = cfg.pipeline
+    baselines = [Estimator('naive', 'naive'),
+                 Estimator('highpass', 'highpass', cutoff_hz=DEFAULT_HIGHPASS_HZ)]
+    ev = evaluate(t, out.accel_world_mps2[keep], prepared.truth, baselines=baselines,
+                  integrators=[], method=pc.method, max_step=pc.max_step_s,
+                  node=(t, out.position_m[keep], out.velocity_mps[keep]),
+                  node_params=pc.params, horizons_s=HORIZONS_S, step_s=WINDOW_STEP_S)
+    metrics: dict[str, float] = {}
+    for row in ev.rows:
+        prefix = '' if row.estimator.kind == 'node' else row.estimator.name + '.'
+        for name, value in row.metrics.items():
+            metrics[prefix + name] = float(value)
+        if at_rest(prepared):
+            metrics[prefix + REST_VELOCITY] = float(row.metrics['full_velocity_rms_mps'])
+            metrics[prefix + REST_DRIFT] = float(row.metrics['full_position_final_m'])
+    metrics['accepted'] = float(run.counters.get('accepted', 0))
+    return {k: (v if math.isfinite(v) else float('nan')) for k, v in metrics.items()}

@@ -1,0 +1,137 @@
+"""Where the tasks of ``tune-bags`` run: local processes (default) or a Dask cluster.
+
+Both executors take a list of :class:`.tasks.Task` and call ``on_result(record)`` in the
+calling thread as each finishes, in completion order (the caller keys results, so the order
+does not change the outcome).
+
+* :class:`LocalExecutor`: :class:`concurrent.futures.ProcessPoolExecutor` with all cores
+  by default.  When a worker process dies the pool breaks: the tasks that had not finished
+  are resubmitted to a fresh pool, at most ``retries`` times each (then recorded as failed).
+* :class:`DaskExecutor`: a ``distributed.Client`` on ``tcp://HOST:PORT``; the scheduler
+  retries a task whose worker died.  An unreachable scheduler is a :class:`ConfigError`
+  after ``timeout_s``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from ..core.errors import ConfigError
+from .tasks import Task, failed_record, run_task
+
+OnResult = Callable[[dict[str, Any]], None]
+
+
+def default_workers() -> int:
+    """All cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class LocalExecutor:
+    """Tasks in local worker processes; ``workers=0`` runs them in this process."""
+
+    def __init__(self, workers: int | None = None, retries: int = 2) -> None:
+        self.workers = default_workers() if workers is None else int(workers)
+        if self.workers < 0:
+            msg = f'--workers must be >= 0, got {workers!r}'
+            raise ConfigError(msg)
+        self.retries = retries
+        self.restarts = 0
+
+    def describe(self) -> str:
+        """One line for logs and the report."""
+        return f'local processes x {self.workers}' if self.workers else 'in-process'
+
+    def run(self, tasks: Sequence[Task], on_result: OnResult) -> None:
+        """Run every task; resubmit the unfinished ones when a worker dies."""
+        if self.workers == 0:
+            for t in tasks:
+                on_result(run_task(t))
+            return
+        pending = list(tasks)
+        attempts: dict[str, int] = {}
+        while pending:
+            again: list[Task] = []
+            with ProcessPoolExecutor(max_workers=min(self.workers, len(pending))) as pool:
+                futures = {pool.submit(run_task, t): t for t in pending}
+                for fut in as_completed(futures):
+                    task = futures[fut]
+                    try:
+                        rec = fut.result()
+                    except BrokenProcessPool:
+                        attempts[task.key] = attempts.get(task.key, 0) + 1
+                        if attempts[task.key] > self.retries:
+                            on_result(failed_record(
+                                task, f'worker process died {attempts[task.key]} times'))
+                        else:
+                            again.append(task)
+                        continue
+                    on_result(rec)
+            if again:
+                self.restarts += 1
+            pending = again
+
+    def close(self) -> None:
+        """Nothing to release (a pool lives for one :meth:`run`)."""
+
+
+class DaskExecutor:
+    """Tasks on a Dask distributed cluster (``tcp://HOST:PORT``)."""
+
+    def __init__(self, address: str, timeout_s: float = 10.0, retries: int = 2) -> None:
+        try:
+            from distributed import Client
+        except ImportError as err:  # pragma: no cover - dask is pinned in requirements
+            msg = f'--scheduler {address!r} needs dask distributed: pip install "dask[distributed]"'
+            raise ConfigError(msg) from err
+        self.address = address
+        self.retries = retries
+        try:
+            self.client = Client(address, timeout=f'{float(timeout_s)}s',
+                                 set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as err:
+            msg = (f'--scheduler {address!r} unreachable within {timeout_s:g} s: '
+                   f'{type(err).__name__}: {err}')
+            raise ConfigError(msg) from None
+
+    def describe(self) -> str:
+        """One line for logs and the report."""
+        n = len(self.client.scheduler_info().get('workers', {}))
+        return f'dask {self.address} ({n} workers)'
+
+    def run(self, tasks: Sequence[Task], on_result: OnResult) -> None:
+        """Submit every task; results as they complete (the scheduler retries lost ones)."""
+        from distributed import as_completed as dask_completed
+
+        futures = {}
+        for t in tasks:
+            fut = self.client.submit(run_task, t, key=f'tune-bags-{t.key}', pure=False,
+                                     retries=self.retries)
+            futures[fut.key] = (fut, t)
+        for fut in dask_completed([f for f, _ in futures.values()]):
+            task = futures[fut.key][1]
+            try:
+                rec = fut.result()
+            except Exception as err:  # noqa: BLE001 - e.g. KilledWorker: the task failed
+                rec = failed_record(task, f'{type(err).__name__}: {err}')
+            on_result(rec)
+            fut.release()
+
+    def close(self) -> None:
+        """Disconnect from the scheduler (the cluster keeps running)."""
+        self.client.close()
+
+
+def make_executor(scheduler: str | None, workers: int | None,
+                  timeout_s: float = 10.0) -> LocalExecutor | DaskExecutor:
+    """The executor of the options: Dask with ``scheduler``, else local processes."""
+    if scheduler:
+        return DaskExecutor(scheduler, timeout_s)
+    return LocalExecutor(workers)

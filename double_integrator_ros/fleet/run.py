@@ -1,0 +1,254 @@
+"""``tune_bags(inputs, out, options) -> TuneReport``: the whole cross-validated tuning.
+
+1. find the bags (:mod:`.discover`) and the points (:mod:`.space`, plus the paper's
+   reference point);
+2. probe every bag once (kind, topics; a bag that fails is listed and skipped);
+3. score bags x points (every pair, or the survivors of successive halving per fold);
+4. choose per fold on the training bags, score on the held-out ones (:mod:`.validation`);
+   choose once more on every bag: that setting becomes the parameter file;
+5. write DIR (:mod:`.outputs`).
+
+Every finished task is in ``DIR/tasks.jsonl`` as it arrives; rerunning into the same DIR
+computes only the tasks missing there.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..core.errors import ConfigError, InputError
+from .discover import find_bags
+from .executors import make_executor
+from .objective import get_objective
+from .space import Point, SearchSpace, build_points, paper_point, point_id
+from .tasks import Task, TaskStore
+from .validation import Fold, choose, held_out_rows, make_folds
+
+ALL = '__all__'
+
+
+@dataclass(frozen=True)
+class TuneOptions:
+    """Everything ``tune-bags`` can be told (the CLI maps its flags onto this)."""
+
+    grid: Mapping[str, Sequence[Any]] = field(default_factory=dict)
+    ranges: Mapping[str, tuple[float, float, bool]] = field(default_factory=dict)
+    random: int = 0
+    seed: int = 0
+    halving: int = 0                  #: successive halving with this eta (0: off)
+    base: Mapping[str, Any] = field(default_factory=dict)
+    validation: str = 'loo'
+    folds: int = 5
+    group_by: str = 'parent'
+    objective: str = 'combined'
+    imu_topic: str | None = None
+    gt_topic: str | None = None
+    workers: int | None = None
+    scheduler: str | None = None
+    scheduler_timeout_s: float = 10.0
+    progress: bool = True
+    plots: bool = True
+    resume: bool = True               #: reuse DIR/tasks.jsonl (False: start afresh)
+    command: str | None = None        #: the command line, quoted in report.md
+
+
+@dataclass
+class TuneReport:
+    """What :func:`tune_bags` did and found (also written to ``DIR/tuning.json``)."""
+
+    out: Path
+    objective: str
+    bags: dict[str, dict[str, Any]]            #: usable bags: summary by bag id
+    failed_bags: dict[str, str]                #: bag id -> reason
+    points: list[Point]
+    skipped_points: list[dict[str, Any]]
+    reference: Point
+    results: dict[tuple[str, str], dict[str, float]]
+    failed_tasks: list[dict[str, Any]]
+    folds: list[Fold]
+    fold_choice: dict[str, str | None]
+    fold_objective: dict[str, dict[str, float]]
+    held_out: list[dict[str, Any]]
+    chosen: Point | None
+    overall: dict[str, float]                  #: objective of every point on every bag
+    executor: str = ''
+    tasks_total: int = 0
+    tasks_computed: int = 0
+    elapsed_s: float = 0.0
+    problems: list[str] = field(default_factory=list)
+    halving_rounds: dict[str, list[list[str]]] = field(default_factory=dict)
+
+
+class _Runner:
+    """Runs tasks not yet in the store, with one progress bar over the whole run."""
+
+    def __init__(self, store: TaskStore, executor: Any, progress: bool) -> None:
+        self.store = store
+        self.executor = executor
+        self.progress = progress
+        self.computed = 0
+        self.keys: set[str] = set()
+
+    @property
+    def total(self) -> int:
+        """Distinct tasks the run needed (finished before or now)."""
+        return len(self.keys)
+
+    def run(self, tasks: Sequence[Task], desc: str) -> None:
+        todo = list({t.key: t for t in tasks if t.key not in self.store}.values())
+        self.keys.update(t.key for t in tasks)
+        if not todo:
+            return
+        bar = None
+        if self.progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(todo), desc=desc, unit='task', dynamic_ncols=True)
+
+        def on_result(rec: dict[str, Any]) -> None:
+            self.store.add(rec)
+            self.computed += 1
+            if bar is not None:
+                bar.update(1)
+        try:
+            self.executor.run(todo, on_result)
+        finally:
+            if bar is not None:
+                bar.close()
+
+
+def _halving(runner: _Runner, units: dict[str, list[str]], points: list[Point], eta: int,
+             score_task: Any, results: Any, rest: Mapping[str, bool],
+             objective: Any) -> dict[str, list[list[str]]]:
+    """Successive halving per unit (fold or all bags): survivors on more and more bags."""
+    survivors = {u: [p.pid for p in points] for u in units}
+    rounds: dict[str, list[list[str]]] = {u: [] for u in units}
+    n_rounds = max(1, math.ceil(math.log(max(len(points), 2), eta)))
+    by_id = {p.pid: p for p in points}
+    for r in range(n_rounds + 1):
+        needed = []
+        for u, bags in units.items():
+            n_bags = len(bags) if r == n_rounds else max(
+                1, math.ceil(len(bags) / eta ** (n_rounds - r)))
+            rounds[u].append(list(survivors[u]))
+            needed += [score_task(b, by_id[pid]) for b in bags[:n_bags] for pid in survivors[u]]
+        runner.run(needed, f'halving {r + 1}/{n_rounds + 1}')
+        if r == n_rounds:
+            break
+        res = results()
+        for u, bags in units.items():
+            n_bags = max(1, math.ceil(len(bags) / eta ** (n_rounds - r)))
+            _, vals = choose(objective, res, survivors[u], bags[:n_bags], rest)
+            keep = max(1, math.ceil(len(survivors[u]) / eta))
+            order = sorted(survivors[u], key=lambda pid: (
+                not math.isfinite(vals[pid]), vals[pid] if math.isfinite(vals[pid]) else 0.0,
+                survivors[u].index(pid)))
+            survivors[u] = order[:keep]
+    return rounds
+
+
+def tune_bags(inputs: Sequence[str | Path], out: str | Path,
+              options: TuneOptions | None = None) -> TuneReport:
+    """Cross-validated tuning of integrator_node's parameters over many bags.
+
+    Raises
+    ------
+    ConfigError
+        Unknown parameter, empty grid, no valid point, bad validation settings, scheduler
+        unreachable.
+    InputError
+        No bags found, or no usable bag.
+    """
+    from .outputs import write_outputs
+
+    opt = options or TuneOptions()
+    t_start = time.perf_counter()
+    objective = get_objective(opt.objective)
+    space = SearchSpace(grid={k: tuple(v) for k, v in opt.grid.items()}, ranges=opt.ranges,
+                        base=dict(opt.base), random=opt.random, seed=opt.seed)
+    points, skipped = build_points(space)
+    ref = paper_point(opt.base)
+    ref = Point(point_id(ref.values), ref.values, ref.label, ref.searched)
+    if opt.halving and opt.halving < 2:
+        msg = f'--halving (eta) must be >= 2, got {opt.halving!r}'
+        raise ConfigError(msg)
+    bag_paths, problems = find_bags(inputs)
+    bag_ids = [str(p) for p in bag_paths]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not opt.resume:
+        (out / TaskStore.FILENAME).unlink(missing_ok=True)
+    store = TaskStore(out)
+    executor = make_executor(opt.scheduler, opt.workers, opt.scheduler_timeout_s)
+    try:
+        runner = _Runner(store, executor, opt.progress)
+        probes = {b: Task('probe', b, opt.imu_topic, opt.gt_topic) for b in bag_ids}
+        runner.run(list(probes.values()), 'bags')
+        bags: dict[str, dict[str, Any]] = {}
+        failed: dict[str, str] = {}
+        for b, t in probes.items():
+            rec = store.records[t.key]
+            if rec['ok']:
+                bags[b] = rec['summary']
+            else:
+                failed[b] = rec['error']
+        usable = [b for b in bag_ids if b in bags]
+        if not usable:
+            msg = f'none of the {len(bag_ids)} bags could be used; first: ' \
+                  f'{next(iter(failed.items()))[0]}: {next(iter(failed.values()))}'
+            raise InputError(msg)
+        rest = {b: bool(bags[b]['at_rest']) for b in usable}
+        folds = make_folds(usable, opt.validation, opt.folds, opt.group_by)
+
+        def score_task(b: str, p: Point) -> Task:
+            return Task('score', b, opt.imu_topic, opt.gt_topic, p.pid, dict(p.values))
+
+        def results() -> dict[tuple[str, str], dict[str, float]]:
+            res = {}
+            for b in usable:
+                for p in [*points, ref]:
+                    rec = store.records.get(score_task(b, p).key)
+                    if rec is not None and rec['ok']:
+                        res[(b, p.pid)] = rec['metrics']
+            return res
+
+        runner.run([score_task(b, ref) for b in usable], 'reference')
+        rounds: dict[str, list[list[str]]] = {}
+        if opt.halving:
+            units = {f.name: list(f.train) for f in folds}
+            units[ALL] = list(usable)
+            rounds = _halving(runner, units, points, opt.halving, score_task, results,
+                              rest, objective)
+            candidates = {u: r[-1] for u, r in rounds.items()}
+        else:
+            runner.run([score_task(b, p) for b in usable for p in points], 'bags x points')
+            candidates = {u: [p.pid for p in points] for u in [*(f.name for f in folds), ALL]}
+        res = results()
+        fold_choice: dict[str, str | None] = {}
+        fold_obj: dict[str, dict[str, float]] = {}
+        for f in folds:
+            fold_choice[f.name], fold_obj[f.name] = choose(objective, res, candidates[f.name],
+                                                           f.train, rest)
+        best, overall = choose(objective, res, candidates[ALL], usable, rest)
+        by_id = {p.pid: p for p in points}
+        failed_tasks = [r for r in store.records.values()
+                        if r['kind'] == 'score' and not r['ok'] and r['bag'] in bags]
+        report = TuneReport(
+            out=out, objective=objective.name, bags={b: bags[b] for b in usable},
+            failed_bags=failed, points=points, skipped_points=skipped, reference=ref,
+            results=res, failed_tasks=sorted(failed_tasks, key=lambda r: r['key']),
+            folds=folds, fold_choice=fold_choice, fold_objective=fold_obj,
+            held_out=held_out_rows(objective, res, folds, fold_choice, ref.pid, rest),
+            chosen=by_id.get(best) if best else None, overall=overall,
+            executor=executor.describe(), tasks_total=runner.total,
+            tasks_computed=runner.computed, problems=problems, halving_rounds=rounds)
+    finally:
+        executor.close()
+    report.elapsed_s = time.perf_counter() - t_start
+    write_outputs(report, objective, opt, opt.command)
+    return report
