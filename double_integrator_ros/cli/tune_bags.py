@@ -142,6 +142,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f'{len(report.bags)} bags x {len(report.points)} points '
           f'({len(report.skipped_points)} invalid points skipped), {report.tasks_computed} of '
           f'{report.tasks_total} tasks computed ({report.executor}, {report.elapsed_s:.1f} s)')
+    for t in report.failed_tasks:
+        print(f"failed task {t['bag']} x {t['point']}: {t['error']}")
     print('held-out (score; paper; naive; high-pass):')
     for r in report.held_out:
         vals = '  '.join(f'{r[k]:8.3g}' for k in ('score', 'paper', 'naive', 'highpass'))

@@ -4,8 +4,8 @@ Both executors take a list of :class:`.tasks.Task` and call ``on_result(record)`
 calling thread as each finishes, in completion order (the caller keys results, so the order
 does not change the outcome).
 
-* :class:`LocalExecutor`: :class:`concurrent.futures.ProcessPoolExecutor` with all cores
-  by default.  When a worker process dies the pool breaks: the tasks that had not finished
+* :class:`LocalExecutor`: :class:`concurrent.futures.ProcessPoolExecutor` (forkserver
+  processes) with all cores by default.  When a worker process dies the pool breaks: the tasks that had not finished
   are resubmitted to a fresh pool, at most ``retries`` times each (then recorded as failed).
 * :class:`DaskExecutor`: a ``distributed.Client`` on ``tcp://HOST:PORT``; the scheduler
   retries a task whose worker died.  An unreachable scheduler is a :class:`ConfigError`
@@ -14,6 +14,7 @@ does not change the outcome).
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -21,7 +22,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from ..core.errors import ConfigError
-from .tasks import Task, failed_record, run_task
+from .tasks import CRASH_MARKER_ENV, Task, failed_record, run_task
 
 OnResult = Callable[[dict[str, Any]], None]
 
@@ -32,6 +33,24 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
         return max(1, os.cpu_count() or 1)
+
+
+def _context() -> multiprocessing.context.BaseContext:
+    """Forkserver workers: a fork of a process that ran OpenMP code (numba, BLAS) may abort,
+    so workers fork from a clean server that has imported the task code once."""
+    ctx = multiprocessing.get_context('forkserver')
+    ctx.set_forkserver_preload(['double_integrator_ros.fleet.tasks'])
+    return ctx
+
+
+def _inherited_env() -> dict[str, str]:
+    return {k: v for k, v in os.environ.items() if k == CRASH_MARKER_ENV}
+
+
+def _worker_env(env: dict[str, str]) -> None:
+    """Pool initializer: the parent's test hook, whatever the forkserver's own environment."""
+    os.environ.pop(CRASH_MARKER_ENV, None)
+    os.environ.update(env)
 
 
 class LocalExecutor:
@@ -59,7 +78,9 @@ class LocalExecutor:
         attempts: dict[str, int] = {}
         while pending:
             again: list[Task] = []
-            with ProcessPoolExecutor(max_workers=min(self.workers, len(pending))) as pool:
+            with ProcessPoolExecutor(max_workers=min(self.workers, len(pending)),
+                                     mp_context=_context(), initializer=_worker_env,
+                                     initargs=(_inherited_env(),)) as pool:
                 futures = {pool.submit(run_task, t): t for t in pending}
                 for fut in as_completed(futures):
                     task = futures[fut]
@@ -115,7 +136,7 @@ class DaskExecutor:
             fut = self.client.submit(run_task, t, key=f'tune-bags-{t.key}', pure=False,
                                      retries=self.retries)
             futures[fut.key] = (fut, t)
-        for fut in dask_completed([f for f, _ in futures.values()]):
+        for fut in dask_completed([f for f, _ in futures.values()], loop=self.client.loop):
             task = futures[fut.key][1]
             try:
                 rec = fut.result()

@@ -131,8 +131,16 @@ class TaskStore:
         self.path = Path(directory) / self.FILENAME
         self.records: dict[str, dict[str, Any]] = {}
         if self.path.exists():
+            self._repair()
             for rec in self._read():
                 self.records[rec['key']] = rec
+
+    def _repair(self) -> None:
+        """Cut a last line an interruption left unfinished (so appends start a new line)."""
+        data = self.path.read_bytes()
+        if data and not data.endswith(b'\n'):
+            with self.path.open('r+b') as fh:
+                fh.truncate(data.rfind(b'\n') + 1)
 
     def _read(self) -> Iterator[dict[str, Any]]:
         with self.path.open(encoding='utf-8') as fh:

@@ -1,0 +1,107 @@
+"""Unit tests of the fleet tuning's pure parts: discovery, search space, objective, folds."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from double_integrator_ros.core.errors import ConfigError, InputError
+from double_integrator_ros.fleet.discover import find_bags
+from double_integrator_ros.fleet.objective import OBJECTIVES, dr_ratio, get_objective, rest_score
+from double_integrator_ros.fleet.space import (
+    SearchSpace,
+    build_points,
+    paper_point,
+    parse_grid_axis,
+    parse_range,
+)
+from double_integrator_ros.fleet.validation import choose, make_folds
+
+
+def test_find_bags_mixed_inputs(fleet_bags: dict[str, Path], tmp_path: Path) -> None:
+    junk = tmp_path / 'notes.txt'
+    junk.write_text('x')
+    bags, problems = find_bags([fleet_bags['root'], fleet_bags['fly1'] / 'fly1.mcap',
+                                tmp_path / 'missing', junk])
+    names = sorted(Path(b).name for b in bags)
+    assert names == ['fly1', 'fly2.bag', 'rest.mcap']     # the folder's .mcap: same bag
+    assert any('does not exist' in p for p in problems)
+    assert any('not a bag' in p for p in problems)
+
+
+def test_find_bags_none(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match='no bags found'):
+        find_bags([tmp_path])
+
+
+def test_grid_any_table_parameter_and_invalid_points_skipped() -> None:
+    name, vals = parse_grid_axis('max_gap=0.5,1')
+    assert name == 'max_gap' and vals == (0.5, 1)
+    # eq. 4: k2 > eps^(3 alpha3) k1 / k3 fails for k2 = 1e-3 at eps = 0.5, k1 = 1
+    space = SearchSpace(grid={'epsilon': (0.5,), 'k1': (1.0,), 'k2': (1e-3, 1.0),
+                              'max_gap': (0.5, 1)})
+    points, skipped = build_points(space)
+    assert len(points) == 2 and len(skipped) == 2
+    assert 'k2' in skipped[0]['reason']
+    assert {p.values['max_gap'] for p in points} == {0.5, 1.0}
+
+
+def test_grid_errors() -> None:
+    with pytest.raises(ConfigError, match="unknown parameter 'epsilom' in --grid"):
+        parse_grid_axis('epsilom=0.1')
+    with pytest.raises(ConfigError, match='empty grid'):
+        build_points(SearchSpace())
+    with pytest.raises(ConfigError, match='has no values'):
+        parse_grid_axis('epsilon=')
+    with pytest.raises(ConfigError, match='no valid grid point'):
+        build_points(SearchSpace(grid={'k1': (0.0,)}))     # k1 > 0 is required
+
+
+def test_random_points_are_seeded() -> None:
+    rng = {'epsilon': parse_range('epsilon=0.1:0.5')[1:], 'k1': parse_range('k1=1e-4:1:log')[1:]}
+    a, _ = build_points(SearchSpace(ranges=rng, random=5, seed=3))
+    b, _ = build_points(SearchSpace(ranges=rng, random=5, seed=3))
+    c, _ = build_points(SearchSpace(ranges=rng, random=5, seed=4))
+    assert [p.values for p in a] == [p.values for p in b] != [p.values for p in c]
+    assert all(1e-4 <= p.values['k1'] <= 1 for p in a)
+
+
+def test_paper_point_is_the_core_default() -> None:
+    p = paper_point()
+    assert p.values['epsilon'] == 0.2 and p.values['alpha3'] == 0.3
+
+
+def test_objective_definitions() -> None:
+    m = {'dr5_position_median_m': 1.0, 'naive.dr5_position_median_m': 2.0,
+         'dr10_position_median_m': 3.0, 'naive.dr10_position_median_m': 3.0}
+    assert dr_ratio(m, (5.0, 10.0)) == pytest.approx(0.75)
+    r = {'rest_velocity_rms_mps': 0.05, 'rest_position_drift_m': 0.3}
+    assert rest_score(r) == pytest.approx(2.0)
+    comb = OBJECTIVES['combined']
+    # mean of the regime means: moving (0.75, 1.25) -> 1, rest 2 -> 1.5
+    agg = comb.aggregate([(0.75, False), (1.25, False), (2.0, True)])
+    assert agg == pytest.approx(1.5)
+    assert math.isnan(OBJECTIVES['moving'].score_bag(r, True))
+    assert get_objective('metric:band_velocity_rms_mps').score_bag(
+        {'band_velocity_rms_mps': 0.2}, False) == 0.2
+    with pytest.raises(ConfigError, match="unknown objective 'best'"):
+        get_objective('best')
+
+
+def test_folds_and_choice() -> None:
+    bags = ['a/x', 'a/y', 'b/z']
+    loo = make_folds(bags)
+    assert [f.test for f in loo] == [('a/x',), ('a/y',), ('b/z',)]
+    assert loo[0].train == ('a/y', 'b/z')
+    kf = make_folds(bags, 'kfold', 2)
+    assert [f.test for f in kf] == [('a/x', 'b/z'), ('a/y',)]
+    grp = make_folds(bags, 'group', group_by='parent')
+    assert [f.test for f in grp] == [('a/x', 'a/y'), ('b/z',)]
+    with pytest.raises(ConfigError, match='at least 2 usable bags'):
+        make_folds(['a/x'])
+    res = {(b, p): {'dr5_position_median_m': v, 'naive.dr5_position_median_m': 1.0}
+           for b in bags for p, v in (('p1', 0.9), ('p2', 0.8))}
+    best, vals = choose(OBJECTIVES['dr5'], res, ['p1', 'p2'], bags, dict.fromkeys(bags, False))
+    assert best == 'p2' and vals['p1'] == pytest.approx(0.9)
