@@ -5,8 +5,9 @@ calling thread as each finishes, in completion order (the caller keys results, s
 does not change the outcome).
 
 * :class:`LocalExecutor`: :class:`concurrent.futures.ProcessPoolExecutor` (forkserver
-  processes) with all cores by default.  When a worker process dies the pool breaks: the tasks that had not finished
-  are resubmitted to a fresh pool, at most ``retries`` times each (then recorded as failed).
+  processes) with all cores by default.  When a worker process dies the pool breaks: the
+  tasks that had not finished are resubmitted to a fresh pool, at most ``retries`` times
+  each (then recorded as failed).
 * :class:`DaskExecutor`: a ``distributed.Client`` on ``tcp://HOST:PORT``; the scheduler
   retries a task whose worker died.  An unreachable scheduler is a :class:`ConfigError`
   after ``timeout_s``.
@@ -36,8 +37,10 @@ def default_workers() -> int:
 
 
 def _context() -> multiprocessing.context.BaseContext:
-    """Forkserver workers: a fork of a process that ran OpenMP code (numba, BLAS) may abort,
-    so workers fork from a clean server that has imported the task code once."""
+    """The forkserver context (workers fork from a clean server that imported the tasks).
+
+    A plain fork of a process that ran OpenMP code (numba, BLAS) may abort.
+    """
     ctx = multiprocessing.get_context('forkserver')
     ctx.set_forkserver_preload(['double_integrator_ros.fleet.tasks'])
     return ctx
@@ -110,7 +113,8 @@ class DaskExecutor:
         try:
             from distributed import Client
         except ImportError as err:  # pragma: no cover - dask is pinned in requirements
-            msg = f'--scheduler {address!r} needs dask distributed: pip install "dask[distributed]"'
+            msg = (f'--scheduler {address!r} needs dask distributed: '
+                   f'pip install "dask[distributed]"')
             raise ConfigError(msg) from err
         self.address = address
         self.retries = retries

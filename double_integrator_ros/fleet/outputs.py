@@ -1,5 +1,4 @@
-"""What ``tune-bags`` writes into DIR: ``tuning.json``, ``report.md``, the parameter file and
-the plots.
+"""What ``tune-bags`` writes into DIR: tuning.json, report.md, the parameter file, plots.
 
 * ``params.yaml``: the setting chosen on every bag, as a commented ROS 2 parameter file
   (``integrator_node: ros__parameters:``, rendered by the table's ``render_yaml``; loadable

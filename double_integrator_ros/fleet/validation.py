@@ -1,5 +1,4 @@
-"""Cross-validation of ``tune-bags``: folds over bags, choice on the training bags, held-out
-scores on the others.
+"""Cross-validation of ``tune-bags``: folds over bags, choice on training, held-out scores.
 
 Schemes: ``loo`` (leave one bag out: one fold per bag), ``kfold`` (bags dealt round-robin
 into k folds in their sorted order) and ``group`` (one fold per group, e.g. ``--group-by
