@@ -17,6 +17,8 @@ output directory; the machine is shared, so compare ratios of the same run):
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import itertools
 import tempfile
 import time
@@ -35,17 +37,23 @@ GRID = {'epsilon': (0.2, 0.3, 0.5), 'alpha3': (0.3, 0.5, 1.0), 'k2': (0.1, 0.2, 
 def _replay_seconds_per_task(bags: list[Path], k: int, tmp: Path) -> float:
     points = list(itertools.product(*GRID.values()))[:k]
     n = 0
+    _replay(bags[0], *points[0], tmp)            # warm-up (the output bag's encoders)
     t0 = time.perf_counter()
     for bag in bags:
         for eps, a3, k2 in points:
-            rc = replay.main([str(bag), '--out', str(tmp / 'replay'), '--force', '--no-plots',
-                              '--no-csv', '--no-progress', '--param', f'epsilon={eps}',
-                              '--param', f'alpha3={a3}', '--param', f'k2={k2}',
-                              '--grid-epsilon', str(eps), '--grid-alpha3', str(a3),
-                              '--grid-k2', str(k2)])
-            assert rc == 0
+            _replay(bag, eps, a3, k2, tmp)
             n += 1
     return (time.perf_counter() - t0) / n
+
+
+def _replay(bag: Path, eps: float, a3: float, k2: float, tmp: Path) -> None:
+    with contextlib.redirect_stdout(io.StringIO()):
+        rc = replay.main([str(bag), '--out', str(tmp / 'replay'), '--force', '--no-plots',
+                          '--no-csv', '--no-progress', '--param', f'epsilon={eps}',
+                          '--param', f'alpha3={a3}', '--param', f'k2={k2}',
+                          '--grid-epsilon', str(eps), '--grid-alpha3', str(a3),
+                          '--grid-k2', str(k2)])
+    assert rc == 0
 
 
 def _tune_seconds(bags: list[Path], workers: int, out: Path) -> tuple[float, int]:

@@ -10,7 +10,8 @@ file only.
   :data:`KINDS` (``moving``, ``stationary``: truth ``p = v = 0`` as in
   ``/work/shared/bags/px4_rest``; ``no_truth``: no truth topic, scored at rest when the IMU
   is still, refused otherwise).
-* :func:`score` runs the node's pipeline with a mapping of ``integrator_node`` parameter
+* :func:`score` (:func:`score_many`: several settings at once, batched) runs the node's
+  pipeline with a mapping of ``integrator_node`` parameter
   values and returns flat metrics: the setting's own (``dr5_position_median_m``, ...), the
   baselines' with a ``naive.`` / ``highpass.`` prefix (same pipeline input), and for a bag at
   rest :data:`REST_VELOCITY` and :data:`REST_DRIFT`.
@@ -18,8 +19,9 @@ file only.
 
 from __future__ import annotations
 
+import hashlib
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,7 +29,16 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.metrics import DEFAULT_HIGHPASS_HZ, Estimator, TruthArrays, evaluate
+from ..core.metrics import (
+    DEFAULT_HIGHPASS_HZ,
+    Band,
+    Estimator,
+    TruthArrays,
+    bandpass_errors,
+    boundedness,
+    evaluate,
+    full_run_errors,
+)
 
 KINDS = ('moving', 'stationary', 'no_truth')
 #: Dead-reckoning horizons and window spacing of every score (s): the replay's defaults.
@@ -119,31 +130,87 @@ def score(prepared: PreparedBag, values: Mapping[str, Any]) -> dict[str, float]:
     :attr:`PreparedBag.base_values`; they are validated by
     :func:`double_integrator_ros.settings.validate` (ConfigError when invalid).
     """
+    return score_many(prepared, [values])[0]
+
+
+def score_many(prepared: PreparedBag, settings: Sequence[Mapping[str, Any]]
+               ) -> list[dict[str, float]]:
+    """:func:`score` of several settings on one bag, the same numbers as one at a time.
+
+    The node's pipeline runs once per setting; the dead-reckoning windows of every setting
+    that sees the same pipeline input (same world acceleration, method and substep) run as
+    one batched :func:`core.metrics.evaluate` (the integrator's lanes give the same bits
+    batched or alone), and the baselines once per such group.
+    """
     from ..cli.replay import run_pipeline
     from ..settings import validate
 
-    cfg = validate({**prepared.base_values, **values})
-    run = run_pipeline(prepared.imu, cfg, progress=False)
-    out = run.output
-    keep = np.asarray(out.has_estimate)
-    if np.count_nonzero(keep) < 2:
-        msg = f'fewer than 2 IMU samples of {prepared.path!r} gave an estimate'
-        raise InputError(msg)
-    t = (out.stamp_ns[keep] - prepared.t0_ns) * 1e-9
-    pc = cfg.pipeline
-    baselines = [Estimator('naive', 'naive'),
-                 Estimator('highpass', 'highpass', cutoff_hz=DEFAULT_HIGHPASS_HZ)]
-    ev = evaluate(t, out.accel_world_mps2[keep], prepared.truth, baselines=baselines,
-                  integrators=[], method=pc.method, max_step=pc.max_step_s,
-                  node=(t, out.position_m[keep], out.velocity_mps[keep]),
-                  node_params=pc.params, horizons_s=HORIZONS_S, step_s=WINDOW_STEP_S)
-    metrics: dict[str, float] = {}
-    for row in ev.rows:
-        prefix = '' if row.estimator.kind == 'node' else row.estimator.name + '.'
-        for name, value in row.metrics.items():
-            metrics[prefix + name] = float(value)
-        if at_rest(prepared):
-            metrics[prefix + REST_VELOCITY] = float(row.metrics['full_velocity_rms_mps'])
-            metrics[prefix + REST_DRIFT] = float(row.metrics['full_position_final_m'])
-    metrics['accepted'] = float(run.counters.get('accepted', 0))
-    return {k: (v if math.isfinite(v) else float('nan')) for k, v in metrics.items()}
+    runs = []
+    for values in settings:
+        cfg = validate({**prepared.base_values, **values})
+        run = run_pipeline(prepared.imu, cfg, progress=False)
+        keep = np.asarray(run.output.has_estimate)
+        if np.count_nonzero(keep) < 2:
+            msg = f'fewer than 2 IMU samples of {prepared.path!r} gave an estimate'
+            raise InputError(msg)
+        runs.append((cfg.pipeline, run, keep))
+    groups: dict[bytes, list[int]] = {}
+    for i, (pc, run, keep) in enumerate(runs):
+        a = np.ascontiguousarray(run.output.accel_world_mps2[keep])
+        key = hashlib.sha1(a.tobytes() + run.output.stamp_ns[keep].tobytes()
+                           + f'{pc.method}|{pc.max_step_s!r}'.encode()).digest()
+        groups.setdefault(key, []).append(i)
+    out: list[dict[str, float]] = [{} for _ in runs]
+    for idx in groups.values():
+        pc, run, keep = runs[idx[0]]
+        o = run.output
+        t = (o.stamp_ns[keep] - prepared.t0_ns) * 1e-9
+        plist = list(dict.fromkeys(runs[i][0].params for i in idx))
+        ev = evaluate(t, o.accel_world_mps2[keep], prepared.truth, baselines=[
+            Estimator('naive', 'naive'),
+            Estimator('highpass', 'highpass', cutoff_hz=DEFAULT_HIGHPASS_HZ)],
+            integrators=[], grid=plist, method=pc.method, max_step=pc.max_step_s,
+            horizons_s=HORIZONS_S, step_s=WINDOW_STEP_S)
+        band = Band(*ev.settings['band_hz'])  # type: ignore[misc]
+        base: dict[str, float] = {}
+        for row in ev.rows:
+            if row.estimator.kind not in BASELINES:
+                continue          # the grid's "tuned" rows: not needed here
+            _flatten(base, row.metrics, row.estimator.name + '.', at_rest(prepared))
+        for i in idx:
+            ipc, irun, ikeep = runs[i]
+            io = irun.output
+            it = (io.stamp_ns[ikeep] - prepared.t0_ns) * 1e-9
+            grid_row = ev.grid[plist.index(ipc.params)].metrics
+            mine = node_metrics(it, io.position_m[ikeep], io.velocity_mps[ikeep],
+                                prepared.truth, band, grid_row)
+            _flatten(out[i], mine, '', at_rest(prepared))
+            out[i].update(base)
+            out[i]['accepted'] = float(irun.counters.get('accepted', 0))
+    return [{k: (v if math.isfinite(v) else float('nan')) for k, v in m.items()} for m in out]
+
+
+def node_metrics(t: np.ndarray, pos: np.ndarray, vel: np.ndarray, truth: TruthArrays,
+                 band: Band, grid_row: Mapping[str, float]) -> dict[str, float]:
+    """The metrics :func:`core.metrics.evaluate` gives its ``node`` row.
+
+    Band, full-run and boundedness metrics of the pipeline's own estimate; the
+    dead-reckoning metrics (windows restarted from the truth with the node's parameters)
+    are those of the grid row of the same parameters.
+    """
+    m: dict[str, float] = {f'band_{k}': v for k, v in
+                           bandpass_errors(t, pos, vel, truth, band).items()
+                           if k not in ('lo_hz', 'hi_hz', 'span_s')}
+    m.update({k: v for k, v in grid_row.items() if k.startswith('dr')})
+    m.update({f'full_{k}': v for k, v in full_run_errors(t, pos, vel, truth).items()})
+    m.update(boundedness(t, pos, vel))
+    return m
+
+
+def _flatten(into: dict[str, float], metrics: Mapping[str, float], prefix: str,
+             rest: bool) -> None:
+    for name, value in metrics.items():
+        into[prefix + name] = float(value)
+    if rest:
+        into[prefix + REST_VELOCITY] = float(metrics['full_velocity_rms_mps'])
+        into[prefix + REST_DRIFT] = float(metrics['full_position_final_m'])

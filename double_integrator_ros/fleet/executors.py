@@ -1,6 +1,6 @@
 """Where the tasks of ``tune-bags`` run: local processes (default) or a Dask cluster.
 
-Both executors take a list of :class:`.tasks.Task` and call ``on_result(record)`` in the
+Both executors take a list of :class:`.tasks.Task` and call ``on_result(records)`` in the
 calling thread as each finishes, in completion order (the caller keys results, so the order
 does not change the outcome).
 
@@ -23,9 +23,9 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from ..core.errors import ConfigError
-from .tasks import CRASH_MARKER_ENV, Task, failed_record, run_task
+from .tasks import CRASH_MARKER_ENV, Task, failed_records, one_thread, run_task
 
-OnResult = Callable[[dict[str, Any]], None]
+OnResult = Callable[[list[dict[str, Any]]], None]
 
 
 def default_workers() -> int:
@@ -54,6 +54,7 @@ def _worker_env(env: dict[str, str]) -> None:
     """Pool initializer: the parent's test hook, whatever the forkserver's own environment."""
     os.environ.pop(CRASH_MARKER_ENV, None)
     os.environ.update(env)
+    one_thread()
 
 
 class LocalExecutor:
@@ -66,6 +67,11 @@ class LocalExecutor:
             raise ConfigError(msg)
         self.retries = retries
         self.restarts = 0
+
+    @property
+    def slots(self) -> int:
+        """Tasks that run at once."""
+        return max(1, self.workers)
 
     def describe(self) -> str:
         """One line for logs and the report."""
@@ -92,7 +98,7 @@ class LocalExecutor:
                     except BrokenProcessPool:
                         attempts[task.key] = attempts.get(task.key, 0) + 1
                         if attempts[task.key] > self.retries:
-                            on_result(failed_record(
+                            on_result(failed_records(
                                 task, f'worker process died {attempts[task.key]} times'))
                         else:
                             again.append(task)
@@ -126,6 +132,12 @@ class DaskExecutor:
                    f'{type(err).__name__}: {err}')
             raise ConfigError(msg) from None
 
+    @property
+    def slots(self) -> int:
+        """Worker threads of the cluster (tasks that run at once)."""
+        workers = self.client.scheduler_info().get('workers', {})
+        return max(1, sum(int(w.get('nthreads', 1)) for w in workers.values()))
+
     def describe(self) -> str:
         """One line for logs and the report."""
         n = len(self.client.scheduler_info().get('workers', {}))
@@ -135,6 +147,7 @@ class DaskExecutor:
         """Submit every task; results as they complete (the scheduler retries lost ones)."""
         from distributed import as_completed as dask_completed
 
+        self.client.run(one_thread)
         futures = {}
         for t in tasks:
             fut = self.client.submit(run_task, t, key=f'tune-bags-{t.key}', pure=False,
@@ -145,7 +158,7 @@ class DaskExecutor:
             try:
                 rec = fut.result()
             except Exception as err:  # noqa: BLE001 - e.g. KilledWorker: the task failed
-                rec = failed_record(task, f'{type(err).__name__}: {err}')
+                rec = failed_records(task, f'{type(err).__name__}: {err}')
             on_result(rec)
             fut.release()
 

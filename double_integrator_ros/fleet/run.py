@@ -26,7 +26,7 @@ from .discover import find_bags
 from .executors import make_executor
 from .objective import get_objective
 from .space import Point, SearchSpace, build_points, paper_point, point_id
-from .tasks import Task, TaskStore
+from .tasks import Task, TaskStore, task_key
 from .validation import Fold, choose, held_out_rows, make_folds
 
 ALL = '__all__'
@@ -49,6 +49,7 @@ class TuneOptions:
     imu_topic: str | None = None
     gt_topic: str | None = None
     workers: int | None = None
+    chunk: int = 0                    #: points per task (0: about 2 tasks per worker)
     scheduler: str | None = None
     scheduler_timeout_s: float = 10.0
     progress: bool = True
@@ -100,21 +101,24 @@ class _Runner:
         return len(self.keys)
 
     def run(self, tasks: Sequence[Task], desc: str) -> None:
-        todo = list({t.key: t for t in tasks if t.key not in self.store}.values())
-        self.keys.update(t.key for t in tasks)
+        todo = [t for t in tasks if not all(k in self.store for k in t.keys)]
+        for t in tasks:
+            self.keys.update(t.keys)
         if not todo:
             return
         bar = None
         if self.progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=len(todo), desc=desc, unit='task', dynamic_ncols=True)
+            bar = tqdm(total=sum(len(t.keys) for t in todo), desc=desc, unit='task',
+                       dynamic_ncols=True)
 
-        def on_result(rec: dict[str, Any]) -> None:
-            self.store.add(rec)
-            self.computed += 1
+        def on_result(recs: list[dict[str, Any]]) -> None:
+            for rec in recs:
+                self.store.add(rec)
+            self.computed += len(recs)
             if bar is not None:
-                bar.update(1)
+                bar.update(len(recs))
         try:
             self.executor.run(todo, on_result)
         finally:
@@ -122,8 +126,31 @@ class _Runner:
                 bar.close()
 
 
+def _chunked(pairs: Sequence[tuple[str, Point]], store: TaskStore, opt: TuneOptions,
+             slots: int, n_bags: int) -> list[Task]:
+    """Score tasks for the (bag, point) pairs not in the store: per bag, chunks of points.
+
+    ``opt.chunk`` points per task, or (0) enough chunks per bag for about two tasks per
+    worker slot over all bags; a chunk's points are scored in one batched run on a worker
+    that decodes the bag once.
+    """
+    todo: dict[str, dict[str, Point]] = {}
+    for b, p in pairs:
+        if task_key('score', b, opt.imu_topic, opt.gt_topic, p.pid) not in store:
+            todo.setdefault(b, {})[p.pid] = p
+    per_bag = max(1, math.ceil(2 * slots / max(1, n_bags)))
+    tasks = []
+    for b, pts in todo.items():
+        plist = list(pts.values())
+        size = opt.chunk or max(1, math.ceil(len(plist) / per_bag))
+        for i in range(0, len(plist), size):
+            chunk = tuple((p.pid, dict(p.values)) for p in plist[i:i + size])
+            tasks.append(Task('score', b, opt.imu_topic, opt.gt_topic, chunk))
+    return tasks
+
+
 def _halving(runner: _Runner, units: dict[str, list[str]], points: list[Point], eta: int,
-             score_task: Any, results: Any, rest: Mapping[str, bool],
+             score_tasks: Any, results: Any, rest: Mapping[str, bool],
              objective: Any) -> dict[str, list[list[str]]]:
     """Successive halving per unit (fold or all bags): survivors on more and more bags."""
     survivors = {u: [p.pid for p in points] for u in units}
@@ -131,13 +158,13 @@ def _halving(runner: _Runner, units: dict[str, list[str]], points: list[Point], 
     n_rounds = max(1, math.ceil(math.log(max(len(points), 2), eta)))
     by_id = {p.pid: p for p in points}
     for r in range(n_rounds + 1):
-        needed = []
+        needed: list[tuple[str, Point]] = []
         for u, bags in units.items():
             n_bags = len(bags) if r == n_rounds else max(
                 1, math.ceil(len(bags) / eta ** (n_rounds - r)))
             rounds[u].append(list(survivors[u]))
-            needed += [score_task(b, by_id[pid]) for b in bags[:n_bags] for pid in survivors[u]]
-        runner.run(needed, f'halving {r + 1}/{n_rounds + 1}')
+            needed += [(b, by_id[pid]) for b in bags[:n_bags] for pid in survivors[u]]
+        runner.run(score_tasks(needed), f'halving {r + 1}/{n_rounds + 1}')
         if r == n_rounds:
             break
         res = results()
@@ -205,28 +232,29 @@ def tune_bags(inputs: Sequence[str | Path], out: str | Path,
         rest = {b: bool(bags[b]['at_rest']) for b in usable}
         folds = make_folds(usable, opt.validation, opt.folds, opt.group_by)
 
-        def score_task(b: str, p: Point) -> Task:
-            return Task('score', b, opt.imu_topic, opt.gt_topic, p.pid, dict(p.values))
+        def score_tasks(pairs: Sequence[tuple[str, Point]]) -> list[Task]:
+            return _chunked(pairs, store, opt, executor.slots, len(usable))
 
         def results() -> dict[tuple[str, str], dict[str, float]]:
             res = {}
             for b in usable:
                 for p in [*points, ref]:
-                    rec = store.records.get(score_task(b, p).key)
+                    rec = store.records.get(task_key('score', b, opt.imu_topic, opt.gt_topic,
+                                                     p.pid))
                     if rec is not None and rec['ok']:
                         res[(b, p.pid)] = rec['metrics']
             return res
 
-        runner.run([score_task(b, ref) for b in usable], 'reference')
+        runner.run(score_tasks([(b, ref) for b in usable]), 'reference')
         rounds: dict[str, list[list[str]]] = {}
         if opt.halving:
             units = {f.name: list(f.train) for f in folds}
             units[ALL] = list(usable)
-            rounds = _halving(runner, units, points, opt.halving, score_task, results,
+            rounds = _halving(runner, units, points, opt.halving, score_tasks, results,
                               rest, objective)
             candidates = {u: r[-1] for u, r in rounds.items()}
         else:
-            runner.run([score_task(b, p) for b in usable for p in points], 'bags x points')
+            runner.run(score_tasks([(b, p) for b in usable for p in points]), 'bags x points')
             candidates = {u: [p.pid for p in points] for u in [*(f.name for f in folds), ALL]}
         res = results()
         fold_choice: dict[str, str | None] = {}

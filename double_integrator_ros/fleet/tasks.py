@@ -1,9 +1,10 @@
 """The independent tasks of ``tune-bags``, the per-process bag cache, and the task store.
 
 A task is one bag (``probe``: decode it, report its kind or why it cannot be used) or one
-bag x one point (``score``: :func:`.bagdata.score`).  :func:`run_task` runs in any worker
-process (a local process pool or a Dask worker) and never raises: a failure is a record
-with ``ok: false`` and the reason.  Each process keeps the last :data:`CACHE_SIZE` decoded
+bag x a chunk of points (``score``: :func:`.bagdata.score_many`, one record per bag x point,
+the same numbers as one point at a time).  :func:`run_task` runs in any worker process (a
+local process pool or a Dask worker) and never raises: a failure is a record with ``ok:
+false`` and the reason.  Each process keeps the last :data:`CACHE_SIZE` decoded
 bags, so a worker decodes a bag once and reuses it for every point.
 
 :class:`TaskStore` is ``DIR/tasks.jsonl``: one JSON line per finished task, appended as it
@@ -20,11 +21,11 @@ import os
 import time
 from collections import OrderedDict
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .bagdata import PreparedBag, at_rest, load_bag, score
+from .bagdata import PreparedBag, at_rest, load_bag, score_many
 
 #: Decoded bags kept per worker process.
 CACHE_SIZE = 8
@@ -36,24 +37,37 @@ _CACHE: OrderedDict[tuple[str, str | None, str | None], PreparedBag] = OrderedDi
 
 @dataclass(frozen=True)
 class Task:
-    """One unit of work: probe a bag, or score one point on it."""
+    """One unit of work: probe a bag, or score a chunk of points on it (one record each)."""
 
     kind: str                                   #: 'probe' or 'score'
     bag: str
     imu_topic: str | None = None
     gt_topic: str | None = None
-    pid: str = ''
-    values: Mapping[str, Any] = field(default_factory=dict)
+    points: tuple[tuple[str, Mapping[str, Any]], ...] = ()   #: (point id, values)
+
+    def record_key(self, pid: str = '') -> str:
+        """Key of the record of point ``pid`` (of the probe: ``pid=''``)."""
+        return task_key(self.kind, self.bag, self.imu_topic, self.gt_topic, pid)
+
+    @property
+    def keys(self) -> list[str]:
+        """Keys of the records this task produces."""
+        if self.kind == 'probe':
+            return [self.record_key()]
+        return [self.record_key(pid) for pid, _ in self.points]
 
     @property
     def key(self) -> str:
-        """Stable key of the task (what the store and the schedulers know it by)."""
-        return task_key(self.kind, self.bag, self.imu_topic, self.gt_topic, self.pid)
+        """Key of the task itself (what the schedulers know it by)."""
+        keys = self.keys
+        if len(keys) == 1:
+            return keys[0]
+        return f'{self.kind}-' + hashlib.sha1('|'.join(keys).encode()).hexdigest()[:20]
 
 
 def task_key(kind: str, bag: str, imu_topic: str | None, gt_topic: str | None,
              pid: str) -> str:
-    """``kind-<hash>`` of everything that determines the task's result."""
+    """``kind-<hash>`` of everything that determines a record."""
     text = json.dumps([kind, bag, imu_topic, gt_topic, pid])
     return f'{kind}-{hashlib.sha1(text.encode("utf-8")).hexdigest()[:20]}'
 
@@ -71,6 +85,13 @@ def cached_bag(bag: str, imu_topic: str | None, gt_topic: str | None) -> Prepare
     return prepared
 
 
+def one_thread() -> None:
+    """Worker set-up: numba kernels on one thread (the processes are the parallelism)."""
+    import numba
+
+    numba.set_num_threads(1)
+
+
 def _maybe_crash() -> None:
     marker = os.environ.get(CRASH_MARKER_ENV)
     if marker and not os.path.exists(marker):
@@ -78,30 +99,53 @@ def _maybe_crash() -> None:
         os._exit(17)
 
 
-def run_task(task: Task) -> dict[str, Any]:
-    """Run one task; the result record (never raises for a bad bag or setting)."""
+def _error(err: BaseException) -> str:
+    return f'{type(err).__name__}: {err}'
+
+
+def run_task(task: Task) -> list[dict[str, Any]]:
+    """Run one task; its records (never raises for a bad bag or setting)."""
     t0 = time.perf_counter()
-    rec: dict[str, Any] = {'key': task.key, 'kind': task.kind, 'bag': task.bag,
-                           'point': task.pid or None}
+    pids = [pid for pid, _ in task.points] if task.kind == 'score' else ['']
+    recs = [{'key': task.record_key(pid), 'kind': task.kind, 'bag': task.bag,
+             'point': pid or None, 'ok': True} for pid in pids]
     try:
         prepared = cached_bag(task.bag, task.imu_topic, task.gt_topic)
-        if task.kind == 'probe':
-            rec['summary'] = {**prepared.summary(), 'at_rest': at_rest(prepared)}
-        else:
-            _maybe_crash()
-            rec['metrics'] = score(prepared, task.values)
-        rec['ok'] = True
     except Exception as err:  # noqa: BLE001 - a task reports, the run goes on
-        rec['ok'] = False
-        rec['error'] = f'{type(err).__name__}: {err}'
-    rec['elapsed_s'] = time.perf_counter() - t0
-    return rec
+        for r in recs:
+            r.update(ok=False, error=_error(err))
+        prepared = None
+    if prepared is not None and task.kind == 'probe':
+        recs[0]['summary'] = {**prepared.summary(), 'at_rest': at_rest(prepared)}
+    elif prepared is not None:
+        _maybe_crash()
+        values = [v for _, v in task.points]
+        try:
+            metrics = score_many(prepared, values)
+        except Exception:  # noqa: BLE001 - one bad setting: score them one by one
+            metrics = []
+            for v in values:
+                try:
+                    metrics.append(score_many(prepared, [v])[0])
+                except Exception as err:  # noqa: BLE001
+                    metrics.append(_error(err))
+        for r, m in zip(recs, metrics, strict=True):
+            if isinstance(m, str):
+                r.update(ok=False, error=m)
+            else:
+                r['metrics'] = m
+    dt = (time.perf_counter() - t0) / len(recs)
+    for r in recs:
+        r['elapsed_s'] = dt
+    return recs
 
 
-def failed_record(task: Task, reason: str) -> dict[str, Any]:
-    """The record of a task that could not be run at all (e.g. its worker kept dying)."""
-    return {'key': task.key, 'kind': task.kind, 'bag': task.bag, 'point': task.pid or None,
-            'ok': False, 'error': reason, 'elapsed_s': 0.0}
+def failed_records(task: Task, reason: str) -> list[dict[str, Any]]:
+    """The records of a task that could not be run at all (e.g. its worker kept dying)."""
+    pids = [pid for pid, _ in task.points] if task.kind == 'score' else ['']
+    return [{'key': task.record_key(pid), 'kind': task.kind, 'bag': task.bag,
+             'point': pid or None, 'ok': False, 'error': reason, 'elapsed_s': 0.0}
+            for pid in pids]
 
 
 def json_safe(obj: Any) -> Any:

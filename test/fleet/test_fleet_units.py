@@ -105,3 +105,17 @@ def test_folds_and_choice() -> None:
            for b in bags for p, v in (('p1', 0.9), ('p2', 0.8))}
     best, vals = choose(OBJECTIVES['dr5'], res, ['p1', 'p2'], bags, dict.fromkeys(bags, False))
     assert best == 'p2' and vals['p1'] == pytest.approx(0.9)
+
+
+def test_batched_scores_equal_one_at_a_time(fleet_bags: dict[str, Path]) -> None:
+    from double_integrator_ros.fleet.bagdata import load_bag, score, score_many
+
+    bag = load_bag(fleet_bags['fly1'])
+    settings = [{'epsilon': 0.2}, {'epsilon': 0.3, 'alpha3': 1.0}, {'k2': 0.5}]
+    batched = score_many(bag, settings)
+    for values, many in zip(settings, batched, strict=True):
+        one = score(bag, values)
+        assert one.keys() == many.keys()
+        assert all(one[k] == many[k] or (math.isnan(one[k]) and math.isnan(many[k]))
+                   for k in one)
+    assert load_bag(fleet_bags['rest']).kind == 'stationary'

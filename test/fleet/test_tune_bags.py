@@ -137,3 +137,16 @@ def test_cli_no_bags(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None
     rc = main([str(tmp_path / 'empty'), '--out', str(tmp_path / 'o'), '--grid', 'epsilon=0.2'])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and 'no bags found' in err and str(tmp_path / 'empty') in err
+
+
+def test_successive_halving_and_random_search(fleet_bags: dict[str, Path], warm: None,
+                                              tmp_path: Path) -> None:
+    rep = tune_bags(_inputs(fleet_bags), tmp_path / 'halving',
+                    _opts(grid={'epsilon': (0.1, 0.2, 0.3, 0.5)}, halving=2, workers=0))
+    assert rep.chosen is not None
+    assert all([len(r) for r in rounds] == [4, 2, 1] for rounds in rep.halving_rounds.values())
+    assert rep.tasks_total < 3 + 3 * 5          # fewer than probes + every bag x point
+    rnd = tune_bags(_inputs(fleet_bags), tmp_path / 'random',
+                    _opts(grid={}, ranges={'epsilon': (0.1, 0.5, False)}, random=3, seed=1,
+                          validation='group', group_by='parent', workers=0))
+    assert len(rnd.points) == 3 and [f.name for f in rnd.folds] == ['board', 'quad']
