@@ -151,14 +151,15 @@ def _chunked(pairs: Sequence[tuple[str, Point]], store: TaskStore, opt: TuneOpti
 
 def _halving(runner: _Runner, units: dict[str, list[str]], points: list[Point], eta: int,
              score_tasks: Any, results: Any, rest: Mapping[str, bool],
-             objective: Any) -> dict[str, list[list[str]]]:
+             objective: Any, extra: Sequence[tuple[str, Point]] = ()
+             ) -> dict[str, list[list[str]]]:
     """Successive halving per unit (fold or all bags): survivors on more and more bags."""
     survivors = {u: [p.pid for p in points] for u in units}
     rounds: dict[str, list[list[str]]] = {u: [] for u in units}
     n_rounds = max(1, math.ceil(math.log(max(len(points), 2), eta)))
     by_id = {p.pid: p for p in points}
     for r in range(n_rounds + 1):
-        needed: list[tuple[str, Point]] = []
+        needed: list[tuple[str, Point]] = list(extra) if r == 0 else []
         for u, bags in units.items():
             n_bags = len(bags) if r == n_rounds else max(
                 1, math.ceil(len(bags) / eta ** (n_rounds - r)))
@@ -245,16 +246,17 @@ def tune_bags(inputs: Sequence[str | Path], out: str | Path,
                         res[(b, p.pid)] = rec['metrics']
             return res
 
-        runner.run(score_tasks([(b, ref) for b in usable]), 'reference')
+        ref_pairs = [(b, ref) for b in usable]        # scored with the first batch
         rounds: dict[str, list[list[str]]] = {}
         if opt.halving:
             units = {f.name: list(f.train) for f in folds}
             units[ALL] = list(usable)
             rounds = _halving(runner, units, points, opt.halving, score_tasks, results,
-                              rest, objective)
+                              rest, objective, ref_pairs)
             candidates = {u: r[-1] for u, r in rounds.items()}
         else:
-            runner.run(score_tasks([(b, p) for b in usable for p in points]), 'bags x points')
+            runner.run(score_tasks([(b, p) for b in usable for p in [*points, ref]]),
+                       'bags x points')
             candidates = {u: [p.pid for p in points] for u in [*(f.name for f in folds), ALL]}
         res = results()
         fold_choice: dict[str, str | None] = {}

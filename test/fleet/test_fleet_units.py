@@ -119,3 +119,18 @@ def test_batched_scores_equal_one_at_a_time(fleet_bags: dict[str, Path]) -> None
         assert all(one[k] == many[k] or (math.isnan(one[k]) and math.isnan(many[k]))
                    for k in one)
     assert load_bag(fleet_bags['rest']).kind == 'stationary'
+
+
+def test_fleet_layering() -> None:
+    """fleet/ never imports ros/; only fleet/bagdata.py touches the replay (cli/)."""
+    import ast
+
+    root = Path(__file__).resolve().parents[2] / 'double_integrator_ros' / 'fleet'
+    for path in sorted(root.glob('*.py')):
+        tree = ast.parse(path.read_text(encoding='utf-8'))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                mod = ('.' * node.level) + (node.module or '')
+                assert not mod.startswith(('..ros', 'double_integrator_ros.ros')), (path, mod)
+                if mod.startswith(('..cli', 'double_integrator_ros.cli')):
+                    assert path.name == 'bagdata.py', (path, mod)
