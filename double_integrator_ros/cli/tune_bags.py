@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='run the tasks on this Dask distributed scheduler instead')
     r.add_argument('--scheduler-timeout', type=float, default=10.0, metavar='S',
                    help='give up connecting to --scheduler after S seconds (default 10)')
+    r.add_argument('--chunk', type=int, default=0, metavar='N',
+                   help='points per task, scored in one batched run (default 0: about two '
+                        'tasks per worker; results are the same whatever the chunking)')
     r.add_argument('--fresh', action='store_true',
                    help='ignore the finished tasks of an earlier run in DIR')
     r.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
@@ -116,6 +119,7 @@ def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> object:
         base=node_parameters(args.params_file, args.param), validation=args.validation,
         folds=args.folds, group_by=args.group_by, objective=args.objective,
         imu_topic=args.imu_topic, gt_topic=args.gt_topic, workers=args.workers,
+        chunk=max(0, args.chunk),
         scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout,
         progress=not args.no_progress, plots=not args.no_plots, resume=not args.fresh,
         command=shlex.join(['tune-bags', *argv]))
