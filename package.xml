@@ -34,6 +34,9 @@
        The core's attitude estimator for IMUs without orientation (core/attitude.py) imports
        imufusion (x-io Technologies' AHRS, C with Python bindings), also pip-only:
          pip install imufusion
+       tune-bags (double_integrator_ros/fleet/executors.py) imports distributed (Dask's
+       cluster client, with dask) for its optional Dask scheduler:
+         pip install "dask[distributed]"
        test/test_package.py checks that every import of the package is declared here. -->
 
   <!-- No ament_copyright / ament_flake8 / ament_pep257: nothing ran them. The linter is
