@@ -2,9 +2,9 @@
 
 * ``core/`` imports only ``core/``, the standard library and the numerical stack
   (:data:`CORE_THIRD_PARTY`);
-* ``bag/`` and ``msgcodec`` may import the core, never ``ros/`` or ``cli/``;
-* ``settings/`` (the parameter tables) may import the core, never ``ros/``, ``cli/`` or
-  ``bag/``.
+* every other layer imports only layers below it (:data:`FORBIDDEN`): ``msgcodec/``,
+  ``bag/`` and ``settings/`` sit on the core, ``replay/`` and ``plots/`` on those,
+  ``fleet/`` on the replay, ``ros/`` beside them, ``cli/`` on top.
 
 Every import counts, function-local ones included; relative imports are resolved against
 the importing module. ``test_core_no_ros.py`` checks at run time that these layers import
@@ -102,16 +102,26 @@ def test_core_imports_only_core_and_the_numerical_stack() -> None:
     assert _check(files, core_violations) == []
 
 
-def test_bag_and_msgcodec_do_not_import_ros_or_cli() -> None:
-    files = _files('bag', 'msgcodec.py')
-    assert _check(files, lambda s, m, p: layer_violations(s, m, ('ros', 'cli'), p)) == []
+#: Layer -> the package layers it must never import (besides the core rule above). The
+#: order of the layers, bottom up: core; msgcodec, bag, settings, csvio; replay, plots;
+#: fleet; ros; cli (front ends map flags onto the layers below them).
+FORBIDDEN: dict[str, tuple[str, ...]] = {
+    'msgcodec': ('bag', 'settings', 'replay', 'fleet', 'plots', 'ros', 'cli'),
+    'bag': ('settings', 'replay', 'fleet', 'plots', 'ros', 'cli'),
+    'settings': ('bag', 'replay', 'fleet', 'plots', 'ros', 'cli'),
+    'replay': ('fleet', 'ros', 'cli'),
+    'plots': ('bag', 'replay', 'fleet', 'ros', 'cli'),
+    'fleet': ('ros', 'cli'),
+    'ros': ('replay', 'fleet', 'cli'),
+}
 
 
-def test_settings_do_not_import_ros_cli_or_bag() -> None:
-    files = _files('settings')
-    assert len(files) >= 4
-    assert _check(files, lambda s, m, p: layer_violations(s, m, ('ros', 'cli', 'bag'),
-                                                           p)) == []
+@pytest.mark.parametrize('layer', sorted(FORBIDDEN))
+def test_layers_do_not_import_upwards(layer: str) -> None:
+    files = _files(layer)
+    assert files, layer
+    forbidden = FORBIDDEN[layer]
+    assert _check(files, lambda s, m, p: layer_violations(s, m, forbidden, p)) == []
 
 
 @pytest.mark.parametrize(('source', 'module', 'bad'), [

@@ -1,10 +1,10 @@
 """The one adapter between ``tune-bags`` and the replay pipeline: load a bag, score a setting.
 
 Everything the fleet tuning knows about reading bags, running the node's pipeline and
-computing metrics goes through this module (today :mod:`double_integrator_ros.cli.replay`'s
-``read_input``, ``run_pipeline`` and ``truth_arrays`` and :func:`core.metrics.evaluate`, the
-same calls ``replay`` makes), so re-pointing it to another replay implementation touches this
-file only.
+computing metrics goes through this module (the :mod:`double_integrator_ros.replay` package's
+``read_input``, ``run_pipeline`` and ``truth_arrays`` and :func:`core.evaluation.evaluate`,
+the same calls ``replay`` makes), so re-pointing it to another replay implementation touches
+this file only.
 
 * :func:`load_bag` decodes a bag once: IMU arrays, world-frame truth and the bag's
   :data:`KINDS` (``moving``, ``stationary``: truth ``p = v = 0`` as in
@@ -28,17 +28,10 @@ from typing import Any
 
 import numpy as np
 
+from ..core.baselines import DEFAULT_HIGHPASS_HZ
 from ..core.errors import InputError
-from ..core.metrics import (
-    DEFAULT_HIGHPASS_HZ,
-    Band,
-    Estimator,
-    TruthArrays,
-    bandpass_errors,
-    boundedness,
-    evaluate,
-    full_run_errors,
-)
+from ..core.evaluation import Estimator, evaluate
+from ..core.metrics import Band, TruthArrays, bandpass_errors, boundedness, full_run_errors
 
 KINDS = ('moving', 'stationary', 'no_truth')
 #: Dead-reckoning horizons and window spacing of every score (s): the replay's defaults.
@@ -88,7 +81,8 @@ def load_bag(path: str | Path, imu_topic: str | None = None,
     InputError
         No truth and the IMU is not still: nothing to score the bag against.
     """
-    from ..cli.replay import read_input, truth_arrays
+    from ..replay.evaluation import truth_arrays
+    from ..replay.inputs import read_input
 
     inp = read_input(Path(path), imu_topic, gt_topic, progress=False)
     base: dict[str, Any] = {}
@@ -142,7 +136,7 @@ def score_many(prepared: PreparedBag, settings: Sequence[Mapping[str, Any]]
     one batched :func:`core.metrics.evaluate` (the integrator's lanes give the same bits
     batched or alone), and the baselines once per such group.
     """
-    from ..cli.replay import run_pipeline
+    from ..replay.run import run_pipeline
     from ..settings import validate
 
     runs = []

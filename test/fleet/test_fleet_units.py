@@ -122,7 +122,7 @@ def test_batched_scores_equal_one_at_a_time(fleet_bags: dict[str, Path]) -> None
 
 
 def test_fleet_layering() -> None:
-    """fleet/ never imports ros/; only fleet/bagdata.py touches the replay (cli/)."""
+    """fleet/ never imports ros/ or cli/; only fleet/bagdata.py touches the replay."""
     import ast
 
     root = Path(__file__).resolve().parents[2] / 'double_integrator_ros' / 'fleet'
@@ -131,6 +131,7 @@ def test_fleet_layering() -> None:
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom):
                 mod = ('.' * node.level) + (node.module or '')
-                assert not mod.startswith(('..ros', 'double_integrator_ros.ros')), (path, mod)
-                if mod.startswith(('..cli', 'double_integrator_ros.cli')):
+                assert not mod.startswith(('..ros', 'double_integrator_ros.ros', '..cli',
+                                           'double_integrator_ros.cli')), (path, mod)
+                if mod.startswith(('..replay', 'double_integrator_ros.replay')):
                     assert path.name == 'bagdata.py', (path, mod)
