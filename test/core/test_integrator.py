@@ -312,7 +312,7 @@ def test_fast_implicit_solve_agrees_with_the_bracketed_solver() -> None:
             for _ in range(500):
                 x1, x2, x3, a = rng.normal(size=4) * 10 ** rng.uniform(-6, 2, 4)
                 h = 10 ** rng.uniform(-5, -1)
-                ref = kernels._implicit_x3(x1, x2, x3, a, h, *row)
+                ref = kernels.implicit._implicit_x3(x1, x2, x3, a, h, *row)
                 # without a prediction, with a good one and with a poor one
                 for a_prev in (np.nan, a - (ref - x3) * rng.uniform(0.9, 1.1),
                                a * rng.normal()):
@@ -358,6 +358,6 @@ def test_grouped_implicit_lanes_match_one_lane_at_a_time_and_the_bracketed_root(
             row = table[prow[j]]
             x1, x2, x3 = xs[3 * j:3 * j + 3]
             if row[4] != 1.0:
-                ref = kernels._implicit_x3(x1, x2, x3, a1[j], dt, *row)
+                ref = kernels.implicit._implicit_x3(x1, x2, x3, a1[j], dt, *row)
                 worst = max(worst, abs(one[2] - ref) / (abs(ref) + abs(a1[j]) + abs(x3)))
     assert worst < 1e-9

@@ -1,71 +1,25 @@
-"""Compiled (numba) kernels of the double integrator: one set of equations for every use.
+"""The implicit method (backward Euler) on a group of lanes at once: :func:`implicit_lanes`.
 
-Everything that advances the state lives here, once: the streaming object, the batch
-function, the sweep and the ROS pipeline all call :func:`advance` or, for the implicit
-method, :func:`implicit_lanes` on a group of lanes (the axes of one sample, or several
-frequencies; :func:`advance` uses it with one lane), so they produce the same
-floating-point numbers for the same input.  No ``fastmath``: results are IEEE
-reproducible between the scalar (streaming) and the batched/parallel paths.  The implicit
-method takes its powers from :mod:`~double_integrator_ros.core.vecpow` (glibc's vector
-``pow`` where available, else libm's): every path of one build gives the same bits, and
-the two builds differ in the last bit of a power.
-
-Parameter rows are ``P = [eps, k1, k2, k3, a3, a2, a1]`` (offsets :data:`~.params.PARAM_ROW`,
-see ``IntegratorParams.as_row``).
-
-Input hold between two samples ``(t0, a0)`` and ``(t1, a1)`` (dt = t1 - t0):
-
-* ``implicit`` (code 0): backward Euler on substeps of at most ``max_step``; the input at
-  the end of each substep is linearly interpolated between a0 and a1 (so with one substep
-  it uses a1).
-* ``euler`` (code 1): forward Euler on substeps; the input is held at a0 (zero-order
-  hold), which is the paper's recursion x[k+1] = x[k] + h f(x[k], a[k]).
-* ``exact`` (code 2, linear only): the exact solution for the input held at a0 over the
-  whole interval (zero-order hold); no substeps are needed.
+The fast path of every caller: the streaming object, the batch, the sweep and the ROS
+pipeline advance their lanes (the axes of one sample, or several frequencies) through
+:func:`implicit_lanes` and its stages, whose powers come from
+:mod:`~double_integrator_ros.core.vecpow`; :func:`_implicit_x3` is the bracketed scalar
+solver of the lanes the stages leave open.  :func:`lanes_interval` and :func:`lane_params`
+are the pieces :mod:`.lanes` drives directly.
 """
 
 from __future__ import annotations
 
 import math
-from enum import IntEnum
 
 import numba as nb
 import numpy as np
 
-from .compiled import JIT, field_names, int_codes, layout, rows
-from .errors import InputError
-from .params import MAX_SUBSTEPS, MC
-from .params import PARAM_ROW as PR
-from .vecpow import padded, pow_rows
-
-
-@nb.njit(inline='always', **JIT)
-def spow(z: float, a: float) -> float:
-    """Signed power |z|^a sgn(z) (0 at z = 0)."""
-    if z > 0.0:
-        return z ** a
-    if z < 0.0:
-        return -((-z) ** a)
-    return 0.0
-
-
-@nb.njit(inline='always', **JIT)
-def dx3(x1: float, x2: float, x3: float, a: float, P: np.ndarray) -> float:  # noqa: N803
-    """Right-hand side of eq. 1 for x3 (eq. 5 when a3 = 1)."""
-    eps = P[PR.EPS]
-    e4 = eps * eps * eps * eps
-    if P[PR.AL3] == 1.0:
-        return -(P[PR.K1] * eps * x1 + P[PR.K2] * eps * eps * x2 + P[PR.K3] * (x3 - a)) / e4
-    return -(P[PR.K1] * spow(eps * x1, P[PR.AL1]) + P[PR.K2] * spow(eps * eps * x2, P[PR.AL2])
-             + P[PR.K3] * spow(x3 - a, P[PR.AL3])) / e4
-
-
-@nb.njit(inline='always', **JIT)
-def euler_substep(x1: float, x2: float, x3: float, a: float, h: float,
-                  P: np.ndarray) -> tuple[float, float, float]:  # noqa: N803
-    """One forward-Euler step of length h with input a: the new (x1, x2, x3)."""
-    d3 = dx3(x1, x2, x3, a, P)
-    return x1 + h * x2, x2 + h * x3, x3 + h * d3
+from ..compiled import JIT, field_names, rows
+from ..params import PARAM_ROW as PR
+from ..vecpow import padded, pow_rows
+from .explicit import spow
+from .substeps import substep_count
 
 
 @nb.njit(**JIT)
@@ -138,84 +92,6 @@ def _implicit_x3(x1: float, x2: float, x3: float, a: float, h: float, eps: float
     return a + spow(u, inv3)
 
 
-@nb.njit(**JIT)
-def zoh_matrices(P: np.ndarray, dt: float, phi: np.ndarray, gam: np.ndarray) -> None:  # noqa: N803
-    """Exact ZOH discretisation of eq. 5 over dt: x' = phi x + gam a (in place).
-
-    expm of the augmented 4x4 matrix [[A, B], [0, 0]] dt by scaling and squaring of a
-    degree-18 Taylor polynomial (norm below 1/2 after scaling: truncation < 1e-22).
-    """
-    eps = P[PR.EPS]
-    e4 = eps * eps * eps * eps
-    m = np.zeros((4, 4))
-    m[0, 1] = dt
-    m[1, 2] = dt
-    m[2, 0] = -P[PR.K1] * eps / e4 * dt
-    m[2, 1] = -P[PR.K2] * eps * eps / e4 * dt
-    m[2, 2] = -P[PR.K3] / e4 * dt
-    m[2, 3] = P[PR.K3] / e4 * dt
-    norm = 0.0
-    for i in range(4):
-        r = 0.0
-        for j in range(4):
-            r += abs(m[i, j])
-        norm = max(norm, r)
-    s = 0
-    while norm > 0.5:
-        norm *= 0.5
-        s += 1
-    scale = 0.5 ** s
-    for i in range(4):
-        for j in range(4):
-            m[i, j] *= scale
-    e = np.eye(4)
-    term = np.eye(4)
-    for n in range(1, 19):
-        term = term @ m / n
-        e += term
-    for _ in range(s):
-        e = e @ e
-    for i in range(3):
-        for j in range(3):
-            phi[i, j] = e[i, j]
-        gam[i] = e[i, 3]
-
-
-#: The exact method's block ``z``: phi (3x3, row major), gam (3), the cache [dt, valid].
-EXACT = layout('ExactBlock', ('PHI', 9), ('GAM', 3), ('DT', 1), ('VALID', 1))
-#: Length of the exact method's block ``z``.
-EXACT_BLOCK = EXACT.SIZE
-
-
-@nb.njit(inline='always', **JIT)
-def substep_count(dt: float, max_step: float) -> int:
-    """Substeps over one sample interval: ceil(dt / max_step), at least 1; 0 if none fits.
-
-    An interval within 1e-6 of a multiple of max_step is not split further: float stamps
-    (k*h) jitter in their last bits, and the count must not depend on that rounding.  More
-    than :data:`~.params.MAX_SUBSTEPS` substeps, or a non-finite ratio, gives 0 ("no valid
-    count", checked before the float is converted, so it cannot overflow): the entry points
-    refuse such an interval (:func:`checked_substeps`) or treat it as a gap (the pipeline),
-    and a kernel called with one anyway leaves the state where it was.
-    """
-    q = dt / max_step * (1.0 - 1e-6)
-    if not q <= MAX_SUBSTEPS:
-        return 0
-    n = int(math.ceil(q))
-    return n if n > 1 else 1
-
-
-def checked_substeps(dt_s: float, max_step: float, what: str = 'a sample interval') -> int:
-    """:func:`substep_count` for Python callers: an :class:`InputError` instead of 0."""
-    n = int(substep_count(float(dt_s), float(max_step)))
-    if n == 0:
-        msg = (f'{what} = {dt_s!r} s needs {dt_s / max_step:.6g} substeps of '
-               f'max_step={max_step!r} s, more than MAX_SUBSTEPS={MAX_SUBSTEPS}; raise '
-               'max_step or sample more often')
-        raise InputError(msg)
-    return n
-
-
 # -- implicit method on a group of lanes at once (the fast path of every caller) -----------
 # Rows of the work array S (SR.SIZE, >= padded(W)): per lane j (column), its state, the inputs
 # at both ends of the interval, its parameters, constants of the substep length and the
@@ -227,9 +103,6 @@ def checked_substeps(dt_s: float, max_step: float, what: str = 'a sample interva
 SR = rows('WorkRows', 'AP', 'AN', 'Y0', 'U', 'Z1', 'Z2', 'F1', 'F2', 'CL', 'R', 'Q1', 'Q2',
           'UP', 'DL', 'OK', 'X1', 'X2', 'X3', 'A0', 'A1', *field_names(PR), 'H', 'C', 'B1',
           'B2', 'P', 'P3', 'KA', 'IZ1', 'IZ2', 'T', 'PW')
-#: Lanes per group in :func:`run_lanes`: two vector power calls per stage, enough to
-#: hide the latency of one lane's chain of powers (4 was ~10 % slower here, 16 no faster).
-LANE_GROUP = 8
 
 
 @nb.njit(**JIT)
@@ -495,7 +368,7 @@ def _lanes_substep(S: np.ndarray, W: int, h: float) -> None:  # noqa: N803
 
 
 @nb.njit(**JIT)
-def _lanes_interval(S: np.ndarray, W: int, dt: float, max_step: float) -> None:  # noqa: N803
+def lanes_interval(S: np.ndarray, W: int, dt: float, max_step: float) -> None:  # noqa: N803
     """Advance lanes 0..W-1 of S over one sample interval (inputs in rows A0, A1)."""
     n = substep_count(dt, max_step)
     h = dt / n
@@ -515,7 +388,7 @@ def _lanes_interval(S: np.ndarray, W: int, dt: float, max_step: float) -> None: 
 
 
 @nb.njit(inline='always', **JIT)
-def _lanes_params(S: np.ndarray, j: int, PT: np.ndarray, row: int) -> None:  # noqa: N803
+def lane_params(S: np.ndarray, j: int, PT: np.ndarray, row: int) -> None:  # noqa: N803
     """Lane j of S takes the parameter row PT[row].
 
     Its substep constants are redone only if a parameter changed: the node's and the
@@ -538,7 +411,7 @@ def implicit_lanes(xs: np.ndarray, ox: int, a0s: np.ndarray, o0: int, a1s: np.nd
 
     Lane j: state ``xs[ox + 3j : ox + 3j + 3]``, inputs ``a0s[o0 + j]`` (start) and
     ``a1s[o1 + j]`` (end), parameters ``PT[prow[j]]``; ``S`` is a :func:`work_array` for at
-    least W lanes.  Substeps and input interpolation as :func:`advance_s`.
+    least W lanes.  Substeps and input interpolation as :func:`~.step.advance_s`.
 
     The nonlinear root (see :func:`_implicit_x3` for the equation) is found by one fixed
     sequence of operations for every lane:
@@ -562,199 +435,14 @@ def implicit_lanes(xs: np.ndarray, ox: int, a0s: np.ndarray, o0: int, a1s: np.nd
     grouping gives the same bits.
     """
     for j in range(W):
-        _lanes_params(S, j, PT, prow[j])
+        lane_params(S, j, PT, prow[j])
         S[SR.X1, j] = xs[ox + 3 * j]
         S[SR.X2, j] = xs[ox + 3 * j + 1]
         S[SR.X3, j] = xs[ox + 3 * j + 2]
         S[SR.A0, j] = a0s[o0 + j]
         S[SR.A1, j] = a1s[o1 + j]
-    _lanes_interval(S, W, dt, max_step)
+    lanes_interval(S, W, dt, max_step)
     for j in range(W):
         xs[ox + 3 * j] = S[SR.X1, j]
         xs[ox + 3 * j + 1] = S[SR.X2, j]
         xs[ox + 3 * j + 2] = S[SR.X3, j]
-
-
-@nb.njit(inline='always', **JIT)
-def advance_s(x1: float, x2: float, x3: float, a0: float, a1: float, dt: float,
-              P: np.ndarray, method: int, max_step: float,  # noqa: N803
-              z: np.ndarray) -> tuple[float, float, float]:
-    """Advance (x1, x2, x3) from a sample (t0, a0) to the next (t0 + dt, a1); return it.
-
-    ``z`` (length :data:`EXACT_BLOCK`) holds the exact method's matrices for the last dt, so
-    that a steady sample rate costs no matrix exponential per step.  Scalars in and out.
-    The implicit method goes through :func:`implicit_lanes` as a group of one lane (small
-    allocations); the per-sample paths (pipeline, streaming, batch) call that directly.
-    """
-    if dt <= 0.0:
-        return x1, x2, x3
-    if method == MC.EXACT:
-        # reuse the matrices while dt stays within rounding of the cached one (1e-10
-        # relative = 0.1 ps at 1 kHz): float stamps such as k*h jitter in the last bits
-        if z[EXACT.VALID] == 0.0 or abs(dt - z[EXACT.DT]) > 1e-10 * dt:
-            phi = np.empty((3, 3))
-            gam = np.empty(3)
-            zoh_matrices(P, dt, phi, gam)
-            for i in range(3):
-                for j in range(3):
-                    z[EXACT.PHI + 3 * i + j] = phi[i, j]
-                z[EXACT.GAM + i] = gam[i]
-            z[EXACT.DT] = dt
-            z[EXACT.VALID] = 1.0
-        ph = EXACT.PHI            # phi row major
-        g = EXACT.GAM
-        y0 = z[ph] * x1 + z[ph + 1] * x2 + z[ph + 2] * x3 + z[g] * a0
-        y1 = z[ph + 3] * x1 + z[ph + 4] * x2 + z[ph + 5] * x3 + z[g + 1] * a0
-        y2 = z[ph + 6] * x1 + z[ph + 7] * x2 + z[ph + 8] * x3 + z[g + 2] * a0
-        return y0, y1, y2
-    if method == MC.IMPLICIT:
-        # the implicit step of every caller, here on one lane: the same bits
-        xs = np.empty(3)
-        xs[0] = x1
-        xs[1] = x2
-        xs[2] = x3
-        a0s = np.empty(2)
-        a0s[0] = a0
-        a0s[1] = a1
-        pt = np.empty((1, PR.SIZE))
-        for i in range(PR.SIZE):
-            pt[0, i] = P[i]
-        implicit_lanes(xs, 0, a0s, 0, a0s, 1, 1, dt, pt, np.zeros(1, np.int64), max_step,
-                       work_array(1))
-        return xs[0], xs[1], xs[2]
-    n = substep_count(dt, max_step)
-    h = dt / n
-    for _ in range(n):
-        x1, x2, x3 = euler_substep(x1, x2, x3, a0, h, P)
-    return x1, x2, x3
-
-
-@nb.njit(inline='always', **JIT)
-def advance(x: np.ndarray, a0: float, a1: float, dt: float, P: np.ndarray,  # noqa: N803
-            method: int, max_step: float, z: np.ndarray) -> None:
-    """:func:`advance_s` in place on x = [x1, x2, x3]."""
-    x[0], x[1], x[2] = advance_s(x[0], x[1], x[2], a0, a1, dt, P, method, max_step, z)
-
-
-@nb.njit(**JIT)
-def _run_group(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N803
-               a: np.ndarray, x0: np.ndarray, max_step: float, out: np.ndarray, l0: int,
-               w: int) -> None:
-    """Lanes l0..l0+w-1 of :func:`run_lanes` with the implicit method, as one group."""
-    S = work_array(w)  # noqa: N806
-    for j in range(w):
-        _lanes_params(S, j, P, lane_param[l0 + j])
-        S[SR.X1, j] = x0[l0 + j, 0]
-        S[SR.X2, j] = x0[l0 + j, 1]
-        S[SR.X3, j] = x0[l0 + j, 2]
-        for i in range(3):
-            out[l0 + j, 0, i] = x0[l0 + j, i]
-    for k in range(1, a.shape[1]):
-        for j in range(w):
-            S[SR.A0, j] = a[l0 + j, k - 1]
-            S[SR.A1, j] = a[l0 + j, k]
-        _lanes_interval(S, w, dts[k], max_step)
-        for j in range(w):
-            out[l0 + j, k, 0] = S[SR.X1, j]
-            out[l0 + j, k, 1] = S[SR.X2, j]
-            out[l0 + j, k, 2] = S[SR.X3, j]
-
-
-@nb.njit(**JIT)
-def _run_lane(P: np.ndarray, dts: np.ndarray, a: np.ndarray,  # noqa: N803
-              x0: np.ndarray, method: int, max_step: float, out: np.ndarray, lane: int) -> None:
-    """Lane ``lane`` of :func:`run_lanes` with the method ``method``, one sample at a time."""
-    x = x0[lane].copy()
-    z = np.zeros(EXACT_BLOCK)
-    out[lane, 0, 0] = x[0]
-    out[lane, 0, 1] = x[1]
-    out[lane, 0, 2] = x[2]
-    for k in range(1, a.shape[1]):
-        advance(x, a[lane, k - 1], a[lane, k], dts[k], P, method, max_step, z)
-        out[lane, k, 0] = x[0]
-        out[lane, k, 1] = x[1]
-        out[lane, k, 2] = x[2]
-
-
-@nb.njit(parallel=True, **JIT)
-def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N803
-              a: np.ndarray, x0: np.ndarray, method: int, max_step: float,
-              out: np.ndarray) -> None:
-    """Integrate L independent lanes over N samples (parallel over lanes).
-
-    P: (M, 7) parameter table; lane_param: (L,) row of P for each lane; dts: (N,) sample
-    intervals (dts[0] unused); a: (L, N) input; x0: (L, 3); out: (L, N, 3) states, with
-    out[:, 0] = x0 (the state at the first sample).  The implicit method takes groups of
-    :data:`LANE_GROUP` lanes per :func:`implicit_lanes` stage (the same bits as one lane at
-    a time).
-    """
-    L = a.shape[0]  # noqa: N806
-    if method == MC.IMPLICIT:
-        G = LANE_GROUP  # noqa: N806
-        for g in nb.prange((L + G - 1) // G):
-            _run_group(P, lane_param, dts, a, x0, max_step, out, g * G, min(G, L - g * G))
-        return
-    for lane in nb.prange(L):
-        _run_lane(P[lane_param[lane]], dts, a, x0, method, max_step, out, lane)
-
-
-# -- streaming state in one flat buffer (one cheap call per sample from Python) -----------
-#: Header of the streaming buffer: axes n, method code, max_step (s), stamp of the last
-#: sample (s), whether there is one, the parameter row and the exact method's block; the
-#: state rows (x1, x2, x3) of the n axes follow (3n), then the previous input (n).
-STREAM = layout('StreamHeader', ('N_AXES', 1), ('METHOD', 1), ('MAX_STEP', 1), ('T_PREV', 1),
-                ('HAS_PREV', 1), ('PARAMS', PR.SIZE), ('EXACT', EXACT.SIZE))
-#: Length of the streaming buffer's header (the state rows start here).
-STREAM_HEADER = STREAM.SIZE
-
-
-class StepStatus(IntEnum):
-    """What :func:`stream_step` did with a sample (nothing changes unless TAKEN)."""
-
-    TAKEN = 0               #: integrated (or recorded, the first sample)
-    NONFINITE = 1           #: NaN/Inf stamp or input
-    NOT_INCREASING = 2      #: stamp not after the last one
-    TOO_MANY_SUBSTEPS = 3   #: the interval needs more than MAX_SUBSTEPS substeps
-
-
-_STEP = int_codes(StepStatus)
-
-
-@nb.njit(**JIT)
-def stream_step(buf: np.ndarray, a: np.ndarray, stamp_s: float, prow: np.ndarray,
-                S: np.ndarray) -> int:  # noqa: N803
-    """Take one sample for every axis; return its :class:`StepStatus` value.
-
-    ``buf`` has the :data:`STREAM` header.  ``prow`` (n zeros, int64) and ``S`` (a
-    :func:`work_array` for n lanes) belong to the caller and are passed to
-    :func:`implicit_lanes`.  Unless the sample is taken nothing in ``buf`` changes.
-    """
-    n = int(buf[STREAM.N_AXES])
-    if not math.isfinite(stamp_s):
-        return _STEP.NONFINITE
-    for i in range(n):
-        if not math.isfinite(a[i]):
-            return _STEP.NONFINITE
-    xs = buf[STREAM_HEADER:STREAM_HEADER + 3 * n].reshape((n, 3))
-    ap = buf[STREAM_HEADER + 3 * n:STREAM_HEADER + 4 * n]
-    if buf[STREAM.HAS_PREV] != 0.0:
-        dt = stamp_s - buf[STREAM.T_PREV]
-        if not dt > 0.0:
-            return _STEP.NOT_INCREASING
-        method = int(buf[STREAM.METHOD])
-        max_step = buf[STREAM.MAX_STEP]
-        if method != MC.EXACT and substep_count(dt, max_step) == 0:
-            return _STEP.TOO_MANY_SUBSTEPS
-        p = buf[STREAM.PARAMS:STREAM.PARAMS + PR.SIZE]
-        z = buf[STREAM.EXACT:STREAM.EXACT + EXACT.SIZE]
-        if method == MC.IMPLICIT:
-            implicit_lanes(buf, STREAM_HEADER, buf, STREAM_HEADER + 3 * n, a, 0, n, dt,
-                           p.reshape((1, PR.SIZE)), prow, max_step, S)
-        else:
-            for i in range(n):
-                advance(xs[i], ap[i], a[i], dt, p, method, max_step, z)
-    for i in range(n):
-        ap[i] = a[i]
-    buf[STREAM.T_PREV] = stamp_s
-    buf[STREAM.HAS_PREV] = 1.0
-    return _STEP.TAKEN
