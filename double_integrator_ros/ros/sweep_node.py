@@ -32,14 +32,12 @@ Outputs in ``output_dir``: ``sweep.csv`` (the offline sweep's columns, via
 :func:`~double_integrator_ros.csvio.write_sweep_csv`), ``bode.png`` (the offline Bode
 plot), ``samples.csv`` (per frequency: attempts, sent, complete, lost, out of order,
 duplicates, stray, latency), ``summary.json`` (settings, node parameters, counts, wall
-time, message rate).
+time, message rate); written by :mod:`.sweep_results`.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import struct
 import sys
 import time
@@ -63,10 +61,10 @@ from ..core.errors import ConfigError, IntegratorError
 from ..core.params import IntegratorParams, check_max_step, check_method
 from ..core.sweep import fit_records
 from ..core.sweep_plan import SampleTracker, SweepPlan
-from ..csvio import write_rows, write_sweep_csv
 from ..settings import SWEEP_PARAMS, validate_sweep
 from .parameters import declare_table
 from .spin import spin
+from .sweep_results import write_sweep_results
 
 NODE_NAME = SWEEP_PARAMS.node_name
 #: Output topics, in the order of the state columns x1, x2, x3.
@@ -494,13 +492,6 @@ class SweepNode(Node):
         try:
             result = fit_records(self.lanes, self._records, self._valid)
             out = str(self.cfg['output_dir'])
-            os.makedirs(out, exist_ok=True)
-            write_sweep_csv(result, os.path.join(out, 'sweep.csv'))
-            np.save(os.path.join(out, 'records.npy'), self._records)
-            write_rows(os.path.join(out, 'samples.csv'),
-                       list(self._stats[0]) if self._stats else ['freq_hz'], self._stats)
-            if self.cfg['plot']:
-                self._plot(result, out)
             summary = {
                 'settings': self.cfg, 'node_params': self._target, 'start': self.start,
                 'dt_s': self.plan.dt_s, 'freq_hz': self.plan.freq_hz.tolist(),
@@ -511,8 +502,8 @@ class SweepNode(Node):
                 if total > 0 else math.nan,
                 'lost': int(sum(s['lost'] for s in self._stats)),
                 'per_frequency': self._stats}
-            with open(os.path.join(out, 'summary.json'), 'w', encoding='utf-8') as fh:
-                json.dump(summary, fh, indent=2, default=str)
+            write_sweep_results(out, result, self._records, self._stats, summary,
+                                bool(self.cfg['plot']))
         except (IntegratorError, OSError) as err:
             self._fail(f'writing the results failed: {err}')
             return
@@ -525,13 +516,6 @@ class SweepNode(Node):
         self._phase = 'done'
         if not self.finished.done():
             self.finished.set_result(0)
-
-    def _plot(self, result: Any, out: str) -> None:
-        """The offline sweep's PNGs: bode.png, bode_relative.png, quality.png."""
-        from ..plots.bode import plot_bode, plot_quality
-        plot_bode(result, os.path.join(out, 'bode.png'))
-        plot_bode(result, os.path.join(out, 'bode_relative.png'), relative=True)
-        plot_quality(result, os.path.join(out, 'quality.png'))
 
 
 def _msg_class(kind: str) -> Any:
