@@ -30,7 +30,7 @@ def test_x0_rows_become_float_tuples():
     ({'method': 'rk4'}, r"method must be one of implicit, euler, exact, got 'rk4'"),
     ({'method': 'exact'}, r"'exact'.*alpha3 = 1, got alpha3=0.3"),
     ({'method': 'euler', 'max_step_s': 0.01}, r"'euler' is unstable.*max_step=0.01"),
-    ({'max_step_s': 0.0}, r'max_step must be > 0 s'),
+    ({'max_step_s': 0.0}, r'max_step must be >= 1e-06 s'),
     ({'world_frame': 'nwu'}, r"world_frame must be one of enu, ned, got 'nwu'"),
     ({'no_orientation': 'ignore'}, r"no_orientation must be one of refuse, estimate"),
     ({'gravity_mps2': -9.8}, r'gravity_mps2 must be a finite number > 0, got -9.8'),

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from double_integrator_ros.core import DoubleIntegrator, IntegratorParams, kernels, simulate
+from double_integrator_ros.core.config import PipelineConfig
 from double_integrator_ros.core.errors import ConfigError, InputError
 from double_integrator_ros.core.params import MAX_SUBSTEPS, MIN_MAX_STEP_S, check_max_step
 from double_integrator_ros.core.pipeline import ImuPipeline, SampleStatus
@@ -75,8 +76,7 @@ def test_streaming_refuses_an_interval_beyond_the_substep_cap() -> None:
 
 
 def test_pipeline_treats_an_interval_beyond_the_substep_cap_as_a_gap() -> None:
-    p = ImuPipeline()
-    p.configure(p.config.replace(max_step=1e-6, max_gap=0.5))
+    p = ImuPipeline(PipelineConfig(max_step_s=1e-6, max_gap_s=0.5))
     assert p.max_interval_s == pytest.approx(0.1)
     g = 9.80665
     assert p.process_one(T0, 0.0, 0.0, g, has_orientation=True) == SampleStatus.START
