@@ -12,7 +12,10 @@ and writes into DIR:
   acceleration (world frame);
 * ``metrics.json``: with ground truth, every metric of every baseline/integrator row and of
   the parameter grid (:func:`double_integrator_ros.core.evaluation.evaluate`);
-* PNG plots (trajectory, position and velocity vs truth, errors over time).
+* PNG plots (trajectory, position and velocity vs truth, errors over time);
+* with ground truth, ``estimate.tum``, ``naive.tum`` and ``truth.tum`` (TUM trajectories,
+  the truth at the estimate's stamps) for ``evo_ape tum truth.tum estimate.tum --align``;
+  metrics.json's ``evaluation.trajectory`` has the ATE / RPE after ``--align``.
 
 DIR is built in a hidden sibling directory ``.DIR.<random>.partial`` and renamed into
 place at the end, so it appears complete or not at all; partial directories of replays
@@ -47,7 +50,8 @@ from ..replay import (
     ReplayReport,
     replay_bag,
 )
-from ..replay.evaluation import fmt, format_table
+from ..replay.evaluation import fmt, format_table, format_trajectory_table
+from ..replay.trajectory import ALIGN_METHODS, TrajectoryOptions, parse_span
 
 # --------------------------------------------------------------------------- arguments
 
@@ -61,6 +65,13 @@ def _floats(text: str) -> list[float]:
         msg = f'expected finite comma-separated numbers, got {text!r}'
         raise argparse.ArgumentTypeError(msg)
     return vals
+
+
+def _span(text: str) -> tuple[float, float]:
+    try:
+        return parse_span(text)
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -110,6 +121,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f'metric that picks the tuned rows from the grid (default '
                         f'{default_tune_metric()}, or the middle horizon\'s); any of the '
                         f'ranked metrics in metrics.json best_per_metric')
+    g.add_argument('--align', choices=tuple(ALIGN_METHODS), default=None,
+                   help="trajectory alignment before ATE/RPE: 'yaw' (rotation about z + "
+                        "translation), 'se3' (Umeyama, as evo_ape --align) or 'none' "
+                        "(default: none when the truth frame is the estimate's world frame - "
+                        "an ENU/NED name, world, map, odom or odom_frame - else yaw)")
+    g.add_argument('--align-span', type=_span, default=None, metavar='START:END',
+                   help='time span in s (from the first IMU stamp) the alignment is fitted '
+                        'over, applied to the whole run (default the whole run; either '
+                        'side may be empty)')
     o = p.add_argument_group('output')
     o.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
     o.add_argument('--no-csv', action='store_true', help='skip estimates.csv')
@@ -142,7 +162,8 @@ def options_from_args(args: argparse.Namespace) -> ReplayOptions:
     ev = EvaluationOptions(band_hz=None if args.band is None else tuple(args.band),
                            horizons_s=tuple(args.horizons), window_step_s=args.window_step,
                            highpass_hz=tuple(args.highpass_hz), grid=grid,
-                           tune_metric=args.tune_metric)
+                           tune_metric=args.tune_metric,
+                           trajectory=TrajectoryOptions(args.align, args.align_span))
     no_gt = args.gt_topic is not None and args.gt_topic.lower() == 'none'
     return ReplayOptions(imu_topic=args.imu_topic, gt_topic=None if no_gt else args.gt_topic,
                          use_ground_truth=not no_gt, force=args.force, plots=not args.no_plots,
@@ -163,6 +184,8 @@ def print_summary(report: ReplayReport) -> None:
     if report.evaluation is not None:
         ev = report.evaluation.evaluation
         print(format_table(ev))
+        if report.evaluation.trajectory is not None:
+            print(format_trajectory_table(report.evaluation.trajectory))
         best = ev.to_json()['best_per_metric']
         if best:
             print('grid: best setting per metric')

@@ -44,7 +44,8 @@ def replay_bag(bag: Path, out: Path, config: Mapping[str, Any] | None = None,
         rosbag2 directory (MCAP or sqlite3), bare ``.mcap`` or ROS 1 ``.bag``.
     out
         New output directory (see :mod:`.output_dir`): ``bag/`` (the node's four output
-        topics), ``estimates.csv``, ``metrics.json`` and PNG plots.
+        topics), ``estimates.csv``, ``metrics.json`` and PNG plots; with ground truth also
+        ``estimate.tum``, ``naive.tum`` and ``truth.tum`` (:mod:`.trajectory`).
     config
         Node parameters by the names of the node's table (validated with
         :func:`double_integrator_ros.settings.validate`); without ``world_frame``, a
@@ -87,7 +88,10 @@ def replay_bag(bag: Path, out: Path, config: Mapping[str, Any] | None = None,
                 notes.append('IMU without orientation: estimates are in the sensor frame; '
                              'the comparison with the ground-truth world frame is only '
                              'meaningful if both frames coincide')
-            rev = run_evaluation(run, truth, inp.t0_ns, opt.evaluation)
+            rev = run_evaluation(run, truth, inp.t0_ns, opt.evaluation,
+                                 str(getattr(inp.gt, 'frame_id', '')))
+            if rev.trajectory is not None:
+                rev.trajectory.write_tum_files(tmp, inp.t0_ns * 1e-9)
             sel = rev.samples
             if sel.not_evaluated:
                 notes.append(f'the evaluation leaves out {sel.not_evaluated} of '

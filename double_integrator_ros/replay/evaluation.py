@@ -24,6 +24,12 @@ from ..core.metrics import DEFAULT_HORIZONS_S, DEFAULT_WINDOW_STEP_S, Band, Trut
 from ..core.params import IntegratorParams
 from ..core.pipeline import SampleStatus
 from .run import ReplayRun
+from .trajectory import (
+    TrajectoryEvaluation,
+    TrajectoryOptions,
+    delta_key,
+    evaluate_trajectories,
+)
 
 #: Default grid of the tuned rows (epsilon x alpha3, k1..k3 from the node's parameters).
 DEFAULT_GRID_EPSILON: tuple[float, ...] = (0.2, 0.3, 0.5)
@@ -53,6 +59,7 @@ class EvaluationOptions:
     highpass_hz: tuple[float, ...] = (DEFAULT_HIGHPASS_HZ,)
     grid: GridSpec = field(default_factory=GridSpec)
     tune_metric: str | None = None               #: None: default_tune_metric(horizons_s)
+    trajectory: TrajectoryOptions = field(default_factory=TrajectoryOptions)
 
 
 @dataclass(frozen=True)
@@ -90,6 +97,8 @@ class ReplayEvaluation:
     truth: TruthArrays
     grid_skipped: tuple[str, ...]
     samples: SampleSelection
+    #: ATE / RPE after alignment (:mod:`.trajectory`); None if no estimate is in the truth span
+    trajectory: TrajectoryEvaluation | None = None
 
 
 def truth_arrays(gt: GroundTruth, t0_ns: int) -> TruthArrays:
@@ -189,8 +198,12 @@ def select_samples(run: ReplayRun) -> SampleSelection:
 
 
 def run_evaluation(run: ReplayRun, truth: TruthArrays, t0_ns: int,
-                   options: EvaluationOptions) -> ReplayEvaluation:
-    """Every baseline and integrator row on the pipeline's own world acceleration."""
+                   options: EvaluationOptions, truth_frame_id: str = '') -> ReplayEvaluation:
+    """Every baseline and integrator row on the pipeline's own world acceleration.
+
+    Then the trajectory metrics (:func:`.trajectory.evaluate_trajectories`) of the node's
+    estimate and of naive integration; ``truth_frame_id`` picks the default alignment.
+    """
     out = run.output
     cfg = run.config.pipeline
     sel = select_samples(run)
@@ -214,7 +227,11 @@ def run_evaluation(run: ReplayRun, truth: TruthArrays, t0_ns: int,
                   node=(t, out.position_m[integ], out.velocity_mps[integ]),
                   node_params=base, band=band, horizons_s=list(options.horizons_s),
                   step_s=options.window_step_s, tune_metric=options.tune_metric)
-    return ReplayEvaluation(ev, truth, tuple(skipped), sel)
+    rows = {r.estimator.name: (r.t_s, r.position_m) for r in ev.rows
+            if r.estimator.kind in ('node', 'naive')}
+    traj = evaluate_trajectories(rows, truth, truth_frame_id, run.config.odom_frame,
+                                 options.trajectory)
+    return ReplayEvaluation(ev, truth, tuple(skipped), sel, traj)
 
 
 def format_table(ev: Evaluation) -> str:
@@ -243,3 +260,27 @@ def fmt(v: float) -> str:
     if not math.isfinite(v):
         return '-'
     return f'{v:.3g}' if abs(v) < 1e4 else f'{v:.2e}'
+
+
+def format_trajectory_table(te: TrajectoryEvaluation) -> str:
+    """The trajectory table printed after the metrics table."""
+    how = {'yaw': 'yaw + translation', 'se3': 'SE(3) (Umeyama)', 'none': 'no'}[te.align]
+    span = ('whole run' if te.span_s is None
+            else f'{te.span_s[0]:g}:{te.span_s[1]:g} s')
+    keys = [delta_key(d) for d in te.rpe_deltas]
+    cols = ['ATE 3D', 'ATE xy', 'max', 'end', 'ATE xy%', 'end xy%'] + [f'RPE {k}' for k in keys]
+    width = max(len(r.name) for r in te.rows) + 2
+    lines = [f'trajectory: {how} alignment ({te.align_reason}) fitted over {span}; '
+             f'truth travelled {te.distance_m:.3g} m ({te.distance_horizontal_m:.3g} m '
+             f'horizontal); RPE = RMS displacement error over the delta [m]',
+             f'{"estimator":<{width}}' + ''.join(f'{c:>10}' for c in cols)]
+    for r in te.rows:
+        js = r.to_json(te.distance_m, te.distance_horizontal_m, te.rpe_deltas)
+        m = js['metrics']
+        vals = [m.get(k) for k in ('ate_rms_m', 'ate_rms_horizontal_m', 'ate_max_m',
+                                   'end_point_m', 'ate_rms_horizontal_pct',
+                                   'end_point_horizontal_pct')]
+        vals += [None if js['rpe'].get(k) is None else js['rpe'][k]['rms_m'] for k in keys]
+        cells = ''.join(f'{fmt(math.nan if v is None else v):>10}' for v in vals)
+        lines.append(f'{r.name:<{width}}{cells}' + (f'  ({r.error})' if r.error else ''))
+    return '\n'.join(lines)
