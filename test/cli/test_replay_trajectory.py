@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -169,3 +171,61 @@ def test_bad_align_flags_exit_2(moved_bag: tuple[Path, np.ndarray], tmp_path: Pa
             R.main([str(bag), '--out', str(tmp_path / 'x'), *flags])
         assert exc.value.code == 2
         assert capsys.readouterr().err.count('\n') >= 1
+
+
+# ------------------------------------------------------------------ bench/foot.py's logic
+
+def _bench_foot():
+    spec = importlib.util.spec_from_file_location(
+        'bench_foot', Path(__file__).resolve().parents[2] / 'bench' / 'foot.py')
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules['bench_foot'] = mod      # dataclasses look their module up there
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bench_foot_scores_metrics_json_and_tum_alike(moved_bag: tuple[Path, np.ndarray],
+                                                      tmp_path: Path) -> None:
+    foot = _bench_foot()
+    from double_integrator_ros.bag import read_imu
+
+    bag, p = moved_bag
+    imu = read_imu(bag, '/imu/data')
+    t = (imu.stamp_ns - imu.stamp_ns[0]) * 1e-9
+    # truth = the estimate rotated, shifted and bent by a slow drift: errors are not 0
+    c, s = math.cos(YAW), math.sin(YAW)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    drift = np.stack([0.01 * t ** 2, 0.05 * t, np.zeros_like(t)], axis=1)
+    gt = GroundTruth(imu.stamp_ns, p @ rot.T + SHIFT + drift,
+                     np.tile([0, 0, 0, 1.0], (t.size, 1)), None, 'mocap_world', 'foot',
+                     'geometry_msgs/msg/PoseStamped', '/ground_truth/odom')
+    write_imu_bag(tmp_path / 'drift', imu, gt, 'mcap')
+    out = tmp_path / 'out'
+    foot.replay_foot(tmp_path / 'drift', out, {})
+    _, truth, t0 = foot.read_foot(tmp_path / 'drift')
+    from_json = foot.score_replay_out(out, truth, t0)
+    assert from_json.source.endswith('metrics.json') and from_json.ate_m > 0.05
+    (out / 'metrics.json').write_text(json.dumps({'evaluation': {}}))   # force the TUM path
+    from_tum = foot.score_replay_out(out, truth, t0)
+    assert from_tum.source.endswith('estimate.tum')
+    assert from_tum.ate_m == pytest.approx(from_json.ate_m, rel=1e-6)
+    assert from_tum.end_m == pytest.approx(from_json.end_m, rel=1e-6, abs=1e-9)
+    assert from_tum.distance_m == pytest.approx(from_json.distance_m, rel=1e-9)
+    assert from_tum.ate_pct == pytest.approx(100 * from_tum.ate_m / from_tum.distance_m)
+    table = foot.format_rows([('left', 'gaitmap', from_json),
+                              ('left', 'package', 'replay refused the bag: InputError: x')])
+    assert 'replay refused the bag' in table and f'{from_json.ate_pct:.3f}' in table
+
+
+def test_bench_foot_says_how_to_get_gaitmap(moved_bag: tuple[Path, np.ndarray]) -> None:
+    foot = _bench_foot()
+    from double_integrator_ros.bag import read_imu
+
+    if importlib.util.find_spec('gaitmap') is not None:
+        pytest.skip('gaitmap is installed here')
+    imu = read_imu(moved_bag[0], '/imu/data')
+    with pytest.raises(LookupError, match='requirements-foot.txt'):
+        foot.gaitmap_positions(imu, None)
+    # the worker in an interpreter without gaitmap: the same one-line instruction
+    with pytest.raises(LookupError, match='--gaitmap-python'):
+        foot.gaitmap_positions(imu, sys.executable)
