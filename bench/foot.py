@@ -159,16 +159,16 @@ def replay_foot(bag: Path, out: Path, params: dict[str, Any]) -> Path:
 def format_rows(rows: list[tuple[str, str, FootScore | str]]) -> str:
     """The side-by-side table: (foot, estimator, score or why there is none)."""
     w = max([len(r[1]) for r in rows] + [9]) + 2
-    head = (f'{"foot":<6}{"estimator":<{w}}{"ATE xy [m]":>11}{"ATE %":>8}{"end [m]":>9}'
-            f'{"end %":>8}{"dist [m]":>10}')
+    head = (f'{"foot":<6}{"estimator":<{w}}{"ATE xy [m]":>11}{"ATE %":>10}{"end [m]":>10}'
+            f'{"end %":>10}{"dist [m]":>10}')
     lines = ['horizontal error after yaw + translation alignment over the whole walk; % of '
              "the truth's horizontal path length", head]
     for foot, name, s in rows:
         if isinstance(s, str):
             lines.append(f'{foot:<6}{name:<{w}}  {s}')
         else:
-            lines.append(f'{foot:<6}{name:<{w}}{s.ate_m:>11.3f}{s.ate_pct:>8.3f}'
-                         f'{s.end_m:>9.3f}{s.end_pct:>8.3f}{s.distance_m:>10.2f}')
+            lines.append(f'{foot:<6}{name:<{w}}{s.ate_m:>11.3f}{s.ate_pct:>10.3f}'
+                         f'{s.end_m:>10.3f}{s.end_pct:>10.3f}{s.distance_m:>10.2f}')
     return '\n'.join(lines)
 
 

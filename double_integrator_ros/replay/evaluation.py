@@ -270,7 +270,8 @@ def format_trajectory_table(te: TrajectoryEvaluation) -> str:
     keys = [delta_key(d) for d in te.rpe_deltas]
     cols = ['ATE 3D', 'ATE xy', 'max', 'end', 'ATE xy%', 'end xy%'] + [f'RPE {k}' for k in keys]
     width = max(len(r.name) for r in te.rows) + 2
-    lines = [f'trajectory: {how} alignment ({te.align_reason}) fitted over {span}; '
+    fitted = '' if te.align == 'none' else f' fitted over {span}'
+    lines = [f'trajectory: {how} alignment ({te.align_reason}){fitted}; '
              f'truth travelled {te.distance_m:.3g} m ({te.distance_horizontal_m:.3g} m '
              f'horizontal); RPE = RMS displacement error over the delta [m]',
              f'{"estimator":<{width}}' + ''.join(f'{c:>10}' for c in cols)]
