@@ -48,10 +48,11 @@ from ..replay import (
     GridSpec,
     ReplayOptions,
     ReplayReport,
+    TrajectoryOptions,
     replay_bag,
 )
 from ..replay.evaluation import fmt, format_table, format_trajectory_table
-from ..replay.trajectory import ALIGN_METHODS, TrajectoryOptions, parse_span
+from ..replay.trajectory import ALIGN_METHODS, parse_span
 
 # --------------------------------------------------------------------------- arguments
 

@@ -7,6 +7,7 @@
 * :mod:`.run` - every sample through :class:`~double_integrator_ros.core.pipeline.ImuPipeline`;
 * :mod:`.outputs` - the node's four output topics (as it publishes them) and ``estimates.csv``;
 * :mod:`.evaluation` - samples to evaluate, baselines, grid, metrics, the printed table;
+* :mod:`.trajectory` - alignment to the truth frame, ATE / RPE, the TUM files;
 * :mod:`.output_dir` - the output built aside and installed in one rename; partial
   directories of killed runs removed;
 * :mod:`.report` - :class:`ReplayReport` and ``metrics.json``; :mod:`.api` - ``replay_bag``.
@@ -25,8 +26,9 @@ from .evaluation import (
 )
 from .outputs import TOPIC_ACCELERATION, TOPIC_ODOMETRY, TOPIC_POSITION, TOPIC_VELOCITY
 from .report import ReplayReport
+from .trajectory import TrajectoryEvaluation, TrajectoryOptions
 
 __all__ = ['DEFAULT_GRID_ALPHA3', 'DEFAULT_GRID_EPSILON', 'TOPIC_ACCELERATION', 'TOPIC_ODOMETRY',
            'TOPIC_POSITION', 'TOPIC_VELOCITY', 'EvaluationOptions', 'GridSpec',
            'ReplayEvaluation', 'ReplayOptions', 'ReplayReport', 'SampleSelection',
-           'replay_bag']
+           'TrajectoryEvaluation', 'TrajectoryOptions', 'replay_bag']
