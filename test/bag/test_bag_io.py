@@ -36,7 +36,9 @@ from double_integrator_ros.msgcodec import (
     decode_vector3_stamped_many,
 )
 
-SHARED = Path('/work/shared/bags')
+#: the shared bags beside the checkout (CI: a copy of shared/ next to the clone), else here
+SHARED = next((p for p in (Path(__file__).resolve().parents[3] / 'shared' / 'bags',
+                          Path('/work/shared/bags')) if p.is_dir()), Path('/work/shared/bags'))
 REAL_BAGS = sorted(p.parent for p in SHARED.glob('*/*/metadata.yaml'))
 NAMES = {'mcap': 'bag_mcap', 'sqlite3': 'bag_sqlite3', 'ros1': 'bag.bag', 'mcapfile': 'bag.mcap'}
 

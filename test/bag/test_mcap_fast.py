@@ -27,7 +27,9 @@ from double_integrator_ros.msgcodec import (
     Vector3StampedEncoder,
 )
 
-SHARED = Path('/work/shared/bags')
+#: the shared bags beside the checkout (CI: a copy of shared/ next to the clone), else here
+SHARED = next((p for p in (Path(__file__).resolve().parents[3] / 'shared' / 'bags',
+                          Path('/work/shared/bags')) if p.is_dir()), Path('/work/shared/bags'))
 REAL_BAGS = sorted(p.parent for p in SHARED.glob('*/*/metadata.yaml'))
 
 

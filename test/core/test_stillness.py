@@ -14,7 +14,9 @@ from double_integrator_ros.core.errors import ConfigError, InputError
 from double_integrator_ros.core.frames import quat_from_axis_angle, rotate
 
 G = 9.80665
-BAGS = Path('/work/shared/bags')
+#: the shared bags beside the checkout (CI: a copy of shared/ next to the clone), else here
+BAGS = next((p for p in (Path(__file__).resolve().parents[3] / 'shared' / 'bags',
+                          Path('/work/shared/bags')) if p.is_dir()), Path('/work/shared/bags'))
 
 
 def _reference(an: np.ndarray, wn: np.ndarray, n_win: int) -> tuple[np.ndarray, ...]:
