@@ -38,21 +38,6 @@ integrator_node:
     # magnitude of gravity removed from the world-frame specific force (REP-145: the IMU
     # reports specific force including gravity) [double; m/s^2; (0, 100]; default 9.80665]
     gravity: 9.80665
-    # use the IMU orientation when present (orientation_covariance[0] != -1); false treats
-    # every message as having no orientation [bool; default true; read-only: set at start]
-    use_orientation: true
-    # without orientation: refuse (reject the message, throttled diagnostic; never integrate
-    # raw gravity) or estimate (estimate a gravity/bias vector over an initial still period
-    # and integrate in the fixed sensor frame; valid only if the sensor does not rotate)
-    # [string; one of refuse, estimate; default refuse; read-only: set at start]
-    no_orientation: refuse
-    # no_orientation=estimate: length of the initial still period over which the gravity/bias
-    # vector is averaged [double; s; (0, 600]; default 1.0; read-only: set at start]
-    still_period: 1.0
-    # no_orientation=estimate: largest per-axis standard deviation of the specific force
-    # accepted as "still"; a noisier period is discarded and collection restarts [double;
-    # m/s^2; (0, 100]; default 0.5; read-only: set at start]
-    still_max_std: 0.5
     # expected header.frame_id of the IMU messages; messages from another frame are rejected
     # (empty: accept any) [string; default '']
     imu_frame: ''
@@ -77,6 +62,64 @@ integrator_node:
     # messages whose specific-force magnitude exceeds this are rejected as absurd [double;
     # m/s^2; (0, 1e+06]; default 200.0]
     max_accel: 200.0
+
+    # === Orientation: from the message or estimated (imufusion AHRS) ===
+    # where the orientation comes from: message (the IMU message's; a message without one,
+    # orientation_covariance[0] == -1 or a zero quaternion, is refused), estimate (imufusion
+    # AHRS on angular_velocity + linear_acceleration, the message's ignored; heading starts at
+    # 0) or auto (the message's when present, else estimated) [string; one of message,
+    # estimate, auto; default auto]
+    orientation_source: auto
+    # AHRS (imufusion) gain: weight of the accelerometer in the attitude [double; (0, 10];
+    # default 0.5]
+    ahrs_gain: 0.5
+    # AHRS: accelerometer samples further than this from the estimated gravity direction are
+    # not used (0: off; needed on a foot) [double; deg; [0, 90]; default 10.0]
+    ahrs_accel_rejection: 10.0
+    # AHRS: after this long of rejected samples the filter re-initialises on the accelerometer
+    # [double; s; (0, 600]; default 5.0]
+    ahrs_rejection_timeout: 5.0
+
+    # === Stillness detector, zero-velocity updates, sensor-frame accelerometer bias ===
+    # run the stillness detector: while still, zero-velocity updates (x1 = x2 = x3 = 0,
+    # position held) and the sensor-frame accelerometer bias estimate [bool; default true]
+    stillness: true
+    # detector window ending at the current sample (0.1 s: no detection in flight) [double; s;
+    # (0.001, 10]; default 0.1]
+    still_window: 0.1
+    # still needs std(|a|) over the window below this [double; m/s^2; (0, 1]; default 0.3]
+    still_accel_std_max: 0.3
+    # still needs mean(|w|) over the window below this [double; rad/s; (0, 2]; default 0.75]
+    still_gyro_max: 0.75
+    # still needs |mean(|a|) - gravity| over the window below this [double; m/s^2; (0, 2];
+    # default 0.5]
+    still_gravity_tol: 0.5
+    # a still run gives a bias estimate once it lasts this long [double; s; [0, 60]; default
+    # 0.05]
+    bias_min_still: 0.05
+    # a still run whose mean residual exceeds this is refused (diagnostic) [double; m/s^2; (0,
+    # 5]; default 1.0]
+    bias_max: 1.0
+    # a still run whose residual std on some axis exceeds this is refused as not still
+    # (diagnostic) [double; m/s^2; (0, 2]; default 0.5]
+    bias_max_std: 0.5
+    # at each still onset correct the position by -v_end T / 2 (T the time since the last
+    # still sample), as a Kalman zero-velocity update does [bool; default true]
+    zupt_position_correction: true
+
+    # === Covariance model of the odometry: velocity / position variance since the last zero-velocity update ===
+    # accelerometer white-noise density N of the covariance model [double; (m/s^2)/sqrt(Hz);
+    # [0, 10]; default 0.01]
+    accel_noise_density: 0.01
+    # bias standard deviation of the covariance model before any accepted bias estimate
+    # (uncalibrated) [double; m/s^2; [0, 100]; default 0.2]
+    bias_sigma: 0.2
+    # bias standard deviation of the covariance model after an accepted bias estimate [double;
+    # m/s^2; [0, 100]; default 0.01]
+    bias_sigma_calibrated: 0.01
+    # velocity standard deviation right after a zero-velocity update (and at start) [double;
+    # m/s; [0, 100]; default 0.02]
+    velocity_sigma_zupt: 0.02
 
     # === Initial state (at start and after every restart) ===
     # initial x1 per world axis (x, y, z) at the first sample after a (re)start [double[]; m;

@@ -57,6 +57,12 @@ BIAS_STATUS_NAMES: dict[int, str] = {
     BIAS_REFUSED_LARGE: 'refused: bias too large', BIAS_REFUSED_NOISY: 'refused: not still'}
 
 
+#: Accepted ranges: (lo, hi, lo included, unit).
+BIAS_RANGES: dict[str, tuple[float, float, bool, str]] = {
+    'min_still_s': (0.0, 60.0, True, 's'), 'max_bias_mps2': (0.0, 5.0, False, 'm/s^2'),
+    'max_std_mps2': (0.0, 2.0, False, 'm/s^2')}
+
+
 @dataclass(frozen=True)
 class BiasParams:
     """Bias estimation from still runs: minimum run length and refusal bounds."""
@@ -66,14 +72,11 @@ class BiasParams:
     max_std_mps2: float = 0.5
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'min_still_s', finite_float('min_still_s', self.min_still_s))
-        if not 0.0 <= self.min_still_s <= 60.0:
-            msg = f'min_still_s must be in [0, 60] s, got {self.min_still_s!r}'
-            raise ConfigError(msg)
-        for name, hi in (('max_bias_mps2', 5.0), ('max_std_mps2', 2.0)):
+        for name, (lo, hi, lo_ok, unit) in BIAS_RANGES.items():
             value = finite_float(name, getattr(self, name))
-            if not 0.0 < value <= hi:
-                msg = f'{name} must be in (0, {hi:g}] m/s^2, got {value!r}'
+            if not ((value >= lo if lo_ok else value > lo) and value <= hi):
+                msg = (f'{name} must be in {"[" if lo_ok else "("}{lo:g}, {hi:g}] {unit}, '
+                       f'got {value!r}')
                 raise ConfigError(msg)
             object.__setattr__(self, name, value)
 

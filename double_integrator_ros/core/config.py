@@ -12,13 +12,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .attitude import AttitudeEstimator
+from .bias import BiasParams
 from .errors import ConfigError
 from .frames import WORLD_FRAMES
 from .integrator import DEFAULT_MAX_STEP_S
+from .noise_model import NoiseModelParams
 from .params import IntegratorParams, check_max_step, check_method
+from .stillness import StillnessParams
 
-#: What the pipeline does with a message without orientation (``no_orientation``).
-NO_ORIENTATION_MODES: tuple[str, ...] = ('refuse', 'estimate')
+#: Where the orientation comes from (``orientation_source``): the message only (a message
+#: without one is refused), always the AHRS estimate, or the message's when present and the
+#: estimate otherwise.
+ORIENTATION_SOURCES: tuple[str, ...] = ('message', 'estimate', 'auto')
 
 Vector3 = tuple[float, float, float]
 
@@ -39,14 +45,24 @@ class PipelineConfig:
         ``'enu'`` or ``'ned'`` (REP-103): axes of the orientation reference and outputs.
     gravity_mps2
         Magnitude of gravity removed from the world-frame specific force, m/s^2.
-    use_orientation
-        Use the IMU orientation when present; False treats every sample as without one.
-    no_orientation
-        Without orientation: ``'refuse'`` the sample or ``'estimate'`` gravity over a still
-        period (:data:`NO_ORIENTATION_MODES`).
-    still_period_s, still_max_std_mps2
-        ``no_orientation='estimate'``: length of the still period (s) and the largest
-        per-axis standard deviation of the specific force accepted as still (m/s^2).
+    orientation_source
+        One of :data:`ORIENTATION_SOURCES`: ``'message'`` (a message without orientation is
+        refused), ``'estimate'`` (imufusion AHRS on gyro + accelerometer, the message's
+        orientation ignored) or ``'auto'`` (the message's when present, else estimated).
+    ahrs_gain, ahrs_accel_rejection_deg, ahrs_rejection_timeout_s
+        The AHRS settings (:class:`~.attitude.AttitudeEstimator`).
+    stillness
+        Run the stillness detector: zero-velocity updates and the sensor-frame bias.
+    still, bias
+        The detector's window and thresholds (:class:`~.stillness.StillnessParams`; its
+        gravity is replaced by ``gravity_mps2``) and the bias estimator's bounds
+        (:class:`~.bias.BiasParams`).
+    zupt_position_correction
+        At the onset of a still period, correct the position by -v_end T / 2 (T the time
+        since the last still sample), what a Kalman zero-velocity update does.
+    noise, bias_sigma_calibrated_mps2
+        The covariance model (:class:`~.noise_model.NoiseModelParams`, its ``bias_sigma``
+        before any accepted bias estimate) and the bias sigma after one (m/s^2).
     imu_frame
         Expected ``header.frame_id`` of the samples; ``''`` accepts any.
     max_gap_s
@@ -68,10 +84,16 @@ class PipelineConfig:
     max_step_s: float = DEFAULT_MAX_STEP_S
     world_frame: str = 'enu'
     gravity_mps2: float = 9.80665
-    use_orientation: bool = True
-    no_orientation: str = 'refuse'
-    still_period_s: float = 1.0
-    still_max_std_mps2: float = 0.5
+    orientation_source: str = 'auto'
+    ahrs_gain: float = 0.5
+    ahrs_accel_rejection_deg: float = 10.0
+    ahrs_rejection_timeout_s: float = 5.0
+    stillness: bool = True
+    still: StillnessParams = StillnessParams()
+    bias: BiasParams = BiasParams()
+    zupt_position_correction: bool = True
+    noise: NoiseModelParams = NoiseModelParams()
+    bias_sigma_calibrated_mps2: float = 0.01
     imu_frame: str = ''
     max_gap_s: float = 0.5
     max_accel_mps2: float = 200.0
@@ -95,12 +117,25 @@ class PipelineConfig:
             msg = (f'world_frame must be one of {", ".join(WORLD_FRAMES)}, '
                    f'got {self.world_frame!r}')
             raise ConfigError(msg)
-        if self.no_orientation not in NO_ORIENTATION_MODES:
-            msg = (f'no_orientation must be one of {", ".join(NO_ORIENTATION_MODES)}, '
-                   f'got {self.no_orientation!r}')
+        if self.orientation_source not in ORIENTATION_SOURCES:
+            msg = (f'orientation_source must be one of {", ".join(ORIENTATION_SOURCES)}, '
+                   f'got {self.orientation_source!r}')
             raise ConfigError(msg)
-        for name in ('gravity_mps2', 'still_period_s', 'still_max_std_mps2', 'max_gap_s',
-                     'max_accel_mps2'):
+        for name, cls in (('still', StillnessParams), ('bias', BiasParams),
+                          ('noise', NoiseModelParams)):
+            if not isinstance(getattr(self, name), cls):
+                msg = f'{name} must be a {cls.__name__}, got {getattr(self, name)!r}'
+                raise ConfigError(msg)
+        for name in ('stillness', 'zupt_position_correction'):
+            if not isinstance(getattr(self, name), bool):
+                msg = f'{name} must be a bool, got {getattr(self, name)!r}'
+                raise ConfigError(msg)
+        # the building blocks' own range checks (one source of the ranges)
+        self.attitude_estimator()
+        NoiseModelParams(bias_sigma_mps2=self.bias_sigma_calibrated_mps2)
+        object.__setattr__(self, 'bias_sigma_calibrated_mps2',
+                           float(self.bias_sigma_calibrated_mps2))
+        for name in ('gravity_mps2', 'max_gap_s', 'max_accel_mps2'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
                     math.isfinite(value) and value > 0.0):
@@ -118,3 +153,9 @@ class PipelineConfig:
                 math.isfinite(v) for r in rows for v in r):
             raise ConfigError(msg)
         object.__setattr__(self, 'x0', rows)
+
+    def attitude_estimator(self) -> AttitudeEstimator:
+        """A new AHRS with this configuration's frame and settings (ConfigError if invalid)."""
+        return AttitudeEstimator(self.world_frame, gain=self.ahrs_gain,
+                                 acceleration_rejection_deg=self.ahrs_accel_rejection_deg,
+                                 rejection_timeout_s=self.ahrs_rejection_timeout_s)

@@ -26,6 +26,11 @@ from .params import finite_float
 _JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 
 
+#: Accepted ranges [0, hi] of the parameters.
+NOISE_LIMITS: dict[str, float] = {'accel_noise_density_mps2_per_sqrt_hz': 10.0,
+                                  'bias_sigma_mps2': 100.0, 'velocity_sigma_at_zupt_mps': 100.0}
+
+
 @dataclass(frozen=True)
 class NoiseModelParams:
     """Parameters of the error model (per axis, the same on every axis)."""
@@ -35,9 +40,7 @@ class NoiseModelParams:
     velocity_sigma_at_zupt_mps: float = 0.02
 
     def __post_init__(self) -> None:
-        limits = {'accel_noise_density_mps2_per_sqrt_hz': 10.0, 'bias_sigma_mps2': 100.0,
-                  'velocity_sigma_at_zupt_mps': 100.0}
-        for name, hi in limits.items():
+        for name, hi in NOISE_LIMITS.items():
             value = finite_float(name, getattr(self, name))
             if not 0.0 <= value <= hi:
                 msg = f'{name} must be in [0, {hi:g}], got {value!r}'

@@ -39,6 +39,7 @@ from .cdr import (
     split_stamp,
 )
 from .encoders import (
+    ODOMETRY_DIAGONAL,
     ImuEncoder,
     OdometryEncoder,
     PointStampedEncoder,
@@ -65,7 +66,8 @@ from .truth import (
 )
 
 __all__ = [
-    'IMU_TYPE', 'MAX_FRAME_ID_BYTES', 'ODOMETRY_TYPE', 'POINT_STAMPED_TYPE', 'POSE_STAMPED_TYPE',
+    'IMU_TYPE', 'MAX_FRAME_ID_BYTES', 'ODOMETRY_DIAGONAL', 'ODOMETRY_TYPE', 'POINT_STAMPED_TYPE',
+    'POSE_STAMPED_TYPE',
     'VECTOR3_STAMPED_TYPE', 'ImuBatch', 'ImuEncoder', 'ImuMsg', 'OdometryEncoder',
     'PointStampedEncoder', 'PoseBatch', 'PoseStampedEncoder', 'Vector3Batch',
     'Vector3StampedEncoder', 'decode_imu', 'decode_imu_many', 'decode_odometry_many',

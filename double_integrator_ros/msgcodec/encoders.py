@@ -182,6 +182,10 @@ class ImuEncoder(_TemplateEncoder):
             as_array)
 
 
+#: Indices of the diagonal in a row-major 6 x 6 covariance (x, y, z, rot x, rot y, rot z).
+ODOMETRY_DIAGONAL: tuple[int, ...] = (0, 7, 14, 21, 28, 35)
+
+
 class OdometryEncoder(_TemplateEncoder):
     """``nav_msgs/msg/Odometry`` with fixed frames and (by default) fixed covariances.
 
@@ -205,6 +209,9 @@ class OdometryEncoder(_TemplateEncoder):
         self._pcov = self.pose_covariance36.astype('<f8').tobytes()
         self._tcov = self.twist_covariance36.astype('<f8').tobytes()
         self._struct = struct.Struct(f'<4siI{len(self._mid)}s7d288s6d288s')
+        # the same message with diagonal covariances: 48 zero bytes between diagonal entries
+        diag = 'd' + '48xd' * 5
+        self._diag_struct = struct.Struct(f'<4siI{len(self._mid)}s7d{diag}6d{diag}')
 
     def encode(self, stamp_ns: int, position: Sequence[float],
                orientation_xyzw: Sequence[float],
@@ -230,6 +237,27 @@ class OdometryEncoder(_TemplateEncoder):
         except (struct.error, ValueError, TypeError) as err:
             msg = (f'cannot encode Odometry position={position!r} orientation={orientation_xyzw!r}'
                    f' linear={linear!r} angular={angular!r}: {err}')
+            raise InputError(msg) from err
+
+    def encode_diagonal(self, stamp_ns: int, position: Sequence[float],
+                        orientation_xyzw: Sequence[float], pose_variance6: Sequence[float],
+                        linear: Sequence[float], angular: Sequence[float],
+                        twist_variance6: Sequence[float]) -> bytes:
+        """One message with diagonal covariances (6 values each, off-diagonal 0).
+
+        The same bytes as :meth:`encode` with the full matrices, at the cost of a plain pack
+        (the live node's per-message covariance).
+        """
+        sec, nsec = divmod(stamp_ns, NS)
+        if not INT32_MIN <= sec <= INT32_MAX:
+            split_stamp(stamp_ns)
+        try:
+            return self._diag_struct.pack(ENCAP_LE, sec, nsec, self._mid, *position,
+                                          *orientation_xyzw, *pose_variance6, *linear,
+                                          *angular, *twist_variance6)
+        except (struct.error, ValueError, TypeError) as err:
+            msg = (f'cannot encode Odometry position={position!r} orientation={orientation_xyzw!r}'
+                   f' variances={pose_variance6!r}, {twist_variance6!r}: {err}')
             raise InputError(msg) from err
 
     def encode_many(self, stamp_ns: npt.ArrayLike, position: npt.ArrayLike,

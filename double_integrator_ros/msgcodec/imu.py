@@ -103,8 +103,12 @@ class ImuBatch:
 
     @property
     def has_orientation(self) -> np.ndarray:
-        """(N,) bool: the message carries an orientation (REP-145: covariance[0] != -1)."""
-        return self.orientation_cov0 != -1.0
+        """(N,) bool: the message carries an orientation.
+
+        REP-145: ``orientation_covariance[0] != -1``; and not the all-zero quaternion of
+        drivers that leave it unset.
+        """
+        return (self.orientation_cov0 != -1.0) & np.any(self.orientation_xyzw != 0.0, axis=1)
 
     @property
     def mixed_frames(self) -> bool:

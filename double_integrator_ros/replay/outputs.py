@@ -36,6 +36,24 @@ def log_times(stamps_ns: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
     return np.maximum.accumulate(stamps_ns - k) + k if stamps_ns.size else stamps_ns
 
 
+def odometry_covariances(pos_var: np.ndarray, vel_var: np.ndarray) -> tuple[
+        Callable[[int, int], np.ndarray], Callable[[int, int], np.ndarray]]:
+    """Row-range builders of the (n, 36) pose and twist covariances the node publishes.
+
+    Pose: the position variance on the x, y, z diagonal, -1 (unknown) on the orientation
+    diagonal; twist: the velocity variance on the linear diagonal, -1 on the angular one
+    (:data:`double_integrator_ros.msgcodec.ODOMETRY_DIAGONAL`).
+    """
+    def build(var: np.ndarray) -> Callable[[int, int], np.ndarray]:
+        def rows(lo: int, hi: int) -> np.ndarray:
+            c = np.zeros((hi - lo, 36))
+            c[:, mc.ODOMETRY_DIAGONAL[:3]] = var[lo:hi, None]
+            c[:, mc.ODOMETRY_DIAGONAL[3:]] = -1.0
+            return c
+        return rows
+    return build(pos_var), build(vel_var)
+
+
 def encode_outputs(run: ReplayRun, imu: ImuBatch) -> list[TopicData]:
     """The node's four output topics for every sample with an estimate.
 
@@ -56,18 +74,10 @@ def encode_outputs(run: ReplayRun, imu: ImuBatch) -> list[TopicData]:
     stamps = out.stamp_ns[keep]
     logged = log_times(stamps)
     x = out.state[keep]
-    q = np.zeros((keep.size, 4))
-    q[:, 3] = 1.0
-    if cfg.pipeline.use_orientation:
-        # the pipeline's normalised orientation, same formula and order of operations
-        hq = np.asarray(imu.has_orientation)[keep]
-        qi = np.asarray(imu.orientation_xyzw, dtype=np.float64)[keep][hq]
-        qn = np.sqrt(qi[:, 0] * qi[:, 0] + qi[:, 1] * qi[:, 1] + qi[:, 2] * qi[:, 2]
-                     + qi[:, 3] * qi[:, 3])
-        q[hq] = qi / qn[:, None]
-    # the node's covariance convention: -1 on the diagonal = unknown (never 0 = certain)
-    unknown = np.where(np.arange(36) % 7 == 0, -1.0, 0.0)
-    odom = mc.OdometryEncoder(cfg.odom_frame, cfg.base_frame, unknown, unknown)
+    q = out.orientation_xyzw[keep]    # the pipeline's (normalised message or estimated)
+    pose_cov, twist_cov = odometry_covariances(out.position_variance_m2[keep],
+                                               out.velocity_variance_m2ps2[keep])
+    odom = mc.OdometryEncoder(cfg.odom_frame, cfg.base_frame)
     vec = mc.Vector3StampedEncoder(cfg.odom_frame)
     pnt = mc.PointStampedEncoder(cfg.odom_frame)
     vel_body = out.velocity_body_mps[keep]
@@ -82,8 +92,8 @@ def encode_outputs(run: ReplayRun, imu: ImuBatch) -> list[TopicData]:
     if cfg.publish_odometry:
         topics.append((TOPIC_ODOMETRY, mc.ODOMETRY_TYPE, logged, rows(
             odom.size, lambda lo, hi: odom.encode_many(
-                stamps[lo:hi], x[lo:hi, :, 0], q[lo:hi], linear=vel_body[lo:hi],
-                as_array=True))))
+                stamps[lo:hi], x[lo:hi, :, 0], q[lo:hi], pose_cov(lo, hi),
+                linear=vel_body[lo:hi], twist_covariance36=twist_cov(lo, hi), as_array=True))))
     if cfg.publish_vectors:
         topics += [
             (TOPIC_VELOCITY, mc.VECTOR3_STAMPED_TYPE, logged, rows(
@@ -108,10 +118,13 @@ def write_csv(path: Path, run: ReplayRun, t0_ns: int) -> None:
     st = lut[out.status.astype(np.int64)]
     cols: list[Any] = [out.stamp_ns.astype(np.int64), (out.stamp_ns - t0_ns) * 1e-9, st,
                        *out.position_m.T, *out.velocity_mps.T, *out.accel_tracked_mps2.T,
-                       *out.accel_world_mps2.T]
+                       *out.accel_world_mps2.T, out.still.astype(np.int64),
+                       *out.bias_mps2.T, out.position_variance_m2,
+                       out.velocity_variance_m2ps2]
     header = ('stamp_ns,t_s,status,position_x_m,position_y_m,position_z_m,velocity_x_mps,'
               'velocity_y_mps,velocity_z_mps,accel_x_mps2,accel_y_mps2,accel_z_mps2,'
-              'input_accel_x_mps2,input_accel_y_mps2,input_accel_z_mps2')
+              'input_accel_x_mps2,input_accel_y_mps2,input_accel_z_mps2,still,'
+              'bias_x_mps2,bias_y_mps2,bias_z_mps2,position_var_m2,velocity_var_m2ps2')
     with path.open('w', encoding='utf-8', newline='') as fh:
         fh.write(header + '\n')
         for s in range(0, out.stamp_ns.size, _CSV_ROWS):

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.pipeline import ImuPipeline, PipelineOutput
+from ..core.pipeline import OUTPUT_FIELDS, ImuPipeline, PipelineOutput
 from ..msgcodec import ImuBatch
 from .progress import progress_bar
 
@@ -47,15 +47,15 @@ def run_pipeline(imu: ImuBatch, config: IntegratorSettings,
         e = min(n, s + CHUNK)
         parts.append(pipe.process(imu.stamp_ns[s:e], imu.linear_acceleration_mps2[s:e],
                                   imu.orientation_xyzw[s:e], imu.has_orientation[s:e],
-                                  None if fok is None else fok[s:e]))
+                                  None if fok is None else fok[s:e],
+                                  imu.angular_velocity_rad_s[s:e]))
         bar.update(e - s)
     bar.close()
     if len(parts) == 1:
         out = parts[0]
     else:
         out = PipelineOutput(*(np.concatenate([getattr(p, f) for p in parts])
-                               for f in ('stamp_ns', 'status', 'reset', 'accel_world_mps2',
-                                         'velocity_body_mps', 'state')))
+                               for f in OUTPUT_FIELDS))
     return ReplayRun(out, pipe.counters(), config)
 
 
@@ -66,8 +66,8 @@ def require_estimates(run: ReplayRun, imu_topic: str) -> int:
         worst = max(((k, v) for k, v in run.counters.items()
                      if k.startswith('reject') and v), key=lambda kv: kv[1], default=None)
         why = f'; most rejected as {worst[0]} ({worst[1]})' if worst else ''
-        hint = (" (the IMU has no orientation: use --param no_orientation=estimate with a "
-                "still start)" if worst and worst[0] == 'reject_no_orientation' else '')
+        hint = (" (the IMU has no orientation: use --param orientation_source=auto to "
+                "estimate it)" if worst and worst[0] == 'reject_no_orientation' else '')
         msg = f'no IMU sample of {imu_topic!r} gave an estimate{why}{hint}'
         raise InputError(msg)
     return n_est

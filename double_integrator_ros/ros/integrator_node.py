@@ -57,10 +57,10 @@ from ..settings import INTEGRATOR_PARAMS, NODE_NAME, IntegratorSettings, validat
 from .parameters import current_values, declare_table
 from .spin import spin
 
-#: Odometry covariance convention: the integrator provides no uncertainty, so every
-#: diagonal entry is -1 ("unknown", as REP-145 marks a missing orientation) and the
-#: off-diagonal entries are 0. Never 0 on the diagonal, which would claim certainty.
-UNKNOWN_COVARIANCE36 = tuple(-1.0 if i % 7 == 0 else 0.0 for i in range(36))
+#: Odometry covariance convention: the position / velocity variances of the pipeline's
+#: covariance model on the x, y, z diagonal; the orientation and angular-rate entries are
+#: -1 ("unknown", as REP-145 marks a missing orientation); off-diagonal entries 0.
+UNKNOWN = -1.0
 
 OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                         reliability=ReliabilityPolicy.RELIABLE)
@@ -73,13 +73,22 @@ _REASONS = {
     SampleStatus.REJECT_ABSURD: '|linear_acceleration| above max_accel',
     SampleStatus.REJECT_BAD_ORIENTATION: 'orientation quaternion not unit length',
     SampleStatus.REJECT_NO_ORIENTATION: (
-        'no orientation (orientation_covariance[0] == -1) and no_orientation=refuse: not '
-        'integrating raw gravity; use an orientation filter or no_orientation:=estimate'),
+        'no orientation (orientation_covariance[0] == -1 or a zero quaternion) and '
+        'orientation_source=message: not integrating raw gravity; use '
+        'orientation_source:=auto to estimate it'),
     SampleStatus.REJECT_DUPLICATE: 'duplicate stamp',
     SampleStatus.REJECT_OUT_OF_ORDER: 'stamp older than the last accepted one (out of order)',
     SampleStatus.REJECT_ORIENTATION_CHANGED: (
         'orientation appeared or disappeared since the last restart'),
 }
+
+
+def _diagonal36(variance: float) -> list[float]:
+    """A 6 x 6 covariance: ``variance`` on the x, y, z diagonal, -1 (unknown) on the rest."""
+    c = [0.0] * 36
+    for i, j in enumerate(msgcodec.ODOMETRY_DIAGONAL):
+        c[j] = variance if i < 3 else UNKNOWN
+    return c
 
 
 class IntegratorNode(Node):
@@ -199,8 +208,7 @@ class IntegratorNode(Node):
 
     def _build_encoders(self) -> None:
         odom, base = self._cfg.odom_frame, self._cfg.base_frame
-        self._enc_odom = msgcodec.OdometryEncoder(odom, base, UNKNOWN_COVARIANCE36,
-                                                  UNKNOWN_COVARIANCE36)
+        self._enc_odom = msgcodec.OdometryEncoder(odom, base)
         self._enc_vec = msgcodec.Vector3StampedEncoder(odom)
         self._enc_point = msgcodec.PointStampedEncoder(odom)
 
@@ -214,9 +222,10 @@ class IntegratorNode(Node):
             return
         q = m.orientation_xyzw
         a = m.linear_acceleration
+        w = m.angular_velocity
         try:
             self._handle(m.stamp_ns, m.frame_id, a[0], a[1], a[2], q[0], q[1], q[2], q[3],
-                         m.orientation_covariance[0] != -1.0)
+                         m.orientation_covariance[0] != -1.0 and any(q), w[0], w[1], w[2])
         except Exception:  # noqa: BLE001 - a live node must survive; counted and logged
             self._internal_error()
 
@@ -224,9 +233,11 @@ class IntegratorNode(Node):
         st = msg.header.stamp
         q = msg.orientation
         a = msg.linear_acceleration
+        w = msg.angular_velocity
         try:
             self._handle(st.sec * _NS + st.nanosec, msg.header.frame_id, a.x, a.y, a.z,
-                         q.x, q.y, q.z, q.w, msg.orientation_covariance[0] != -1.0)
+                         q.x, q.y, q.z, q.w, msg.orientation_covariance[0] != -1.0
+                         and any((q.x, q.y, q.z, q.w)), w.x, w.y, w.z)
         except Exception:  # noqa: BLE001 - a live node must survive; counted and logged
             self._internal_error()
 
@@ -238,7 +249,8 @@ class IntegratorNode(Node):
                             f'(please report):\n{traceback.format_exc()}', 'error')
 
     def _handle(self, stamp_ns: int, frame_id: str, ax: float, ay: float, az: float,
-                qx: float, qy: float, qz: float, qw: float, has_q: bool) -> None:
+                qx: float, qy: float, qz: float, qw: float, has_q: bool,
+                wx: float = 0.0, wy: float = 0.0, wz: float = 0.0) -> None:
         self._received += 1
         self._period_received += 1
         if self._last_rx_stamp:
@@ -250,7 +262,7 @@ class IntegratorNode(Node):
         # frame_id None: longer than msgcodec.MAX_FRAME_ID_BYTES (refused, even if imu_frame='')
         status = self._pipeline.process_one(
             stamp_ns, ax, ay, az, qx, qy, qz, qw, has_q,
-            frame_id is not None and (not want or frame_id == want))
+            frame_id is not None and (not want or frame_id == want), wx, wy, wz)
         # set membership of the int code: SampleStatus.is_estimate etc. without building
         # an enum member per message
         if status in ESTIMATE_STATUSES:
@@ -268,8 +280,11 @@ class IntegratorNode(Node):
         w_odom, w_vel, w_pos, w_acc = self._want
         if self.fast_path:
             if w_odom:
-                self._pub_odom.publish(self._enc_odom.encode(
-                    stamp_ns, pos, p.orientation.tolist(), linear=p.velocity_body.tolist()))
+                pv, vv = p.position_variance, p.velocity_variance
+                self._pub_odom.publish(self._enc_odom.encode_diagonal(
+                    stamp_ns, pos, p.orientation.tolist(), (pv, pv, pv, UNKNOWN, UNKNOWN, UNKNOWN),
+                    p.velocity_body.tolist(), (0.0, 0.0, 0.0),
+                    (vv, vv, vv, UNKNOWN, UNKNOWN, UNKNOWN)))
             if w_vel:
                 self._pub_vel.publish(self._enc_vec.encode(stamp_ns, (x[0][1], x[1][1], x[2][1])))
             if w_pos:
@@ -288,10 +303,10 @@ class IntegratorNode(Node):
                 pp.x, pp.y, pp.z = pos
                 qq = m.pose.pose.orientation
                 qq.x, qq.y, qq.z, qq.w = p.orientation.tolist()
-                m.pose.covariance = UNKNOWN_COVARIANCE36
+                m.pose.covariance = _diagonal36(p.position_variance)
                 tl = m.twist.twist.linear
                 tl.x, tl.y, tl.z = p.velocity_body.tolist()
-                m.twist.covariance = UNKNOWN_COVARIANCE36
+                m.twist.covariance = _diagonal36(p.velocity_variance)
                 self._pub_odom.publish(m)
             for want, pub, cls, col in ((w_vel, self._pub_vel, Vector3Stamped, 1),
                                         (w_pos, self._pub_pos, PointStamped, 0),
@@ -396,15 +411,20 @@ class IntegratorNode(Node):
                    for s in SampleStatus if s.is_reject]
         values += [(k.replace('_', ' '), str(counts[k])) for k in (
             'gap_restarts', 'time_jump_restarts', 'nonfinite_restarts', 'external_resets',
-            'still_estimates', 'still_restarts')]
+            'zero_velocity_updates', 'bias_accepted', 'bias_refused')]
         x = self._pipeline.state
         for i, axis in enumerate('xyz'):
             values.append((f'position {axis} [m]', f'{x[i, 0]:.6g}'))
             values.append((f'velocity {axis} [m/s]', f'{x[i, 1]:.6g}'))
-        g = self._pipeline.gravity_estimate
-        if g is not None:
-            values.append(('gravity estimate (sensor frame) [m/s^2]',
-                           ', '.join(f'{v:.5g}' for v in g)))
+        pipe = self._pipeline
+        b = pipe.bias_estimate
+        values += [('stillness', ('still' if pipe.still else 'moving') if cfg.stillness
+                    else 'off'),
+                   ('bias estimate (sensor frame) [m/s^2]',
+                    'none' if b is None else ', '.join(f'{v:.5g}' for v in b)),
+                   ('bias status', pipe.bias_status),
+                   ('position sigma [m]', f'{pipe.position_variance ** 0.5:.4g}'),
+                   ('velocity sigma [m/s]', f'{pipe.velocity_variance ** 0.5:.4g}')]
         self._period_start = now
         self._period_received = 0
         self._period_max_gap_ns = 0

@@ -74,7 +74,8 @@ OUTPUT_TOPICS: tuple[str, ...] = ('integrator/position', 'integrator/velocity',
                                   'integrator/acceleration')
 #: Parameters read from the node under test.
 TARGET_PARAMS: tuple[str, ...] = ('epsilon', 'k1', 'k2', 'k3', 'alpha3', 'method', 'max_step',
-                                  'world_frame', 'gravity', 'use_orientation', 'max_gap',
+                                  'world_frame', 'gravity', 'orientation_source',
+                                  'stillness', 'max_gap',
                                   'initial_position', 'initial_velocity',
                                   'initial_acceleration', 'imu_frame')
 _INITIAL = ('initial_position', 'initial_velocity', 'initial_acceleration')
@@ -246,9 +247,10 @@ class SweepNode(Node):
         self.method = str(vals['method'])
         check_method(self.method, self.params)
         self.max_step = check_max_step(vals['max_step'])
-        if not vals['use_orientation']:
-            msg = ('the node under test has use_orientation=false; the sweep sends an '
-                   'identity orientation and needs use_orientation=true')
+        if vals['orientation_source'] == 'estimate' or vals['stillness']:
+            msg = ('the node under test has orientation_source=estimate or stillness=true; '
+                   'the sweep sends an identity orientation and no angular rate, and needs '
+                   'orientation_source message or auto and stillness=false')
             raise ConfigError(msg)
         self.plan = SweepPlan(self.cfg['freqs'], self.cfg['amplitude'],
                               int(self.cfg['sample_period_ns']), int(self.cfg['n_samples']),

@@ -20,9 +20,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..core.config import NO_ORIENTATION_MODES, PipelineConfig
+from ..core.attitude import ATTITUDE_RANGES
+from ..core.bias import BIAS_RANGES, BiasParams
+from ..core.config import ORIENTATION_SOURCES, PipelineConfig
 from ..core.frames import WORLD_FRAMES
+from ..core.noise_model import NOISE_LIMITS, NoiseModelParams
 from ..core.params import METHODS, MIN_MAX_STEP_S, IntegratorParams
+from ..core.stillness import STILLNESS_RANGES, StillnessParams
 from .table import ParamSpec, ParamTable
 
 NODE_NAME = 'integrator_node'
@@ -30,6 +34,28 @@ NODE_NAME = 'integrator_node'
 _P = ParamSpec
 _CORE = PipelineConfig()    # the pipeline's defaults live in the core
 _DEFAULT = _CORE.params
+_STILL, _BIAS, _NOISE = _CORE.still, _CORE.bias, _CORE.noise
+
+
+def _att(name: str, key: str, default: float, unit: str, text: str) -> ParamSpec:
+    lo, hi, lo_ok, _ = ATTITUDE_RANGES[key]
+    return _P(name, 'double', default, unit, text, lo, hi, open_low=not lo_ok,
+              group='orientation')
+
+
+def _still(name: str, key: str, default: float, text: str) -> ParamSpec:
+    lo, hi, unit = STILLNESS_RANGES[key]
+    return _P(name, 'double', default, unit, text, lo, hi, open_low=True, group='stillness')
+
+
+def _bias(name: str, key: str, default: float, text: str) -> ParamSpec:
+    lo, hi, lo_ok, unit = BIAS_RANGES[key]
+    return _P(name, 'double', default, unit, text, lo, hi, open_low=not lo_ok,
+              group='stillness')
+
+
+def _noise(name: str, key: str, default: float, unit: str, text: str) -> ParamSpec:
+    return _P(name, 'double', default, unit, text, 0.0, NOISE_LIMITS[key], group='covariance')
 
 
 def _x0_column(j: int) -> tuple[float, float, float]:
@@ -68,22 +94,6 @@ _SPECS = (
        'magnitude of gravity removed from the world-frame specific force (REP-145: the '
        'IMU reports specific force including gravity)', 0.0, 100.0, open_low=True,
        group='frames'),
-    _P('use_orientation', 'bool', _CORE.use_orientation, '',
-       'use the IMU orientation when present (orientation_covariance[0] != -1); false '
-       'treats every message as having no orientation', read_only=True, group='frames'),
-    _P('no_orientation', 'string', _CORE.no_orientation, '',
-       'without orientation: refuse (reject the message, throttled diagnostic; never '
-       'integrate raw gravity) or estimate (estimate a gravity/bias vector over an initial '
-       'still period and integrate in the fixed sensor frame; valid only if the sensor '
-       'does not rotate)', choices=NO_ORIENTATION_MODES, read_only=True, group='frames'),
-    _P('still_period', 'double', _CORE.still_period_s, 's',
-       'no_orientation=estimate: length of the initial still period over which the '
-       'gravity/bias vector is averaged', 0.0, 600.0, open_low=True, read_only=True,
-       group='frames'),
-    _P('still_max_std', 'double', _CORE.still_max_std_mps2, 'm/s^2',
-       'no_orientation=estimate: largest per-axis standard deviation of the specific '
-       'force accepted as "still"; a noisier period is discarded and collection restarts',
-       0.0, 100.0, open_low=True, read_only=True, group='frames'),
     _P('imu_frame', 'string', _CORE.imu_frame, '',
        'expected header.frame_id of the IMU messages; messages from another frame are '
        'rejected (empty: accept any)', group='frames', frame='optional'),
@@ -107,6 +117,56 @@ _SPECS = (
     _P('max_accel', 'double', _CORE.max_accel_mps2, 'm/s^2',
        'messages whose specific-force magnitude exceeds this are rejected as absurd',
        0.0, 1e6, open_low=True, group='input'),
+    # --- orientation (issue 12) ---
+    _P('orientation_source', 'string', _CORE.orientation_source, '',
+       'where the orientation comes from: message (the IMU message\'s; a message without '
+       'one, orientation_covariance[0] == -1 or a zero quaternion, is refused), estimate '
+       '(imufusion AHRS on angular_velocity + linear_acceleration, the message\'s ignored; '
+       'heading starts at 0) or auto (the message\'s when present, else estimated)',
+       choices=ORIENTATION_SOURCES, group='orientation'),
+    _att('ahrs_gain', 'gain', _CORE.ahrs_gain, '1',
+         'AHRS (imufusion) gain: weight of the accelerometer in the attitude'),
+    _att('ahrs_accel_rejection', 'acceleration_rejection_deg', _CORE.ahrs_accel_rejection_deg,
+         'deg', 'AHRS: accelerometer samples further than this from the estimated gravity '
+         'direction are not used (0: off; needed on a foot)'),
+    _att('ahrs_rejection_timeout', 'rejection_timeout_s', _CORE.ahrs_rejection_timeout_s, 's',
+         'AHRS: after this long of rejected samples the filter re-initialises on the '
+         'accelerometer'),
+    # --- stillness, zero-velocity updates, bias (issue 12) ---
+    _P('stillness', 'bool', _CORE.stillness, '',
+       'run the stillness detector: while still, zero-velocity updates (x1 = x2 = x3 = 0, '
+       'position held) and the sensor-frame accelerometer bias estimate', group='stillness'),
+    _still('still_window', 'window_s', _STILL.window_s,
+           'detector window ending at the current sample (0.1 s: no detection in flight)'),
+    _still('still_accel_std_max', 'accel_std_max_mps2', _STILL.accel_std_max_mps2,
+           'still needs std(|a|) over the window below this'),
+    _still('still_gyro_max', 'gyro_mean_max_rad_s', _STILL.gyro_mean_max_rad_s,
+           'still needs mean(|w|) over the window below this'),
+    _still('still_gravity_tol', 'gravity_tol_mps2', _STILL.gravity_tol_mps2,
+           'still needs |mean(|a|) - gravity| over the window below this'),
+    _bias('bias_min_still', 'min_still_s', _BIAS.min_still_s,
+          'a still run gives a bias estimate once it lasts this long'),
+    _bias('bias_max', 'max_bias_mps2', _BIAS.max_bias_mps2,
+          'a still run whose mean residual exceeds this is refused (diagnostic)'),
+    _bias('bias_max_std', 'max_std_mps2', _BIAS.max_std_mps2,
+          'a still run whose residual std on some axis exceeds this is refused as not still '
+          '(diagnostic)'),
+    _P('zupt_position_correction', 'bool', _CORE.zupt_position_correction, '',
+       'at each still onset correct the position by -v_end T / 2 (T the time since the '
+       'last still sample), as a Kalman zero-velocity update does', group='stillness'),
+    # --- covariance model (issue 12) ---
+    _noise('accel_noise_density', 'accel_noise_density_mps2_per_sqrt_hz',
+           _NOISE.accel_noise_density_mps2_per_sqrt_hz, '(m/s^2)/sqrt(Hz)',
+           'accelerometer white-noise density N of the covariance model'),
+    _noise('bias_sigma', 'bias_sigma_mps2', _NOISE.bias_sigma_mps2, 'm/s^2',
+           'bias standard deviation of the covariance model before any accepted bias '
+           'estimate (uncalibrated)'),
+    _noise('bias_sigma_calibrated', 'bias_sigma_mps2', _CORE.bias_sigma_calibrated_mps2,
+           'm/s^2', 'bias standard deviation of the covariance model after an accepted '
+           'bias estimate'),
+    _noise('velocity_sigma_zupt', 'velocity_sigma_at_zupt_mps',
+           _NOISE.velocity_sigma_at_zupt_mps, 'm/s',
+           'velocity standard deviation right after a zero-velocity update (and at start)'),
     # --- initial state (used at start and after every restart) ---
     _P('initial_position', 'double[]', _x0_column(0), 'm',
        'initial x1 per world axis (x, y, z) at the first sample after a (re)start',
@@ -137,6 +197,10 @@ _GROUP_TITLES = {
     'integrator': 'Integrator (paper eqs. 1, 3, 4, 5, 7); changes apply at run time, state kept',
     'frames': 'Frames and gravity (REP-103, REP-105, REP-145)',
     'input': 'Input checks and automatic restarts',
+    'orientation': 'Orientation: from the message or estimated (imufusion AHRS)',
+    'stillness': 'Stillness detector, zero-velocity updates, sensor-frame accelerometer bias',
+    'covariance': ('Covariance model of the odometry: velocity / position variance since the '
+                   'last zero-velocity update'),
     'initial': 'Initial state (at start and after every restart)',
     'output': 'Outputs',
 }
@@ -207,8 +271,20 @@ def validate(params: Mapping[str, Any] | None = None, *,
     pipeline = PipelineConfig(
         params=ip, method=v['method'], max_step_s=v['max_step'],
         world_frame=v['world_frame'], gravity_mps2=v['gravity'],
-        use_orientation=v['use_orientation'], no_orientation=v['no_orientation'],
-        still_period_s=v['still_period'], still_max_std_mps2=v['still_max_std'],
+        orientation_source=v['orientation_source'], ahrs_gain=v['ahrs_gain'],
+        ahrs_accel_rejection_deg=v['ahrs_accel_rejection'],
+        ahrs_rejection_timeout_s=v['ahrs_rejection_timeout'], stillness=v['stillness'],
+        still=StillnessParams(window_s=v['still_window'],
+                              accel_std_max_mps2=v['still_accel_std_max'],
+                              gyro_mean_max_rad_s=v['still_gyro_max'],
+                              gravity_tol_mps2=v['still_gravity_tol']),
+        bias=BiasParams(min_still_s=v['bias_min_still'], max_bias_mps2=v['bias_max'],
+                        max_std_mps2=v['bias_max_std']),
+        zupt_position_correction=v['zupt_position_correction'],
+        noise=NoiseModelParams(accel_noise_density_mps2_per_sqrt_hz=v['accel_noise_density'],
+                               bias_sigma_mps2=v['bias_sigma'],
+                               velocity_sigma_at_zupt_mps=v['velocity_sigma_zupt']),
+        bias_sigma_calibrated_mps2=v['bias_sigma_calibrated'],
         imu_frame=v['imu_frame'], max_gap_s=v['max_gap'], max_accel_mps2=v['max_accel'],
         x0=x0)
     return IntegratorSettings(

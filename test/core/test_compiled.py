@@ -32,5 +32,4 @@ def test_status_codes_and_classes_come_from_the_enum() -> None:
         assert s.is_reject == s.name.startswith('REJECT_')
         assert not (s.is_estimate and s.is_reject)
         assert s.is_restart <= s.is_estimate
-    assert SampleStatus.STILL.is_estimate is False and SampleStatus.STILL.is_reject is False
     assert pipeline.COUNT.GAP == max(SampleStatus) + 1

@@ -12,6 +12,13 @@ from double_integrator_ros.core.params import IntegratorParams
 from double_integrator_ros.core.pipeline import ImuPipeline, PipelineOutput, SampleStatus
 
 S = SampleStatus
+#: The integrator-only pipeline of these tests: the message's orientation, no stillness.
+MSG = {'stillness': False, 'orientation_source': 'message'}
+
+
+def _pipe(**kw):
+    return ImuPipeline(PipelineConfig(**{**MSG, **kw}))
+
 T0 = 1_685_620_800_000_000_000  # a Unix-epoch stamp (ns), as in the shipped bags
 DT_NS = 5_000_000               # 200 Hz
 
@@ -48,7 +55,7 @@ def _core_batch(cfg, stamps, a_world):
                                     {'method': 'euler', 'max_step_s': 5e-4}])
 def test_known_profile_equals_core_batch(world, params):
     x0 = ((0.0, 0.5, 0.0), (0.0, -0.2, 0.0), (0.0, 0.1, 0.0))   # initial velocity only
-    cfg = PipelineConfig(world_frame=world, x0=x0, **params)
+    cfg = PipelineConfig(world_frame=world, x0=x0, **MSG, **params)
     stamps, f_body, q, a_world = _profile(400, world)
     out = ImuPipeline(cfg).process(stamps, f_body, q)
     assert out.status[0] == S.START and np.all(out.status[1:] == S.OK)
@@ -71,13 +78,13 @@ def test_still_tilted_imu_stays_at_rest(world):
     f_body = frames.rotate(q, frames.specific_force_at_rest(world, 9.80665), inverse=True)
     n = 400
     stamps = T0 + np.arange(n, dtype=np.int64) * DT_NS
-    out = ImuPipeline(PipelineConfig(world_frame=world)).process(stamps, np.tile(f_body, (n, 1)),
+    out = _pipe(world_frame=world).process(stamps, np.tile(f_body, (n, 1)),
                                                       np.tile(q, (n, 1)))
     assert np.all(out.has_estimate)
     np.testing.assert_allclose(out.state, 0.0, atol=1e-12)
     # the wrong convention would integrate 2 g: the sign matters
     other = 'ned' if world == 'enu' else 'enu'
-    wrong = ImuPipeline(PipelineConfig(world_frame=other)).process(
+    wrong = _pipe(world_frame=other).process(
         stamps, np.tile(f_body, (n, 1)), np.tile(q, (n, 1)))
     assert abs(wrong.accel_world_mps2[-1, 2]) == pytest.approx(2 * 9.80665)
 
@@ -114,19 +121,19 @@ def _messy_input(n, seed):
 def test_chunk_invariance_random_splits_and_one_by_one():
     n = 600
     stamps, f, q, hasq, fok = _messy_input(n, seed=3)
-    ref = ImuPipeline().process(stamps, f, q, hasq, fok)
+    ref = _pipe().process(stamps, f, q, hasq, fok)
     assert len(set(ref.status.tolist())) >= 8  # the mix exercises many classes
     rng = np.random.default_rng(7)
     for _ in range(5):
         cuts = np.sort(rng.choice(np.arange(1, n), size=rng.integers(1, 30), replace=False))
-        p = ImuPipeline()
+        p = _pipe()
         parts = [p.process(stamps[a:b], f[a:b], q[a:b], hasq[a:b], fok[a:b])
                  for a, b in zip(np.r_[0, cuts], np.r_[cuts, n], strict=True)]
         for field in ('status', 'reset', 'accel_world_mps2', 'velocity_body_mps', 'state',
                       'orientation_xyzw'):
             got = np.concatenate([getattr(o, field) for o in parts])
             assert np.array_equal(got, getattr(ref, field), equal_nan=field != 'reset')
-    p = ImuPipeline()
+    p = _pipe()
     for k in range(n):
         code = p.process_one(int(stamps[k]), *map(float, f[k]), *map(float, q[k]),
                              bool(hasq[k]), bool(fok[k]))
@@ -138,7 +145,7 @@ def test_chunk_invariance_random_splits_and_one_by_one():
 
 
 def test_empty_batch():
-    out = ImuPipeline().process(np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
+    out = _pipe().process(np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
     assert isinstance(out, PipelineOutput) and out.state.shape == (0, 3, 3)
 
 
@@ -166,7 +173,7 @@ I4 = [0.0, 0.0, 0.0, 1.0]
     ({'hasq': False}, S.REJECT_NO_ORIENTATION),
 ])
 def test_each_bad_input_is_rejected_and_leaves_state(bad, status):
-    p = ImuPipeline()
+    p = _pipe()
     good = _run(p, [T0, T0 + DT_NS, T0 + 2 * DT_NS], [[1.0, 0, 9.80665]] * 3, [I4] * 3)
     before = p.state.copy()
     stamp = bad.get('stamp', T0 + 3 * DT_NS)
@@ -182,14 +189,13 @@ def test_each_bad_input_is_rejected_and_leaves_state(bad, status):
 
 
 def test_frame_ok_helper():
-    p = ImuPipeline(PipelineConfig(imu_frame='imu_link'))
+    p = _pipe(imu_frame='imu_link')
     assert p.frame_ok(['imu_link', 'other']).tolist() == [True, False]
-    assert ImuPipeline().frame_ok(['anything']).tolist() == [True]
+    assert _pipe().frame_ok(['anything']).tolist() == [True]
 
 
 def test_gap_and_time_jump_restart_from_initial_state():
-    p = ImuPipeline(PipelineConfig(max_gap_s=0.1, x0=((1.0, 0.0, 0.0), (2.0, 0.0, 0.0),
-                                                      (3.0, 0.0, 0.0))))
+    p = _pipe(max_gap_s=0.1, x0=((1.0, 0.0, 0.0), (2.0, 0.0, 0.0), (3.0, 0.0, 0.0)))
     st = [T0, T0 + DT_NS, T0 + DT_NS + 200_000_000, T0 + 3 * DT_NS + 200_000_000,
           T0 - 10**9, T0 - 10**9 + DT_NS]
     out = _run(p, st, [[1.0, 0, 9.80665]] * 6, [I4] * 6)
@@ -201,55 +207,8 @@ def test_gap_and_time_jump_restart_from_initial_state():
     assert c['gap_restarts'] == 1 and c['time_jump_restarts'] == 1
 
 
-def test_orientation_appearing_is_rejected_until_restart():
-    p = ImuPipeline(PipelineConfig(no_orientation='estimate', still_period_s=0.01))
-    out = _run(p, [T0, T0 + DT_NS, T0 + 2 * DT_NS, T0 + 3 * DT_NS], [G] * 4, [I4] * 4,
-               [True, True, False, True])
-    assert out.status.tolist() == [S.START, S.OK, S.REJECT_ORIENTATION_CHANGED, S.OK]
-    p.reset()
-    out = _run(p, [T0 + 4 * DT_NS], [G], [I4], [False])
-    assert out.status[0] == S.STILL and p.mode == 'sensor'
-
-
-def test_no_orientation_refuse_never_integrates_gravity():
-    p = ImuPipeline()
-    out = _run(p, T0 + np.arange(10) * DT_NS, [G] * 10)
-    assert np.all(out.status == S.REJECT_NO_ORIENTATION)
-    assert np.array_equal(out.state, np.zeros((10, 3, 3))) and not p.integrating
-
-
-def test_no_orientation_estimate_still_period_then_sensor_frame():
-    p = ImuPipeline(PipelineConfig(no_orientation='estimate', still_period_s=0.1))
-    rng = np.random.default_rng(0)
-    bias = np.array([0.3, -9.7, 0.2])          # sensor mounted sideways
-    n_still = 21                               # 0.1 s at 200 Hz
-    f_still = bias + 0.01 * rng.normal(size=(n_still, 3))
-    f_move = bias + np.array([0.5, 0.0, 0.0])
-    f = np.vstack([f_still, np.tile(f_move, (20, 1))])
-    stamps = T0 + np.arange(len(f), dtype=np.int64) * DT_NS
-    out = _run(p, stamps, f)
-    assert np.all(out.status[:n_still - 1] == S.STILL)
-    assert out.status[n_still - 1] == S.START and np.all(out.status[n_still:] == S.OK)
-    est = f_still.mean(axis=0)
-    np.testing.assert_allclose(p.gravity_estimate, est, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(out.accel_world_mps2[n_still:], np.tile(f_move - est, (20, 1)),
-                               atol=1e-12)
-    assert out.velocity_mps[-1, 0] > 0.0 and abs(out.velocity_mps[-1, 1]) < 1e-2
-    assert p.mode == 'sensor' and p.counters()['still_estimates'] == 1
-
-
-def test_no_orientation_noisy_still_period_restarts():
-    p = ImuPipeline(PipelineConfig(no_orientation='estimate', still_period_s=0.05,
-                                   still_max_std_mps2=0.1))
-    f = np.tile(G, (30, 1))
-    f[::2, 0] = 2.0   # shaking: std 1 m/s^2
-    out = _run(p, T0 + np.arange(30) * DT_NS, f)
-    assert np.all(out.status == S.STILL) and p.gravity_estimate is None
-    assert p.counters()['still_restarts'] >= 2
-
-
 def test_configure_gains_keep_state_restart_params_reset():
-    p = ImuPipeline()
+    p = _pipe()
     _run(p, [T0, T0 + DT_NS], [[1.0, 0, 9.80665]] * 2, [I4] * 2)
     before = p.state.copy()
     assert p.configure(replace(p.config, params=IntegratorParams(epsilon=0.1),
@@ -265,14 +224,14 @@ def test_configure_gains_keep_state_restart_params_reset():
 def test_only_a_pipeline_config_is_accepted(config):
     # a parameter dict is the settings' business (settings.validate builds the config)
     with pytest.raises(TypeError, match=r'ImuPipeline needs a core.config.PipelineConfig'):
-        ImuPipeline().configure(config)
+        _pipe().configure(config)
     if config is not None:
         with pytest.raises(TypeError, match=r'got dict'):
             ImuPipeline(config)
 
 
 def test_reset_restarts_and_counts():
-    p = ImuPipeline()
+    p = _pipe()
     _run(p, [T0, T0 + DT_NS], [[1.0, 0, 9.80665]] * 2, [I4] * 2)
     p.reset()
     out = _run(p, [T0 + 2 * DT_NS], [[1.0, 0, 9.80665]], [I4])
@@ -285,7 +244,7 @@ def test_reset_restarts_and_counts():
 
 def test_state_stays_finite_under_garbage():
     rng = np.random.default_rng(11)
-    p = ImuPipeline(PipelineConfig(max_accel_mps2=1e6))
+    p = _pipe(max_accel_mps2=1e6)
     n = 3000
     stamps = T0 + np.cumsum(rng.integers(-3 * DT_NS, 4 * DT_NS, n))
     stamps[rng.random(n) < 0.05] = 0
@@ -310,4 +269,166 @@ def test_state_stays_finite_under_garbage():
 ])
 def test_process_shape_errors(kwargs, match):
     with pytest.raises(InputError, match=match):
-        ImuPipeline().process(**kwargs)
+        _pipe().process(**kwargs)
+
+
+# --- issue 12: orientation source, stillness, bias, zero-velocity updates, covariance ---
+
+def test_message_source_refuses_messages_without_orientation():
+    p = _pipe()
+    out = _run(p, T0 + np.arange(10) * DT_NS, [G] * 10)
+    assert np.all(out.status == S.REJECT_NO_ORIENTATION)
+    assert np.array_equal(out.state, np.zeros((10, 3, 3))) and not p.integrating
+
+
+def test_auto_source_switch_is_rejected_until_restart():
+    p = ImuPipeline(PipelineConfig(orientation_source='auto', stillness=False))
+    out = _run(p, [T0, T0 + DT_NS, T0 + 2 * DT_NS, T0 + 3 * DT_NS], [G] * 4, [I4] * 4,
+               [True, True, False, True])
+    assert out.status.tolist() == [S.START, S.OK, S.REJECT_ORIENTATION_CHANGED, S.OK]
+    p.reset()
+    out = _run(p, [T0 + 4 * DT_NS, T0 + 5 * DT_NS], [G] * 2, [I4] * 2, [False, False])
+    assert out.status.tolist() == [S.START, S.OK] and p.mode == 'estimated'
+
+
+def _quat_mul(a, b):
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz])
+
+
+def _still_then_moving(world='enu', n_still=200, n_move=400, seed=1):
+    """A tilted sensor with a sensor-frame bias: still, then turning at 1.2 rad/s + moving."""
+    rng = np.random.default_rng(seed)
+    n = n_still + n_move
+    stamps = T0 + np.arange(n, dtype=np.int64) * DT_NS
+    t = np.arange(n) * DT_NS * 1e-9
+    q0 = frames.quat_from_axis_angle([1.0, -0.4, 0.3], 0.6)
+    w_body = np.array([0.3, -0.5, 1.0])
+    w_body *= 1.2 / np.linalg.norm(w_body)
+    tm = np.maximum(t - t[n_still], 0.0)
+    q = np.stack([_quat_mul(q0, frames.quat_from_axis_angle(w_body, np.linalg.norm(w_body) * x))
+                  for x in tm])
+    a_world = np.zeros((n, 3))
+    a_world[n_still:, 0] = 2.0 * np.sin(2 * np.pi * 1.0 * tm[n_still:])
+    a_world[n_still:, 1] = 1.0 * np.sin(2 * np.pi * 0.7 * tm[n_still:])
+    gyro = np.zeros((n, 3))
+    gyro[n_still:] = w_body
+    bias = np.array([0.12, -0.2, 0.15])
+    f = frames.rotate(q, a_world - frames.gravity_vector(world), inverse=True) + bias
+    f += 0.005 * rng.normal(size=f.shape)
+    gyro += 0.002 * rng.normal(size=gyro.shape)
+    return stamps, f, q, gyro, a_world, bias
+
+
+@pytest.mark.parametrize('world', ['enu', 'ned'])
+def test_still_then_moving_bias_zupt_and_no_detection_in_motion(world):
+    stamps, f, q, gyro, a_world, bias = _still_then_moving(world)
+    p = ImuPipeline(PipelineConfig(world_frame=world, orientation_source='message'))
+    out = p.process(stamps, f, q, angular_velocity=gyro)
+    n_still = 200
+    still = out.still
+    # the detector needs a full 0.1 s window, then stays still until the motion starts
+    first = int(np.argmax(still))
+    assert 18 <= first <= 25 and still[first:n_still].all()
+    # causal: the window still holds rest samples for < 0.1 s after the motion starts
+    assert not still[n_still + 20:].any()                 # never in motion
+    # the sensor-frame bias is recovered (noise 5 mm/s^2 over ~180 samples)
+    np.testing.assert_allclose(out.bias_mps2[n_still - 1], bias, atol=2e-3)
+    # the causal detector's lag adds the first < 0.1 s of motion to the run (as measured)
+    np.testing.assert_allclose(p.bias_estimate, bias, atol=0.03)
+    assert p.counters()['bias_accepted'] == 1 and p.bias_status == 'held'
+    # zero velocity (exactly) and a held position while still
+    assert np.array_equal(out.velocity_mps[first:n_still], np.zeros((n_still - first, 3)))
+    assert np.ptp(out.position_m[first:n_still], axis=0).max() == 0.0
+    assert p.counters()['zero_velocity_updates'] == 1
+    # moving and turning: the bias stays right in the sensor frame
+    moving = slice(n_still + 20, None)
+    np.testing.assert_allclose(out.accel_world_mps2[moving], a_world[moving], atol=0.05)
+
+
+def test_bias_from_a_vibrating_window_is_refused():
+    n = 200
+    stamps = T0 + np.arange(n, dtype=np.int64) * DT_NS
+    f = np.tile(G, (n, 1))
+    f[:, 0] = 1.0 * np.sin(np.arange(n) * 2.0)           # horizontal vibration: |a| ~ g
+    p = ImuPipeline(PipelineConfig(orientation_source='message'))
+    out = p.process(stamps, f, np.tile(I4, (n, 1)))
+    assert out.still.any()                               # the norm tests pass...
+    assert p.bias_estimate is None and p.bias_status == 'refused: not still'
+    assert p.counters()['bias_refused'] >= 1 and p.counters()['bias_accepted'] == 0
+    assert not out.bias_mps2.any()
+
+
+def test_covariance_model_since_the_last_zero_velocity_update():
+    stamps, f, q, gyro, _, _ = _still_then_moving(n_still=100, n_move=100)
+    cfg = PipelineConfig(orientation_source='message')
+    out = ImuPipeline(cfg).process(stamps, f, q, angular_velocity=gyro)
+    nm = cfg.noise
+    sv0, n_d = nm.velocity_sigma_at_zupt_mps, nm.accel_noise_density_mps2_per_sqrt_hz
+    t = (stamps - stamps[0]) * 1e-9
+    # before any zero-velocity update: since the start, uncalibrated
+    k = 10
+    assert out.velocity_variance_m2ps2[k] == pytest.approx(
+        sv0 ** 2 + n_d ** 2 * t[k] + (nm.bias_sigma_mps2 * t[k]) ** 2, rel=1e-12)
+    # while still: sigma_v0; the position variance is that of the anchor
+    assert np.all(out.velocity_variance_m2ps2[out.still] == sv0 ** 2)
+    last = np.flatnonzero(out.still)[-1]
+    k = last + 50
+    tau = t[k] - t[last]
+    bc = cfg.bias_sigma_calibrated_mps2
+    assert out.velocity_variance_m2ps2[k] == pytest.approx(
+        sv0 ** 2 + n_d ** 2 * tau + (bc * tau) ** 2, rel=1e-9)
+    anchor = out.position_variance_m2[last]
+    assert out.position_variance_m2[k] == pytest.approx(
+        anchor + (sv0 * tau) ** 2 + n_d ** 2 * tau ** 3 / 3 + (bc * tau ** 2 / 2) ** 2, rel=1e-9)
+    assert np.all(np.diff(out.position_variance_m2) >= 0.0)
+
+
+def test_estimated_orientation_without_message_orientation():
+    stamps, f, q, gyro, a_world, _ = _still_then_moving(n_still=200, n_move=200)
+    p = ImuPipeline(PipelineConfig(orientation_source='auto'))
+    out = p.process(stamps, f, q, np.zeros(len(stamps), dtype=bool), angular_velocity=gyro)
+    assert p.mode == 'estimated' and np.all(out.status[1:] == S.OK)
+    assert out.still[30:200].all() and not out.still[220:].any()
+    # at rest, the estimated tilt matches the truth up to heading (gravity direction)
+    up_true = frames.rotate(q[150], [0.0, 0.0, 1.0], inverse=True)
+    up_est = frames.rotate(out.orientation_xyzw[150], [0.0, 0.0, 1.0], inverse=True)
+    assert np.degrees(np.arccos(np.clip(up_true @ up_est, -1, 1))) < 2.0
+    assert np.abs(out.velocity_mps[200:]).max() < 1.0
+
+
+def _messy_with_gyro(n, seed):
+    stamps, f, q, hasq, fok = _messy_input(n, seed=seed)
+    rng = np.random.default_rng(seed)
+    gyro = 0.01 * rng.normal(size=(n, 3))
+    gyro[rng.random(n) < 0.01] = np.nan
+    hasq = hasq & (rng.random(n) < 0.5)   # auto: some estimated, some from the message
+    return stamps, f, q, hasq, fok, gyro
+
+
+@pytest.mark.parametrize('source', ['auto', 'estimate'])
+def test_chunk_invariance_with_estimated_orientation_and_stillness(source):
+    n = 500
+    stamps, f, q, hasq, fok, gyro = _messy_with_gyro(n, seed=5)
+    cfg = PipelineConfig(orientation_source=source)
+    ref = ImuPipeline(cfg).process(stamps, f, q, hasq, fok, gyro)
+    rng = np.random.default_rng(9)
+    cuts = np.sort(rng.choice(np.arange(1, n), size=12, replace=False))
+    p = ImuPipeline(cfg)
+    parts = [p.process(stamps[a:b], f[a:b], q[a:b], hasq[a:b], fok[a:b], gyro[a:b])
+             for a, b in zip(np.r_[0, cuts], np.r_[cuts, n], strict=True)]
+    for field in ('status', 'reset', 'accel_world_mps2', 'state', 'orientation_xyzw', 'still',
+                  'bias_mps2', 'position_variance_m2', 'velocity_variance_m2ps2'):
+        got = np.concatenate([getattr(o, field) for o in parts])
+        assert np.array_equal(got, getattr(ref, field), equal_nan=field != 'reset')
+    p = ImuPipeline(cfg)
+    for k in range(n):
+        code = p.process_one(int(stamps[k]), *map(float, f[k]), *map(float, q[k]),
+                             bool(hasq[k]), bool(fok[k]), *map(float, gyro[k]))
+        assert code == ref.status[k] and p.restarted == ref.reset[k]
+        assert np.array_equal(p.state, ref.state[k])
+        assert np.array_equal(p.orientation, ref.orientation_xyzw[k])
+        assert p.position_variance == ref.position_variance_m2[k]
+        assert p.velocity_variance == ref.velocity_variance_m2ps2[k]

@@ -90,7 +90,7 @@ def test_the_pipeline_sees_the_sine(world_frame: str, axis: str) -> None:
     # at rest the specific force is the gravity reaction: +g up (REP-145)
     up = 1.0 if world_frame == 'enu' else -1.0
     assert np.array_equal(sf[0], [0.0, 0.0, up * 9.80665])      # sin(0) = 0
-    pipe = ImuPipeline(PipelineConfig(world_frame=world_frame))
+    pipe = ImuPipeline(PipelineConfig(world_frame=world_frame, stillness=False))
     n = plan.n_samples
     out = pipe.process(plan.stamps_ns(0), sf, np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)),
                        np.ones(n, dtype=bool))

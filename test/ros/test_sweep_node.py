@@ -55,7 +55,7 @@ def _offline_csv(tmp_path: Path, res) -> bytes:
 
 
 def test_lockstep_paper_is_identical_to_offline(launch: Callable, tmp_path: Path) -> None:
-    launch('integrator_node', {})
+    launch('integrator_node', {'stillness': False})
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
         'freqs': '1,4,13', 'n_samples': 1500, 'estimator': 'paper', 'plot': True,
@@ -82,7 +82,8 @@ def test_lockstep_paper_is_identical_to_offline(launch: Callable, tmp_path: Path
 def test_lockstep_window_steady_offline_start(launch: Callable, ros, tmp_path: Path) -> None:
     """Linear node, window of 4, start=auto: the node is set to the periodic steady state
     before each reset, so the result equals run_sweep's default steady sweep."""
-    launch('integrator_node', {'alpha3': 1.0, 'initial_velocity': [0.0, 0.5, 0.0]})
+    launch('integrator_node', {'stillness': False, 'alpha3': 1.0,
+                               'initial_velocity': [0.0, 0.5, 0.0]})
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
         'freqs': '0.5:1.5:3.5', 'n_samples': 2000, 'estimator': 'steady', 'start': 'auto',
@@ -107,7 +108,7 @@ def test_realtime_never_fits_a_frequency_with_losses(launch: Callable,
                                                      tmp_path: Path) -> None:
     """Realtime pacing: every fitted frequency equals the offline fit; one with a lost
     sample is reported and left NaN (on a quiet machine usually nothing is lost)."""
-    launch('integrator_node', {})
+    launch('integrator_node', {'stillness': False})
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
         'freqs': '5,20', 'n_samples': 600, 'pacing': 'realtime', 'estimator': 'paper',
@@ -183,8 +184,9 @@ def test_shipped_config_is_the_parameter_table() -> None:
 def test_a_second_node_on_the_topics_is_refused(launch: Callable, ros_env: dict[str, str],
                                                 tmp_path: Path) -> None:
     """Two nodes answering on the same topics would mix their outputs into one record."""
-    nodes = [launch('integrator_node', {}),
-             launch('integrator_node', {}, ros_args=['-r', '__node:=other_integrator'])]
+    nodes = [launch('integrator_node', {'stillness': False}),
+             launch('integrator_node', {'stillness': False},
+                    ros_args=['-r', '__node:=other_integrator'])]
     t0 = time.monotonic()
     while not all('integrating imu/data' in n.output() for n in nodes):
         assert time.monotonic() - t0 < 60.0, [n.output() for n in nodes]
@@ -198,7 +200,8 @@ def test_a_second_node_on_the_topics_is_refused(launch: Callable, ros_env: dict[
 def test_settle_mode_vertical_axis_ned(launch: Callable, tmp_path: Path) -> None:
     """No resets between frequencies (state carried over), sine on z through NED gravity:
     the records equal the offline run through the whole schedule of what the node sees."""
-    launch('integrator_node', {'world_frame': 'ned', 'imu_frame': 'imu_z'})   # frame: auto
+    launch('integrator_node', {'stillness': False, 'world_frame': 'ned',
+                               'imu_frame': 'imu_z'})   # frame: auto
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
         'freqs': '2,6', 'n_samples': 1200, 'between': 'settle', 'axis': 'z',
@@ -220,7 +223,7 @@ def test_settle_mode_vertical_axis_ned(launch: Callable, tmp_path: Path) -> None
 
 def test_frame_id_the_node_rejects_is_refused(launch: Callable, ros_env: dict[str, str],
                                               tmp_path: Path) -> None:
-    launch('integrator_node', {'imu_frame': 'imu_a'})
+    launch('integrator_node', {'stillness': False, 'imu_frame': 'imu_a'})
     code, log = _run_failing(ros_env, {'frame_id': 'imu_b', 'output_dir': str(tmp_path / 'o')})
     assert code == 2, log
     assert "frame_id='imu_b' but the node under test accepts only imu_frame='imu_a'" in log
