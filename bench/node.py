@@ -39,6 +39,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -309,8 +310,15 @@ def inprocess(n: int = 3000, repeats: int = 5) -> None:
     t0 = time.time_ns()
     bufs = [enc.encode(t0 + k * 1_000_000, (0.0, 0.0, 0.0, 1.0), cov, (0.0, 0.0, 0.0), cov,
                        (0.5 * math.sin(0.01 * k), 0.0, 9.80665), cov) for k in range(n)]
+    # a raw IMU (no orientation: covariance[0] = -1, zero quaternion), turning: AHRS estimate
+    raw_imu = [enc.encode(t0 + k * 1_000_000, (0.0, 0.0, 0.0, 0.0), [-1.0] + cov[1:],
+                          (0.0, 0.0, 1.0), cov, (0.5 * math.sin(0.01 * k), 0.0, 9.80665), cov)
+               for k in range(n)]
+    default = node._cfg.pipeline
+    no_still = replace(default, stillness=False)
 
-    def run(fn: object, data: list) -> float:
+    def run(fn: object, data: list, cfg: object = default) -> float:
+        node._pipeline.configure(cfg)
         node._pipeline.reset()
         c = time.process_time_ns()
         for b in data:
@@ -329,25 +337,30 @@ def inprocess(n: int = 3000, repeats: int = 5) -> None:
     def node_plain(b: bytes) -> None:
         node._on_imu(deserialize_message(b, Imu))
 
+    one = (True, False, False, False)
     cases = {'echo-fast (publish bytes)': lambda: (echo_pub.publish, bufs),
-             'node raw, 1 output': lambda: (node_raw((True, False, False, False)), bufs),
+             'node raw, 1 output, stillness off': lambda: (node_raw(one), bufs, no_still),
+             'node raw, 1 output': lambda: (node_raw(one), bufs),
+             'node raw, 1 output, AHRS + stillness': lambda: (node_raw(one), raw_imu),
              'node raw, 4 outputs': lambda: (node_raw((True, True, True, True)), bufs),
              'echo-plain (deserialise+publish)': lambda: (plain_echo, bufs),
              'node plain, 4 outputs': lambda: (node_plain, bufs)}
     best = {k: math.inf for k in cases}
     for _ in range(repeats):
         for name, make in cases.items():
-            fn, data = make()
+            fn, data, *cfg = make()
             if name == 'node plain, 4 outputs':
                 node.fast_path = False
                 node._want = (True, True, True, True)
             else:
                 node.fast_path = True
-            best[name] = min(best[name], run(fn, data))
+            best[name] = min(best[name], run(fn, data, *cfg))
     base = best['echo-fast (publish bytes)']
+    ref = best['node raw, 1 output, stillness off']
     print(f'in-process callback CPU per message (best of {repeats} x {n}; no subscribers):')
     for name, us in best.items():
-        print(f'  {name:<34} {us:7.1f} us   x{us / base:.2f} of echo-fast')
+        print(f'  {name:<38} {us:7.1f} us   x{us / base:.2f} of echo-fast   '
+              f'x{us / ref:.2f} of stillness off')
     node.destroy_node()
     rclpy.try_shutdown()
 

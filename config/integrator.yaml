@@ -103,9 +103,11 @@ integrator_node:
     # a still run whose residual std on some axis exceeds this is refused as not still
     # (diagnostic) [double; m/s^2; (0, 2]; default 0.5]
     bias_max_std: 0.5
-    # at each still onset correct the position by -v_end T / 2 (T the time since the last
-    # still sample), as a Kalman zero-velocity update does [bool; default true]
-    zupt_position_correction: true
+    # at each still onset correct the position by -v_end T / 2, as a Kalman zero-velocity
+    # update does: T = still_window (window), T = the time since the last still sample
+    # (segment: best end point and height on the foot bags, worse horizontal error), or none
+    # [string; one of window, segment, none; default window]
+    zupt_position_correction: window
 
     # === Covariance model of the odometry: velocity / position variance since the last zero-velocity update ===
     # accelerometer white-noise density N of the covariance model [double; (m/s^2)/sqrt(Hz);

@@ -26,6 +26,9 @@ from .stillness import StillnessParams
 #: estimate otherwise.
 ORIENTATION_SOURCES: tuple[str, ...] = ('message', 'estimate', 'auto')
 
+#: The position correction at a still onset (``zupt_position_correction``).
+ZUPT_CORRECTIONS: tuple[str, ...] = ('window', 'segment', 'none')
+
 Vector3 = tuple[float, float, float]
 
 
@@ -58,8 +61,10 @@ class PipelineConfig:
         gravity is replaced by ``gravity_mps2``) and the bias estimator's bounds
         (:class:`~.bias.BiasParams`).
     zupt_position_correction
-        At the onset of a still period, correct the position by -v_end T / 2 (T the time
-        since the last still sample), what a Kalman zero-velocity update does.
+        At the onset of a still period, correct the position by -v_end T / 2 (what a Kalman
+        zero-velocity update does through the position-velocity covariance), one of
+        :data:`ZUPT_CORRECTIONS`: T = the detector window (``'window'``), the time since
+        the last still sample (``'segment'``), or no correction (``'none'``).
     noise, bias_sigma_calibrated_mps2
         The covariance model (:class:`~.noise_model.NoiseModelParams`, its ``bias_sigma``
         before any accepted bias estimate) and the bias sigma after one (m/s^2).
@@ -91,7 +96,7 @@ class PipelineConfig:
     stillness: bool = True
     still: StillnessParams = StillnessParams()
     bias: BiasParams = BiasParams()
-    zupt_position_correction: bool = True
+    zupt_position_correction: str = 'window'
     noise: NoiseModelParams = NoiseModelParams()
     bias_sigma_calibrated_mps2: float = 0.01
     imu_frame: str = ''
@@ -126,10 +131,13 @@ class PipelineConfig:
             if not isinstance(getattr(self, name), cls):
                 msg = f'{name} must be a {cls.__name__}, got {getattr(self, name)!r}'
                 raise ConfigError(msg)
-        for name in ('stillness', 'zupt_position_correction'):
-            if not isinstance(getattr(self, name), bool):
-                msg = f'{name} must be a bool, got {getattr(self, name)!r}'
-                raise ConfigError(msg)
+        if not isinstance(self.stillness, bool):
+            msg = f'stillness must be a bool, got {self.stillness!r}'
+            raise ConfigError(msg)
+        if self.zupt_position_correction not in ZUPT_CORRECTIONS:
+            msg = (f'zupt_position_correction must be one of {", ".join(ZUPT_CORRECTIONS)}, '
+                   f'got {self.zupt_position_correction!r}')
+            raise ConfigError(msg)
         # the building blocks' own range checks (one source of the ranges)
         self.attitude_estimator()
         NoiseModelParams(bias_sigma_mps2=self.bias_sigma_calibrated_mps2)

@@ -22,8 +22,9 @@ Stages of an accepted sample (issue 12):
   accepted estimate is subtracted from every later sample before rotation and gravity
   removal;
 * zero-velocity update: while still x1 = x2 = x3 = 0 on every axis and the position is held;
-  at each still onset the displacement x1 (corrected by -v_end T / 2, T the time since the
-  last still sample, if ``zupt_position_correction``) is added to an anchor, so the published
+  at each still onset the displacement x1 (corrected by -v_end T / 2, with T the detector
+  window or the time since the last still sample, ``zupt_position_correction``) is added to
+  an anchor, so the published
   position is anchor + x1 and k1 never pulls towards the origin; otherwise the integrator
   (eq. 1) advances on every sample;
 * covariance (:mod:`.noise_model`): per axis, velocity variance with tau = time since the
@@ -155,7 +156,8 @@ def _config_arrays(cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray, np.ndar
     c[CFG.GZ] = gravity_sign(cfg.world_frame) * cfg.gravity_mps2
     c[CFG.SOURCE] = Source[cfg.orientation_source.upper()]
     c[CFG.STILLNESS] = 1.0 if cfg.stillness else 0.0
-    c[CFG.PCORR] = 1.0 if cfg.zupt_position_correction else 0.0
+    c[CFG.PCORR] = {'none': 0.0, 'window': cfg.still.window_s,
+                    'segment': pk.PCORR_SEGMENT}[cfg.zupt_position_correction]
     c[CFG.MAXACC] = cfg.max_accel_mps2
     c[CFG.QTOL] = QUAT_NORM_TOL
     nm = cfg.noise

@@ -114,6 +114,8 @@ class Source(IntEnum):
     AUTO = 2
 
 
+#: ``cfg[CFG.PCORR]``: 0 none, > 0 the detector window T (s), this code: T = the segment.
+PCORR_SEGMENT = -1.0
 MODE = int_codes(Mode)
 SRC = int_codes(Source)
 MODES = tuple(m.name.lower() for m in Mode)
@@ -328,9 +330,11 @@ def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz
         elif still:
             # zero-velocity update at the onset of a still period: the displacement since
             # the last one goes into the anchor (so k1 never pulls towards the origin),
-            # corrected by -v_end T / 2 (what a Kalman ZUPT does through the p-v covariance)
+            # corrected by -v_end T / 2 (what a Kalman ZUPT does through the p-v covariance;
+            # T the detector window or the time since the last still sample)
             seg = (stamp - ist[I.T_REF]) * 1e-9
-            corr = 0.5 * seg if cfg[CFG.PCORR] != 0.0 else 0.0
+            pc = cfg[CFG.PCORR]
+            corr = 0.5 * (seg if pc == PCORR_SEGMENT else pc)
             for i in range(3):
                 fs[F.ANCHOR + i] += x[3 * i] - corr * x[3 * i + 1]
             bsig = cfg[CFG.BSIG_CAL] if bst[B_HAVE] > 0.0 else cfg[CFG.BSIG]

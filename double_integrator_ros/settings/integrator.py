@@ -22,7 +22,7 @@ from typing import Any
 
 from ..core.attitude import ATTITUDE_RANGES
 from ..core.bias import BIAS_RANGES, BiasParams
-from ..core.config import ORIENTATION_SOURCES, PipelineConfig
+from ..core.config import ORIENTATION_SOURCES, ZUPT_CORRECTIONS, PipelineConfig
 from ..core.frames import WORLD_FRAMES
 from ..core.noise_model import NOISE_LIMITS, NoiseModelParams
 from ..core.params import METHODS, MIN_MAX_STEP_S, IntegratorParams
@@ -151,9 +151,11 @@ _SPECS = (
     _bias('bias_max_std', 'max_std_mps2', _BIAS.max_std_mps2,
           'a still run whose residual std on some axis exceeds this is refused as not still '
           '(diagnostic)'),
-    _P('zupt_position_correction', 'bool', _CORE.zupt_position_correction, '',
-       'at each still onset correct the position by -v_end T / 2 (T the time since the '
-       'last still sample), as a Kalman zero-velocity update does', group='stillness'),
+    _P('zupt_position_correction', 'string', _CORE.zupt_position_correction, '',
+       'at each still onset correct the position by -v_end T / 2, as a Kalman zero-velocity '
+       'update does: T = still_window (window), T = the time since the last still sample '
+       '(segment: best end point and height on the foot bags, worse horizontal error), or '
+       'none', choices=ZUPT_CORRECTIONS, group='stillness'),
     # --- covariance model (issue 12) ---
     _noise('accel_noise_density', 'accel_noise_density_mps2_per_sqrt_hz',
            _NOISE.accel_noise_density_mps2_per_sqrt_hz, '(m/s^2)/sqrt(Hz)',

@@ -243,7 +243,8 @@ def test_no_orientation_is_refused_with_a_hint(tmp_path: Path,
     bag = tmp_path / 'noq'
     write_imu_bag(bag, noq, gt)
     out = tmp_path / 'o'
-    _expect_error([bag], 'no_orientation=estimate', capsys, out)
+    _expect_error([bag, '--param', 'orientation_source=message'],
+                  'orientation_source=auto', capsys, out)
 
 
 def test_grid_reports_best_and_skips_invalid(small_bag: Path, tmp_path: Path) -> None:

@@ -99,6 +99,62 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
         sec = int.from_bytes(moved[4:8], 'little', signed=True) + shift_s
         moved[4:8] = sec.to_bytes(4, 'little', signed=True)  # header.stamp.sec (after CDR hdr)
         raw[120] = bytes(moved)
+    gt = read_ground_truth(QUAD)
+    from double_integrator_ros.bag import encode_ground_truth
+
+    out, live = _live_then_replay(node, ros, tmp_path, params, stamps, raw,
+                                  encode_ground_truth(gt) + (gt.stamp_ns,))
+    if shift_s:  # the node published the moved stamp, then went back to the others
+        live_st = decode_point_stamped_many([bytes(x) for x in live[RP.TOPIC_POSITION]])
+        assert np.count_nonzero(np.diff(live_st.stamp_ns) < 0) == 1
+        import json
+
+        c = json.loads((out / 'metrics.json').read_text())['pipeline_counters']
+        assert (c['gap_restarts'], c['time_jump_restarts']) == (1, 1)
+
+
+def _still_then_turning_imu(n: int) -> tuple[np.ndarray, list[bytes]]:
+    """Raw Imu messages without orientation: at rest with a bias, then turning and moving."""
+    from double_integrator_ros.core import frames
+    from double_integrator_ros.msgcodec import encode_imu_many
+
+    rng = np.random.default_rng(4)
+    stamps = 1_700_000_000_000_000_000 + np.arange(n, dtype=np.int64) * 5_000_000
+    t = np.arange(n) * 5e-3
+    tm = np.maximum(t - t[n // 2], 0.0)
+    w = np.array([0.2, -0.3, 1.1])
+    q = np.stack([frames.quat_from_axis_angle(w, np.linalg.norm(w) * x) for x in tm])
+    a_world = np.zeros((n, 3))
+    a_world[:, 0] = np.where(tm > 0, 2.0 * np.sin(2 * np.pi * tm), 0.0)
+    f = frames.rotate(q, a_world - frames.gravity_vector('enu'), inverse=True)
+    f += np.array([0.1, -0.05, 0.12]) + 0.01 * rng.normal(size=(n, 3))
+    gyro = np.where(tm[:, None] > 0, w, 0.0) + 0.003 * rng.normal(size=(n, 3))
+    cov = np.zeros(9)
+    raw = encode_imu_many(stamps, 'imu', np.zeros((n, 4)), np.r_[-1.0, np.zeros(8)], gyro, cov,
+                          f, cov)
+    return stamps, [bytes(x) for x in raw]
+
+
+@pytest.mark.parametrize('params', [
+    {'orientation_source': 'auto', 'stillness': 'true'},
+    {'orientation_source': 'estimate', 'stillness': 'true', 'fast_path': 'false',
+     'zupt_position_correction': 'segment'},
+])
+def test_replay_equals_live_node_estimated_orientation_and_stillness(
+        node: Any, ros: Any, tmp_path: Path, params: dict[str, Any]) -> None:
+    stamps, raw = _still_then_turning_imu(200)
+    out, _ = _live_then_replay(node, ros, tmp_path, params, stamps, raw, None)
+    st, data = read_raw(out / 'bag', RP.TOPIC_ODOMETRY)
+    odom = decode_odometry_many(data)
+    assert np.count_nonzero(np.all(odom.linear_velocity_mps == 0.0, axis=1)) > 50  # ZUPTs
+    assert not np.all(odom.orientation_xyzw == odom.orientation_xyzw[0])        # estimated
+
+
+def _live_then_replay(node: Any, ros: Any, tmp_path: Path, params: dict[str, Any],
+                      stamps: np.ndarray, raw: list[bytes],
+                      gt: tuple[str, Any, np.ndarray] | None) -> tuple[Path, dict[str, list]]:
+    """Feed ``raw`` to a live node, replay a bag of the same messages, compare the outputs."""
+    n = len(raw)
     imu = decode_imu_many(raw)
     node(params)
     topics = {RP.TOPIC_ODOMETRY: Odometry, RP.TOPIC_VELOCITY: Vector3Stamped,
@@ -115,28 +171,18 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
                      f'outputs of IMU message {k}')
     ros.spin_for(0.2)
     assert all(len(v) == n for v in got.values())
-    if shift_s:  # the node published the moved stamp, then went back to the others
-        live_st = decode_point_stamped_many([bytes(x) for x in got[RP.TOPIC_POSITION]])
-        assert np.count_nonzero(np.diff(live_st.stamp_ns) < 0) == 1
     # replay the same messages (a bag of exactly these, with the ground truth) ...
-    gt = read_ground_truth(QUAD)
-    from double_integrator_ros.bag import encode_ground_truth
-
-    gtype, gdata = encode_ground_truth(gt)
+    topics_in = [('/imu/data', IMU_TYPE, stamps, raw)]
+    if gt is not None:
+        topics_in.append(('/ground_truth/odom', gt[0], gt[2], gt[1]))
     sub = tmp_path / 'sub'
-    write_bag(sub, [('/imu/data', IMU_TYPE, stamps, raw),
-                    ('/ground_truth/odom', gtype, gt.stamp_ns, gdata)])
+    write_bag(sub, topics_in)
     out = tmp_path / 'replay'
     args = [str(sub), '--out', str(out), '--no-plots', '--no-csv', '--no-progress',
             '--grid-epsilon', '0.2', '--grid-alpha3', '1', '--horizons', '1']
     for k, v in params.items():
         args += ['--param', f'{k}={v}']
     assert R.main(args) == 0
-    if shift_s:
-        import json
-
-        c = json.loads((out / 'metrics.json').read_text())['pipeline_counters']
-        assert (c['gap_restarts'], c['time_jump_restarts']) == (1, 1)
     # ... and the output bag holds what the node published: every field bit-identical,
     # and on the node's fast path (msgcodec encoders, zero padding) every byte
     decoders = {RP.TOPIC_ODOMETRY: decode_odometry_many,
@@ -153,3 +199,4 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
                 np.testing.assert_array_equal(getattr(mine, field), getattr(live, field))
         if params.get('fast_path', 'true') == 'true':
             assert [bytes(x) for x in data] == [bytes(x) for x in got[t]], t
+    return out, got

@@ -6,7 +6,6 @@ samples (bit-identical), then stops the node with SIGINT (exit status 0, via ``l
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -35,8 +34,9 @@ NODE = 'integrator_node'
 class Samples:
     """IMU samples as arrays (what both the node and the batch pipeline get)."""
 
-    def __init__(self, stamps, f, q, hasq, frame_ids):
+    def __init__(self, stamps, f, q, hasq, frame_ids, gyro=None):
         self.stamps = np.asarray(stamps, dtype=np.int64)
+        self.gyro = np.zeros((len(self.stamps), 3)) if gyro is None else np.asarray(gyro, float)
         self.f = np.asarray(f, dtype=float)
         self.q = np.asarray(q, dtype=float)
         self.hasq = np.asarray(hasq, dtype=bool)
@@ -56,11 +56,13 @@ class Samples:
             m.orientation_covariance[0] = -1.0
         a = m.linear_acceleration
         a.x, a.y, a.z = (float(v) for v in self.f[k])
+        w = m.angular_velocity
+        w.x, w.y, w.z = (float(v) for v in self.gyro[k])
         return m
 
     def expected(self, pipeline: ImuPipeline, sl=slice(None)):
         return pipeline.process(self.stamps[sl], self.f[sl], self.q[sl], self.hasq[sl],
-                                pipeline.frame_ok(self.frame_ids[sl]))
+                                pipeline.frame_ok(self.frame_ids[sl]), self.gyro[sl])
 
 
 def profile(n, world='enu', orientation=True, seed=0, t0=T0, frame='imu_link'):
@@ -73,13 +75,14 @@ def profile(n, world='enu', orientation=True, seed=0, t0=T0, frame='imu_link'):
         q = np.stack([frames.quat_from_axis_angle([1.0, -0.4, 0.3], 0.5 * np.sin(tt))
                       for tt in t])
         f = frames.rotate(q, a_world - frames.gravity_vector(world), inverse=True)
-    else:   # a sensor that does not rotate, mounted tilted: fixed gravity in its axes
+    else:   # no orientation in the messages: a tilted sensor at rest, then moving (not rotating)
         q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
         g_body = frames.rotate(frames.quat_from_axis_angle([0, 1, 0], 0.3),
                                -frames.gravity_vector(world), inverse=True)
         f = a_world + g_body
         f[:40] = g_body + 0.001 * rng.normal(size=(40, 3))   # still period first
-    return Samples(stamps, f, q, np.full(n, orientation), [frame] * n)
+    gyro = 0.01 * rng.normal(size=(n, 3))
+    return Samples(stamps, f, q, np.full(n, orientation), [frame] * n, gyro)
 
 
 class Outputs:
@@ -133,11 +136,12 @@ def stamp_ns(header):
 def check_outputs(out, samples_list, expected_list, cfg, first=0):
     """Every published message equals the batch pipeline, bit for bit."""
     stamps = np.concatenate([s.stamps for s in samples_list])
-    q = np.concatenate([s.q for s in samples_list])
+    q = np.concatenate([e.orientation_xyzw for e in expected_list])
     has = np.concatenate([e.has_estimate for e in expected_list])
+    pvar = np.concatenate([e.position_variance_m2 for e in expected_list])[has]
+    vvar = np.concatenate([e.velocity_variance_m2ps2 for e in expected_list])[has]
     state = np.concatenate([e.state for e in expected_list])[has]
     vbody = np.concatenate([e.velocity_body_mps for e in expected_list])[has]
-    hasq = np.concatenate([s.hasq for s in samples_list])[has]
     stamps, q = stamps[has], q[has]
     odom, vel, pos, acc = (x[first:] for x in (out.odom, out.vel, out.pos, out.acc))
     assert len(odom) == len(vel) == len(pos) == len(acc) == int(has.sum())
@@ -149,15 +153,12 @@ def check_outputs(out, samples_list, expected_list, cfg, first=0):
         t = m.twist.twist.linear
         assert [t.x, t.y, t.z] == vbody[k].tolist()
         o = m.pose.pose.orientation
-        if hasq[k]:
-            qx, qy, qz, qw = (float(v) for v in q[k])
-            n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-            assert [o.x, o.y, o.z, o.w] == [qx / n, qy / n, qz / n, qw / n]
-        else:
-            assert [o.x, o.y, o.z, o.w] == [0.0, 0.0, 0.0, 1.0]
-        cov = np.asarray(m.pose.covariance).reshape(6, 6)
-        assert np.all(np.diag(cov) == -1.0)   # unknown, never falsely certain
-        assert np.all(np.diag(np.asarray(m.twist.covariance).reshape(6, 6)) == -1.0)
+        assert [o.x, o.y, o.z, o.w] == q[k].tolist()   # the message's (normalised) or estimated
+        # the covariance model on x, y, z; orientation / angular rate unknown (-1)
+        for c, var in ((m.pose.covariance, pvar[k]), (m.twist.covariance, vvar[k])):
+            cov = np.asarray(c).reshape(6, 6)
+            assert np.diag(cov).tolist() == [var] * 3 + [-1.0] * 3
+            assert np.count_nonzero(cov - np.diag(np.diag(cov))) == 0
         assert [vel[k].vector.x, vel[k].vector.y, vel[k].vector.z] == state[k, :, 1].tolist()
         assert [pos[k].point.x, pos[k].point.y, pos[k].point.z] == state[k, :, 0].tolist()
         assert [acc[k].vector.x, acc[k].vector.y, acc[k].vector.z] == state[k, :, 2].tolist()
@@ -182,15 +183,13 @@ def wait_diag(ros, out, predicate, timeout=10.0, what='diagnostics'):
 def test_known_profile_equals_batch_pipeline(launch, ros, world, fast, orientation):
     params = {'world_frame': world, 'fast_path': fast, 'diagnostics_period': 0.2,
               'initial_velocity': [0.1, -0.2, 0.3]}
-    if not orientation:
-        params.update(no_orientation='estimate', still_period=0.15)
     node = launch('integrator_node', params)
     pub, out = connect(ros)
     samples = profile(120, world, orientation)
     cfg = validate(params)
     expected = samples.expected(ImuPipeline(cfg.pipeline))
-    if not orientation:
-        assert (expected.status == S.STILL).sum() > 20   # a real still period first
+    if not orientation:   # estimated orientation, a real still period first
+        assert expected.still.sum() > 15 and expected.bias_mps2.any()
     assert expected.has_estimate.sum() > 60
     drive(ros, pub, out, samples, expected, node)
     check_outputs(out, [samples], [expected], cfg)
@@ -198,7 +197,7 @@ def test_known_profile_equals_batch_pipeline(launch, ros, world, fast, orientati
     d = wait_diag(ros, out, lambda m: diag_values(m)['messages received'] == str(n))
     values = diag_values(d)
     assert values['messages published'] == str(int(expected.has_estimate.sum()))
-    assert values['mode'] == ('world' if orientation else 'sensor')
+    assert values['mode'] == ('world' if orientation else 'estimated')
     assert d.status[0].name == 'integrator_node: IMU integrator'
 
 
@@ -214,7 +213,7 @@ def _messy_samples():
     stamps[18] = stamps[17] - 1_000_000        # out of order
     f[20] = [0.0, 0.0, 5000.0]                 # absurd
     fids[22] = 'other_frame'                   # wrong frame
-    q[24] = [0.0, 0.0, 0.0, 0.0]               # invalid quaternion
+    q[24] = [0.0, 0.0, 0.0, 0.5]               # invalid quaternion (a zero one = absent)
     hasq[26] = False                           # no orientation (refuse)
     stamps[30:] += 2_000_000_000               # a 2 s gap -> restart
     stamps[40:] -= 10_000_000_000              # a 10 s jump back (bag loop) -> restart
@@ -222,7 +221,8 @@ def _messy_samples():
 
 
 def test_bad_inputs_time_jump_and_diagnostics(launch, ros):
-    params = {'imu_frame': 'imu_link', 'diagnostics_period': 0.2, 'log_throttle': 0.0}
+    params = {'imu_frame': 'imu_link', 'diagnostics_period': 0.2, 'log_throttle': 0.0,
+              'orientation_source': 'message'}
     node = launch('integrator_node', params)
     pub, out = connect(ros)
     samples = _messy_samples()
@@ -261,7 +261,7 @@ def test_bad_inputs_time_jump_and_diagnostics(launch, ros):
     assert 'no orientation' in err.status[0].message
     text = node.output()
     assert 'time jumped backwards' in text and 'stamp gap longer than max_gap' in text
-    assert 'no_orientation=refuse' in text and 'undecodable Imu message' in text
+    assert 'orientation_source=message' in text and 'undecodable Imu message' in text
 
 
 def test_parameters_and_reset_service(launch, ros):
@@ -398,7 +398,8 @@ def test_in_process_diagnostics_and_log_throttling(ros_env):
     rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
     try:
         node = IntegratorNode(context=ctx, parameter_overrides=[
-            Parameter('log_throttle', value=60.0), Parameter('fast_path', value=True)])
+            Parameter('log_throttle', value=60.0), Parameter('fast_path', value=True),
+            Parameter('orientation_source', value='message')])
         enc = msgcodec.ImuEncoder('imu_link')
         cov = [0.0] * 9
 
