@@ -168,6 +168,14 @@ class AttitudeEstimator:
             msg = (f'gyro and accel must be finite, accel non-zero, got {gyro_rad_s!r}, '
                    f'{accel_mps2!r}')
             raise InputError(msg)
+        return self.update_scalars(dt_s, gx, gy, gz, ax, ay, az)
+
+    def update_scalars(self, dt_s: float, gx: float, gy: float, gz: float, ax: float,
+                       ay: float, az: float) -> Quat:
+        """:meth:`update` on Python floats the caller has checked (finite, accel non-zero).
+
+        The per-message path of the pipeline, whose compiled checks come first.
+        """
         if dt_s != self._dt:
             if self._ahrs is None and self._first is None:
                 self._first = (float(ax), float(ay), float(az))

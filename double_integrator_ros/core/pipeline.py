@@ -66,7 +66,7 @@ import numpy.typing as npt
 
 from . import kernels
 from . import pipeline_kernels as pk
-from .bias import B_BIAS, B_HAVE, BIAS_STATUS_NAMES, new_bias_state
+from .bias import B_BIAS, B_HAVE, B_SIZE, BIAS_STATUS_NAMES, new_bias_state
 from .config import PipelineConfig
 from .errors import InputError
 from .frames import QUAT_NORM_TOL, gravity_sign
@@ -206,6 +206,7 @@ class ImuPipeline:
         self._aw_view = self._fs[F.AW:F.AW + 3]
         self._vb_view = self._fs[F.VB:F.VB + 3]
         self._q_view = self._fs[F.Q:F.Q + 4]
+        self._out_view = self._fs[F.OUT:F.VVAR + 1]
         self.reset(count=False)
 
     def _apply_config(self) -> None:
@@ -218,9 +219,11 @@ class ImuPipeline:
 
     def _new_stillness(self) -> None:
         cfg = self._cfg
-        self._det = new_detector_state(cfg.still)
-        self._det[D_GRAVITY] = cfg.gravity_mps2
-        self._bst = new_bias_state(cfg.bias, -gravity_sign(cfg.world_frame) * cfg.gravity_mps2)
+        det = new_detector_state(cfg.still)
+        det[D_GRAVITY] = cfg.gravity_mps2
+        bst = new_bias_state(cfg.bias, -gravity_sign(cfg.world_frame) * cfg.gravity_mps2)
+        self._aux = np.concatenate([bst, det])    # one array argument of the kernels
+        self._bst = self._aux[:B_SIZE]
         self._ist[I.BIAS_STATUS] = 0
 
     # --- configuration -------------------------------------------------------------
@@ -250,7 +253,7 @@ class ImuPipeline:
 
     def reset(self, *, count: bool = True) -> None:
         """Restart: the next accepted sample starts from the initial state (new time base)."""
-        pk.full_reset(self._fs, self._ist, self._det, self._bst)
+        pk.full_reset(self._fs, self._ist, self._aux)
         x0 = np.asarray(self._cfg.x0)
         self._fs[F.X:F.X + 9] = x0.reshape(9)
         self._x_view[:] = x0
@@ -280,7 +283,7 @@ class ImuPipeline:
             dt = 0.0
         else:
             dt = (stamp_ns - int(ist[I.LAST])) * 1e-9
-        return self._att.update(dt, (wx, wy, wz), (ax, ay, az))
+        return self._att.update_scalars(dt, wx, wy, wz, ax, ay, az)
 
     def process(self, stamp_ns: npt.ArrayLike, accel_body: npt.ArrayLike,
                 orientation_xyzw: npt.ArrayLike | None = None,
@@ -338,8 +341,8 @@ class ImuPipeline:
         out = (np.empty(n, dtype=np.int8), np.empty(n, dtype=np.bool_), np.empty((n, 3)),
                np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 4)), np.empty((n, 5)),
                np.empty(n, dtype=np.bool_))
-        args = (self._P, self._c, self._k, self._fs, self._ist, self._counts, self._det,
-                self._bst, self._prow, self._scratch)
+        args = (self._P, self._c, self._k, self._fs, self._ist, self._counts, self._aux,
+                self._prow, self._scratch)
         if self._est_always or (self._est_auto and not hasq.all()):
             # the AHRS runs in Python between the compiled check and step of each sample
             q = quat.copy()
@@ -352,7 +355,7 @@ class ImuPipeline:
                 qk = q[k].tolist()
                 st = pk.sample(int(stamps[k]), *a, *qk, bool(hasq[k]), bool(fok[k]), *w,
                                *args)
-                pk.store(k, st, self._fs, self._ist, self._bst, *out)
+                pk.store(k, st, self._fs, self._ist, self._aux, *out)
         else:
             pk.process_batch(stamps, acc, quat, hasq, fok, gyro, *args, *out)
         status, reset, aw, vb, x, qo, f, still = out
@@ -380,7 +383,7 @@ class ImuPipeline:
                 qx, qy, qz, qw = qe
         return pk.process_one(stamp_ns, ax, ay, az, qx, qy, qz, qw, has_orientation,
                               frame_ok, wx, wy, wz, self._P, self._c, self._k, self._fs,
-                              self._ist, self._counts, self._det, self._bst, self._prow,
+                              self._ist, self._counts, self._aux, self._prow,
                               self._scratch)
 
     # --- results -------------------------------------------------------------------
@@ -403,6 +406,16 @@ class ImuPipeline:
     def orientation(self) -> npt.NDArray[np.float64]:
         """View of the last normalised orientation (x, y, z, w): the message's or estimated."""
         return self._q_view
+
+    @property
+    def outputs(self) -> npt.NDArray[np.float64]:
+        """View of everything the node publishes, 18 values (one ``tolist()`` per message).
+
+        ``[0:9]`` :attr:`state` row-major (per axis: position, x2, x3), ``[9:13]``
+        :attr:`orientation`, ``[13:16]`` :attr:`velocity_body`, ``[16]``
+        :attr:`position_variance`, ``[17]`` :attr:`velocity_variance`.
+        """
+        return self._out_view
 
     @property
     def position_variance(self) -> float:

@@ -25,6 +25,7 @@ from .bias import (
     B_BIAS,
     B_COUNT,
     B_HAVE,
+    B_SIZE,
     BIAS_ACCEPTED,
     BIAS_REFUSED_LARGE,
     BIAS_REFUSED_NOISY,
@@ -136,11 +137,12 @@ F = layout('PipelineFloats',
            ('APREV', 3),              # previous world acceleration
            ('EXACT', kernels.EXACT.SIZE),  # exact-method block (phi, gam, cache)
            ('AW', 3),                 # last world acceleration
-           ('VB', 3),                 # last velocity in the body frame
-           ('Q', 4),                  # last normalised quaternion (x, y, z, w)
            ('ANCHOR', 3),             # position at the last zero-velocity update
            ('ANCHOR_VAR', 1),         # its variance, m^2
+           # what the node publishes, contiguous (one tolist() per message):
            ('OUT', 9),                # published state: [anchor + x1, x2, x3] per axis
+           ('Q', 4),                  # last normalised quaternion (x, y, z, w)
+           ('VB', 3),                 # last velocity in the body frame
            ('PVAR', 1),               # position variance per axis, m^2
            ('VVAR', 1))               # velocity variance per axis, (m/s)^2
 #: int state
@@ -155,8 +157,9 @@ ICFG = rows('PipelineIntConfig', 'MAXGAP', 'MAX_INTERVAL')
 
 
 @nb.njit(**JIT)
-def full_reset(fs: np.ndarray, ist: np.ndarray, det: np.ndarray, bst: np.ndarray) -> None:
+def full_reset(fs: np.ndarray, ist: np.ndarray, aux: np.ndarray) -> None:
     """Restart: new time base, detector emptied; the accepted bias estimate is kept."""
+    bst, det = aux[:B_SIZE], aux[B_SIZE:]
     ist[I.HAS_TIME] = 0
     ist[I.MODE] = MODE.NONE
     ist[I.INTEG] = 0
@@ -236,13 +239,14 @@ def _covariance(fs: np.ndarray, ist: np.ndarray, bst: np.ndarray, cfg: np.ndarra
 def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz: float,
            qw: float, hasq: bool, frame_ok: bool, wx: float, wy: float, wz: float,
            PT: np.ndarray, cfg: np.ndarray, icfg: np.ndarray,  # noqa: N803
-           fs: np.ndarray, ist: np.ndarray, counts: np.ndarray, det: np.ndarray,
-           bst: np.ndarray, prow: np.ndarray, S: np.ndarray) -> int:  # noqa: N803
+           fs: np.ndarray, ist: np.ndarray, counts: np.ndarray, aux: np.ndarray,
+           prow: np.ndarray, S: np.ndarray) -> int:  # noqa: N803
     """Process one sample in place on the state arrays; return its status code.
 
     ``q`` is the message's orientation, or the AHRS estimate when the message's is not used
     (:func:`uses_message`). ``PT`` is the parameter row as a one-row table (1, 7), ``prow``
-    three zeros and ``S`` the work array of :func:`~.kernels.implicit_lanes` (3 lanes).
+    three zeros and ``S`` the work array of :func:`~.kernels.implicit_lanes` (3 lanes);
+    ``aux`` holds the :mod:`.bias` state (``B_SIZE``) then the :mod:`.stillness` state.
     Whether the estimate restarted is left in ``ist[I.RESTARTED]``.
     """
     restart = check(stamp, ax, ay, az, qx, qy, qz, qw, hasq, frame_ok, wx, wy, wz, cfg, icfg,
@@ -252,12 +256,13 @@ def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz
         ist[I.RESTARTED] = 0
         return restart
     # accepted from here on
+    bst, det = aux[:B_SIZE], aux[B_SIZE:]
     if restart == ST.RESET_GAP:
         counts[COUNT.GAP] += 1
-        full_reset(fs, ist, det, bst)
+        full_reset(fs, ist, aux)
     elif restart == ST.RESET_TIME_JUMP:
         counts[COUNT.JUMP] += 1
-        full_reset(fs, ist, det, bst)
+        full_reset(fs, ist, aux)
     prev = ist[I.LAST]
     first = ist[I.INTEG] == 0
     dt = 0.0 if first else (stamp - prev) * 1e-9
@@ -363,11 +368,11 @@ def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz
 def process_one(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float,
                 qz: float, qw: float, hasq: bool, frame_ok: bool, wx: float, wy: float,
                 wz: float, PT: np.ndarray, cfg: np.ndarray, icfg: np.ndarray,  # noqa: N803
-                fs: np.ndarray, ist: np.ndarray, counts: np.ndarray, det: np.ndarray,
-                bst: np.ndarray, prow: np.ndarray, S: np.ndarray) -> int:  # noqa: N803
+                fs: np.ndarray, ist: np.ndarray, counts: np.ndarray, aux: np.ndarray,
+                prow: np.ndarray, S: np.ndarray) -> int:  # noqa: N803
     """One sample (the live node): results stay in ``fs``; returns the status code."""
     st = sample(stamp, ax, ay, az, qx, qy, qz, qw, hasq, frame_ok, wx, wy, wz, PT, cfg, icfg,
-                fs, ist, counts, det, bst, prow, S)
+                fs, ist, counts, aux, prow, S)
     if st >= 10:
         for i in range(3):
             fs[F.AW + i] = np.nan
@@ -401,7 +406,7 @@ def store(k: int, st: int, fs: np.ndarray, ist: np.ndarray, bst: np.ndarray,
 def process_batch(stamps: np.ndarray, acc: np.ndarray, quat: np.ndarray, hasq: np.ndarray,
                   fok: np.ndarray, gyro: np.ndarray, PT: np.ndarray,  # noqa: N803
                   cfg: np.ndarray, icfg: np.ndarray, fs: np.ndarray, ist: np.ndarray,
-                  counts: np.ndarray, det: np.ndarray, bst: np.ndarray, prow: np.ndarray,
+                  counts: np.ndarray, aux: np.ndarray, prow: np.ndarray,
                   S: np.ndarray, out_status: np.ndarray, out_reset: np.ndarray,  # noqa: N803
                   out_aw: np.ndarray, out_vb: np.ndarray, out_x: np.ndarray,
                   out_q: np.ndarray, out_f: np.ndarray, out_still: np.ndarray) -> None:
@@ -409,6 +414,6 @@ def process_batch(stamps: np.ndarray, acc: np.ndarray, quat: np.ndarray, hasq: n
     for k in range(stamps.shape[0]):
         st = sample(stamps[k], acc[k, 0], acc[k, 1], acc[k, 2], quat[k, 0], quat[k, 1],
                     quat[k, 2], quat[k, 3], hasq[k], fok[k], gyro[k, 0], gyro[k, 1],
-                    gyro[k, 2], PT, cfg, icfg, fs, ist, counts, det, bst, prow, S)
-        store(k, st, fs, ist, bst, out_status, out_reset, out_aw, out_vb, out_x, out_q,
+                    gyro[k, 2], PT, cfg, icfg, fs, ist, counts, aux, prow, S)
+        store(k, st, fs, ist, aux, out_status, out_reset, out_aw, out_vb, out_x, out_q,
               out_f, out_still)

@@ -275,22 +275,21 @@ class IntegratorNode(Node):
     # ------------------------------------------------------------------ output
     def _publish(self, stamp_ns: int) -> None:
         p = self._pipeline
-        x = p.state.tolist()
-        pos = (x[0][0], x[1][0], x[2][0])
+        o = p.outputs.tolist()   # state (3 x 3), orientation, body velocity, variances
+        pos = (o[0], o[3], o[6])
         w_odom, w_vel, w_pos, w_acc = self._want
         if self.fast_path:
             if w_odom:
-                pv, vv = p.position_variance, p.velocity_variance
+                pv, vv = o[16], o[17]
                 self._pub_odom.publish(self._enc_odom.encode_diagonal(
-                    stamp_ns, pos, p.orientation.tolist(), (pv, pv, pv, UNKNOWN, UNKNOWN, UNKNOWN),
-                    p.velocity_body.tolist(), (0.0, 0.0, 0.0),
-                    (vv, vv, vv, UNKNOWN, UNKNOWN, UNKNOWN)))
+                    stamp_ns, pos, o[9:13], (pv, pv, pv, UNKNOWN, UNKNOWN, UNKNOWN), o[13:16],
+                    (0.0, 0.0, 0.0), (vv, vv, vv, UNKNOWN, UNKNOWN, UNKNOWN)))
             if w_vel:
-                self._pub_vel.publish(self._enc_vec.encode(stamp_ns, (x[0][1], x[1][1], x[2][1])))
+                self._pub_vel.publish(self._enc_vec.encode(stamp_ns, (o[1], o[4], o[7])))
             if w_pos:
                 self._pub_pos.publish(self._enc_point.encode(stamp_ns, pos))
             if w_acc:
-                self._pub_acc.publish(self._enc_vec.encode(stamp_ns, (x[0][2], x[1][2], x[2][2])))
+                self._pub_acc.publish(self._enc_vec.encode(stamp_ns, (o[2], o[5], o[8])))
         else:
             cfg = self._cfg
             sec, nsec = divmod(stamp_ns, _NS)
@@ -317,7 +316,7 @@ class IntegratorNode(Node):
                 m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
                 m.header.frame_id = cfg.odom_frame
                 v = m.vector if cls is Vector3Stamped else m.point
-                v.x, v.y, v.z = x[0][col], x[1][col], x[2][col]
+                v.x, v.y, v.z = o[col], o[3 + col], o[6 + col]
                 pub.publish(m)
         self._published += 1
 
