@@ -236,6 +236,17 @@ def _covariance(fs: np.ndarray, ist: np.ndarray, bst: np.ndarray, cfg: np.ndarra
 
 
 @nb.njit(**JIT)
+def _initial_state(fs: np.ndarray, ist: np.ndarray, cfg: np.ndarray, stamp: int) -> None:
+    """The initial state x0, the anchor at the origin, tau counted from ``stamp``."""
+    for i in range(9):
+        fs[F.X + i] = cfg[CFG.X0 + i]
+    for i in range(3):
+        fs[F.ANCHOR + i] = 0.0
+    fs[F.ANCHOR_VAR] = 0.0
+    ist[I.T_REF] = stamp
+
+
+@nb.njit(**JIT)
 def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz: float,
            qw: float, hasq: bool, frame_ok: bool, wx: float, wy: float, wz: float,
            PT: np.ndarray, cfg: np.ndarray, icfg: np.ndarray,  # noqa: N803
@@ -296,12 +307,7 @@ def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz
     status = restart
     x = fs[F.X:F.X + 9]
     if first:
-        for i in range(9):
-            x[i] = cfg[CFG.X0 + i]
-        for i in range(3):
-            fs[F.ANCHOR + i] = 0.0
-        fs[F.ANCHOR_VAR] = 0.0
-        ist[I.T_REF] = stamp
+        _initial_state(fs, ist, cfg, stamp)
         ist[I.INTEG] = 1
         if status == ST.OK:
             status = ST.START
@@ -324,12 +330,7 @@ def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz
                 finite = False
         if not finite:
             counts[COUNT.NONFINITE] += 1
-            for i in range(9):
-                x[i] = cfg[CFG.X0 + i]
-            for i in range(3):
-                fs[F.ANCHOR + i] = 0.0
-            fs[F.ANCHOR_VAR] = 0.0
-            ist[I.T_REF] = stamp
+            _initial_state(fs, ist, cfg, stamp)
             fs[F.EXACT + kernels.EXACT.VALID] = 0.0
             status = ST.RESET_NONFINITE
         elif still:

@@ -84,9 +84,10 @@ def replay_bag(bag: Path, out: Path, config: Mapping[str, Any] | None = None,
         if inp.gt is not None:
             truth = truth_arrays(inp.gt, inp.t0_ns)
             if not np.all(np.asarray(inp.imu.has_orientation)):
-                notes.append('IMU without orientation: estimates are in the sensor frame; '
-                             'the comparison with the ground-truth world frame is only '
-                             'meaningful if both frames coincide')
+                notes.append('IMU without orientation: the estimated attitude starts at heading '
+                             '0, so the world frame is turned about the vertical against the '
+                             "ground truth's; only an aligned comparison (yaw + translation) "
+                             'is meaningful')
             rev = run_evaluation(run, truth, inp.t0_ns, opt.evaluation)
             sel = rev.samples
             if sel.not_evaluated:
