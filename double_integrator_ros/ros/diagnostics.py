@@ -21,7 +21,7 @@ LABELS = {
     SampleStatus.REJECT_FRAME: 'wrong frame',
     SampleStatus.REJECT_ABSURD: 'absurd acceleration',
     SampleStatus.REJECT_BAD_ORIENTATION: 'bad quaternion',
-    SampleStatus.REJECT_NO_ORIENTATION: 'no orientation (no_orientation=refuse)',
+    SampleStatus.REJECT_NO_ORIENTATION: 'no orientation (orientation_source=message)',
     SampleStatus.REJECT_DUPLICATE: 'duplicate stamp',
     SampleStatus.REJECT_OUT_OF_ORDER: 'out of order',
     SampleStatus.REJECT_ORIENTATION_CHANGED: 'orientation changed',
@@ -57,11 +57,8 @@ class Window:
         return out
 
 
-def level_and_text(w: Window, collecting_still: bool) -> tuple[bytes, str]:
-    """``DiagnosticStatus`` level and message for the window ``w``.
-
-    ``collecting_still``: the pipeline is collecting its still-period gravity estimate.
-    """
+def level_and_text(w: Window) -> tuple[bytes, str]:
+    """``DiagnosticStatus`` level and message for the window ``w``."""
     classes = ', '.join(f'{n} {label}' for n, label in w.classes())
     since = f'in the last {w.seconds:.3g} s'
     level, text = DiagnosticStatus.OK, 'integrating'
@@ -71,8 +68,6 @@ def level_and_text(w: Window, collecting_still: bool) -> tuple[bytes, str]:
         level, text = DiagnosticStatus.ERROR, f'every IMU message rejected {since}: {classes}'
     elif w.rejected:
         level, text = DiagnosticStatus.WARN, f'{w.rejected} messages rejected {since}: {classes}'
-    elif w.counts['still'] and collecting_still:
-        text = 'collecting the still-period gravity estimate'
     if w.internal:
         level, text = DiagnosticStatus.ERROR, f'{w.internal} internal errors {since} (see the log)'
     restarts = w.counts['gap_restarts'] + w.counts['time_jump_restarts']

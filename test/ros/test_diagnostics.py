@@ -24,7 +24,7 @@ def _w(received=0, undecodable=0, internal=0, lost=0, **counts):
     (_w(0, undecodable=20), DS.ERROR, 'every IMU message rejected in the last 1 s: '
                                       '20 undecodable'),
     (_w(5, accepted=0, reject_no_orientation=5), DS.ERROR,
-     'every IMU message rejected in the last 1 s: 5 no orientation (no_orientation=refuse)'),
+     'every IMU message rejected in the last 1 s: 5 no orientation (orientation_source=message)'),
     (_w(10, 2, accepted=7, reject_nonfinite=2, reject_stamp=1), DS.WARN,
      '5 messages rejected in the last 1 s: 2 undecodable, 1 bad stamp, 2 non-finite'),
     (_w(10, accepted=10, still=10), DS.OK, 'collecting the still-period gravity estimate'),
@@ -34,4 +34,4 @@ def _w(received=0, undecodable=0, internal=0, lost=0, **counts):
      '1 internal errors in the last 1 s (see the log)'),
 ])
 def test_level_and_text_follow_the_window(window, level, text):
-    assert level_and_text(window, collecting_still=True) == (level, text)
+    assert level_and_text(window) == (level, text)
