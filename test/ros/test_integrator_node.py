@@ -6,7 +6,6 @@ samples (bit-identical), then stops the node with SIGINT (exit status 0, via ``l
 
 from __future__ import annotations
 
-import math
 import struct
 import time
 
