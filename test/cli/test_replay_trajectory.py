@@ -26,8 +26,11 @@ from double_integrator_ros.replay.trajectory import (
 EPOCH = 1_685_620_800_000_000_000
 YAW = math.radians(37.0)
 SHIFT = np.array([3.0, -2.0, 0.5])
+# The level, non-rotating ellipse below accelerates by ~2 m/s^2 without any rotation: to an
+# IMU alone it looks still (|a| ~ g, no turn rate), so the detector would hold it at rest.
+# These tests are about the alignment: stillness off.
 FAST = ['--grid-epsilon', '0.2', '--grid-alpha3', '1', '--horizons', '2', '--window-step',
-        '1', '--no-progress', '--no-plots']
+        '1', '--no-progress', '--no-plots', '--param', 'stillness=false']
 
 
 def _imu(n: int = 1200, rate: float = 100.0) -> ImuBatch:
@@ -48,7 +51,7 @@ def moved_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarra
     root = tmp_path_factory.mktemp('traj')
     imu = _imu()
     write_imu_bag(root / 'imu_only', imu, None, 'mcap')
-    RP.replay_bag(root / 'imu_only', root / 'est', None,
+    RP.replay_bag(root / 'imu_only', root / 'est', {'stillness': False},
                   RP.ReplayOptions(use_ground_truth=False, plots=False))
     csv = np.genfromtxt(root / 'est' / 'estimates.csv', delimiter=',', names=True, dtype=None,
                         encoding='utf-8')

@@ -27,7 +27,7 @@ def _w(received=0, undecodable=0, internal=0, lost=0, **counts):
      'every IMU message rejected in the last 1 s: 5 no orientation (orientation_source=message)'),
     (_w(10, 2, accepted=7, reject_nonfinite=2, reject_stamp=1), DS.WARN,
      '5 messages rejected in the last 1 s: 2 undecodable, 1 bad stamp, 2 non-finite'),
-    (_w(10, accepted=10, still=10), DS.OK, 'collecting the still-period gravity estimate'),
+    (_w(10, accepted=10, still=10), DS.OK, 'integrating'),   # still samples: zero-velocity updates
     (_w(10, accepted=10, gap_restarts=1), DS.WARN, '1 automatic restarts in the last 1 s'),
     (_w(10, lost=3, accepted=10), DS.WARN, '3 messages lost in the middleware in the last 1 s'),
     (_w(10, internal=1, accepted=9, reject_absurd=1), DS.ERROR,
