@@ -44,7 +44,7 @@ SHARED_RIGHT = REPO.parent.parent / 'shared' / 'bags' / 'gaitmap_foot' / 'right'
 WORKER = Path(__file__).with_name('foot_gaitmap.py')
 NODE_ROW = 'node (as configured)'
 STAMP_SLACK_S = 1e-6
-DEFAULT_PARAMS = ('orientation_source=estimate',)
+DEFAULT_PARAMS = ('orientation_source=estimate', 'stillness=true')
 INSTALL_HINT = ('gaitmap is missing: python3.11 -m venv .venv-foot && .venv-foot/bin/pip '
                 'install -r bench/requirements-foot.txt, then pass --gaitmap-python '
                 '.venv-foot/bin/python (gaitmap 2.6.0 needs numpy<2.1: not the project venv)')

@@ -82,8 +82,8 @@ integrator_node:
 
     # === Stillness detector, zero-velocity updates, sensor-frame accelerometer bias ===
     # run the stillness detector: while still, zero-velocity updates (x1 = x2 = x3 = 0,
-    # position held) and the sensor-frame accelerometer bias estimate [bool; default true]
-    stillness: true
+    # position held) and the sensor-frame accelerometer bias estimate [bool; default false]
+    stillness: false
     # detector window ending at the current sample (0.1 s: no detection in flight) [double; s;
     # (0.001, 10]; default 0.1]
     still_window: 0.1

@@ -93,7 +93,7 @@ class PipelineConfig:
     ahrs_gain: float = 0.5
     ahrs_accel_rejection_deg: float = 10.0
     ahrs_rejection_timeout_s: float = 5.0
-    stillness: bool = True
+    stillness: bool = False
     still: StillnessParams = StillnessParams()
     bias: BiasParams = BiasParams()
     zupt_position_correction: str = 'window'

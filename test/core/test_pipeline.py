@@ -325,7 +325,8 @@ def _still_then_moving(world='enu', n_still=200, n_move=400, seed=1):
 @pytest.mark.parametrize('world', ['enu', 'ned'])
 def test_still_then_moving_bias_zupt_and_no_detection_in_motion(world):
     stamps, f, q, gyro, a_world, bias = _still_then_moving(world)
-    p = ImuPipeline(PipelineConfig(world_frame=world, orientation_source='message'))
+    p = ImuPipeline(PipelineConfig(world_frame=world, orientation_source='message',
+                                   stillness=True))
     out = p.process(stamps, f, q, angular_velocity=gyro)
     n_still = 200
     still = out.still
@@ -353,7 +354,7 @@ def test_bias_from_a_vibrating_window_is_refused():
     stamps = T0 + np.arange(n, dtype=np.int64) * DT_NS
     f = np.tile(G, (n, 1))
     f[:, 0] = 1.0 * np.sin(np.arange(n) * 2.0)           # horizontal vibration: |a| ~ g
-    p = ImuPipeline(PipelineConfig(orientation_source='message'))
+    p = ImuPipeline(PipelineConfig(orientation_source='message', stillness=True))
     out = p.process(stamps, f, np.tile(I4, (n, 1)))
     assert out.still.any()                               # the norm tests pass...
     assert p.bias_estimate is None and p.bias_status == 'refused: not still'
@@ -363,7 +364,7 @@ def test_bias_from_a_vibrating_window_is_refused():
 
 def test_covariance_model_since_the_last_zero_velocity_update():
     stamps, f, q, gyro, _, _ = _still_then_moving(n_still=100, n_move=100)
-    cfg = PipelineConfig(orientation_source='message')
+    cfg = PipelineConfig(orientation_source='message', stillness=True)
     out = ImuPipeline(cfg).process(stamps, f, q, angular_velocity=gyro)
     nm = cfg.noise
     sv0, n_d = nm.velocity_sigma_at_zupt_mps, nm.accel_noise_density_mps2_per_sqrt_hz
@@ -388,7 +389,7 @@ def test_covariance_model_since_the_last_zero_velocity_update():
 
 def test_estimated_orientation_without_message_orientation():
     stamps, f, q, gyro, a_world, _ = _still_then_moving(n_still=200, n_move=200)
-    p = ImuPipeline(PipelineConfig(orientation_source='auto'))
+    p = ImuPipeline(PipelineConfig(orientation_source='auto', stillness=True))
     out = p.process(stamps, f, q, np.zeros(len(stamps), dtype=bool), angular_velocity=gyro)
     assert p.mode == 'estimated' and np.all(out.status[1:] == S.OK)
     assert out.still[30:200].all() and not out.still[220:].any()
@@ -412,7 +413,7 @@ def _messy_with_gyro(n, seed):
 def test_chunk_invariance_with_estimated_orientation_and_stillness(source):
     n = 500
     stamps, f, q, hasq, fok, gyro = _messy_with_gyro(n, seed=5)
-    cfg = PipelineConfig(orientation_source=source)
+    cfg = PipelineConfig(orientation_source=source, stillness=True)
     ref = ImuPipeline(cfg).process(stamps, f, q, hasq, fok, gyro)
     rng = np.random.default_rng(9)
     cuts = np.sort(rng.choice(np.arange(1, n), size=12, replace=False))
