@@ -28,17 +28,18 @@ import numpy as np
 
 from .errors import ConfigError, InputError
 from .frames import WORLD_FRAMES
-from .params import finite_float
+from .params import Range, check_range
 
 _DEG = 180.0 / math.pi
 _H = math.sqrt(0.5)  # cos and sin of 45 deg: Rz(+-90 deg) as a quaternion
 Quat = tuple[float, float, float, float]
 #: Accepted ranges: (lo, hi, lo included, unit).
-ATTITUDE_RANGES: dict[str, tuple[float, float, bool, str]] = {
-    'gain': (0.0, 10.0, False, ''), 'acceleration_rejection_deg': (0.0, 90.0, True, 'deg'),
-    'rejection_timeout_s': (0.0, 600.0, False, 's'),
-    'gyroscope_range_deg_s': (0.0, 100_000.0, False, 'deg/s'),
-    'gravity_mps2': (9.7, 9.9, False, 'm/s^2'), 'sample_rate_hz': (0.0, 100_000.0, False, 'Hz')}
+ATTITUDE_RANGES: dict[str, Range] = {
+    'gain': Range(0.0, 10.0), 'acceleration_rejection_deg': Range(0.0, 90.0, True, 'deg'),
+    'rejection_timeout_s': Range(0.0, 600.0, False, 's'),
+    'gyroscope_range_deg_s': Range(0.0, 100_000.0, False, 'deg/s'),
+    'gravity_mps2': Range(9.7, 9.9, False, 'm/s^2'),
+    'sample_rate_hz': Range(0.0, 100_000.0, False, 'Hz')}
 
 
 def _tilt_wxyz(ax: float, ay: float, az: float, up_z: float) -> Quat:
@@ -91,12 +92,7 @@ class AttitudeEstimator:
         if sample_rate_hz is not None:
             values['sample_rate_hz'] = sample_rate_hz
         for name, value in values.items():
-            lo, hi, lo_ok, unit = ATTITUDE_RANGES[name]
-            v = finite_float(name, value)
-            if not ((v >= lo if lo_ok else v > lo) and v <= hi):
-                msg = (f'{name} must be in {"[" if lo_ok else "("}{lo:g}, {hi:g}] {unit}, '
-                       f'got {value!r}').replace('] ,', '],')
-                raise ConfigError(msg)
+            check_range(name, value, ATTITUDE_RANGES[name])
         self.world_frame = world_frame
         self.gain = float(gain)
         self.acceleration_rejection_deg = float(acceleration_rejection_deg)

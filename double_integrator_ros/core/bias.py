@@ -28,8 +28,8 @@ import numpy as np
 import numpy.typing as npt
 
 from .arrays import as_vectors
-from .errors import ConfigError, InputError
-from .params import finite_float
+from .errors import InputError
+from .params import Range, check_range, finite_float
 from .stillness import TIME_TOL_S, field_offsets
 
 FloatArray = npt.NDArray[np.float64]
@@ -58,9 +58,9 @@ BIAS_STATUS_NAMES: dict[int, str] = {
 
 
 #: Accepted ranges: (lo, hi, lo included, unit).
-BIAS_RANGES: dict[str, tuple[float, float, bool, str]] = {
-    'min_still_s': (0.0, 60.0, True, 's'), 'max_bias_mps2': (0.0, 5.0, False, 'm/s^2'),
-    'max_std_mps2': (0.0, 2.0, False, 'm/s^2')}
+BIAS_RANGES: dict[str, Range] = {
+    'min_still_s': Range(0.0, 60.0, True, 's'), 'max_bias_mps2': Range(0.0, 5.0, False, 'm/s^2'),
+    'max_std_mps2': Range(0.0, 2.0, False, 'm/s^2')}
 
 
 @dataclass(frozen=True)
@@ -72,12 +72,8 @@ class BiasParams:
     max_std_mps2: float = 0.5
 
     def __post_init__(self) -> None:
-        for name, (lo, hi, lo_ok, unit) in BIAS_RANGES.items():
-            value = finite_float(name, getattr(self, name))
-            if not ((value >= lo if lo_ok else value > lo) and value <= hi):
-                msg = (f'{name} must be in {"[" if lo_ok else "("}{lo:g}, {hi:g}] {unit}, '
-                       f'got {value!r}')
-                raise ConfigError(msg)
+        for name, r in BIAS_RANGES.items():
+            value = check_range(name, getattr(self, name), r)
             object.__setattr__(self, name, value)
 
 

@@ -20,15 +20,15 @@ from dataclasses import dataclass
 
 import numba as nb
 
-from .errors import ConfigError
-from .params import finite_float
+from .params import Range, check_range
 
 _JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 
 
 #: Accepted ranges [0, hi] of the parameters.
-NOISE_LIMITS: dict[str, float] = {'accel_noise_density_mps2_per_sqrt_hz': 10.0,
-                                  'bias_sigma_mps2': 100.0, 'velocity_sigma_at_zupt_mps': 100.0}
+NOISE_RANGES: dict[str, Range] = {'accel_noise_density_mps2_per_sqrt_hz': Range(0.0, 10.0, True),
+                                  'bias_sigma_mps2': Range(0.0, 100.0, True),
+                                  'velocity_sigma_at_zupt_mps': Range(0.0, 100.0, True)}
 
 
 @dataclass(frozen=True)
@@ -40,12 +40,8 @@ class NoiseModelParams:
     velocity_sigma_at_zupt_mps: float = 0.02
 
     def __post_init__(self) -> None:
-        for name, hi in NOISE_LIMITS.items():
-            value = finite_float(name, getattr(self, name))
-            if not 0.0 <= value <= hi:
-                msg = f'{name} must be in [0, {hi:g}], got {value!r}'
-                raise ConfigError(msg)
-            object.__setattr__(self, name, value)
+        for name, r in NOISE_RANGES.items():
+            object.__setattr__(self, name, check_range(name, getattr(self, name), r))
 
     def velocity_variance(self, tau_s: float) -> float:
         """sigma_v^2 (m/s)^2 at ``tau_s`` after the last zero-velocity update."""

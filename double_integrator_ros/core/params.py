@@ -17,6 +17,7 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -54,6 +55,26 @@ PARAM_ROW = rows('ParamRow', 'EPS', 'K1', 'K2', 'K3', 'AL3', 'AL2', 'AL1')
 MIN_MAX_STEP_S = 1e-6
 #: Most substeps one sample interval may take (:func:`~.kernels.substep_count`).
 MAX_SUBSTEPS = 100_000
+
+
+class Range(NamedTuple):
+    """An accepted interval of a real parameter: ``(lo, hi]``, or ``[lo, hi]`` if lo_closed."""
+
+    lo: float
+    hi: float
+    lo_closed: bool = False
+    unit: str = ''
+
+
+def check_range(name: str, value: object, r: Range) -> float:
+    """``finite_float(name, value)`` inside ``r``, or a :class:`ConfigError` naming both."""
+    v = finite_float(name, value)
+    if not ((v >= r.lo if r.lo_closed else v > r.lo) and v <= r.hi):
+        unit = f' {r.unit}' if r.unit else ''
+        msg = (f'{name} must be in {"[" if r.lo_closed else "("}{r.lo:g}, {r.hi:g}]{unit}, '
+               f'got {value!r}')
+        raise ConfigError(msg)
+    return v
 
 
 def finite_float(name: str, value: object) -> float:

@@ -37,7 +37,7 @@ import numpy.typing as npt
 
 from .arrays import as_vectors
 from .errors import ConfigError, InputError
-from .params import finite_float
+from .params import Range, check_range
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -77,10 +77,13 @@ RING_STRIDE = 3
 
 #: Accepted ranges (lo, hi], units: wider thresholds would let flight windows through
 #: (their smallest 0.1 s std(|a|) on the ANSFL flights is 0.66 m/s^2).
-STILLNESS_RANGES: dict[str, tuple[float, float, str]] = {
-    'window_s': (0.001, 10.0, 's'), 'accel_std_max_mps2': (0.0, 1.0, 'm/s^2'),
-    'gyro_mean_max_rad_s': (0.0, 2.0, 'rad/s'), 'gravity_tol_mps2': (0.0, 2.0, 'm/s^2'),
-    'gravity_mps2': (9.7, 9.9, 'm/s^2'), 'max_rate_hz': (0.0, 100_000.0, 'Hz')}
+STILLNESS_RANGES: dict[str, Range] = {
+    'window_s': Range(0.001, 10.0, False, 's'),
+    'accel_std_max_mps2': Range(0.0, 1.0, False, 'm/s^2'),
+    'gyro_mean_max_rad_s': Range(0.0, 2.0, False, 'rad/s'),
+    'gravity_tol_mps2': Range(0.0, 2.0, False, 'm/s^2'),
+    'gravity_mps2': Range(9.7, 9.9, False, 'm/s^2'),
+    'max_rate_hz': Range(0.0, 100_000.0, False, 'Hz')}
 
 
 @dataclass(frozen=True)
@@ -98,12 +101,8 @@ class StillnessParams:
     max_rate_hz: float = 4000.0
 
     def __post_init__(self) -> None:
-        for name, (lo, hi, unit) in STILLNESS_RANGES.items():
-            value = finite_float(name, getattr(self, name))
-            if not lo < value <= hi:
-                msg = f'{name} must be in ({lo:g}, {hi:g}] {unit}, got {value!r}'
-                raise ConfigError(msg)
-            object.__setattr__(self, name, value)
+        for name, r in STILLNESS_RANGES.items():
+            object.__setattr__(self, name, check_range(name, getattr(self, name), r))
         ms = self.min_samples
         if isinstance(ms, bool) or not isinstance(ms, int | np.integer) or ms < 2:
             msg = f'min_samples must be an integer >= 2, got {ms!r}'

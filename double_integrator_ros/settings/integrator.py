@@ -24,7 +24,7 @@ from ..core.attitude import ATTITUDE_RANGES
 from ..core.bias import BIAS_RANGES, BiasParams
 from ..core.config import ORIENTATION_SOURCES, ZUPT_CORRECTIONS, PipelineConfig
 from ..core.frames import WORLD_FRAMES
-from ..core.noise_model import NOISE_LIMITS, NoiseModelParams
+from ..core.noise_model import NOISE_RANGES, NoiseModelParams
 from ..core.params import METHODS, MIN_MAX_STEP_S, IntegratorParams
 from ..core.stillness import STILLNESS_RANGES, StillnessParams
 from .table import ParamSpec, ParamTable
@@ -38,24 +38,27 @@ _STILL, _BIAS, _NOISE = _CORE.still, _CORE.bias, _CORE.noise
 
 
 def _att(name: str, key: str, default: float, unit: str, text: str) -> ParamSpec:
-    lo, hi, lo_ok, _ = ATTITUDE_RANGES[key]
-    return _P(name, 'double', default, unit, text, lo, hi, open_low=not lo_ok,
+    r = ATTITUDE_RANGES[key]
+    return _P(name, 'double', default, unit, text, r.lo, r.hi, open_low=not r.lo_closed,
               group='orientation')
 
 
 def _still(name: str, key: str, default: float, text: str) -> ParamSpec:
-    lo, hi, unit = STILLNESS_RANGES[key]
-    return _P(name, 'double', default, unit, text, lo, hi, open_low=True, group='stillness')
+    r = STILLNESS_RANGES[key]
+    return _P(name, 'double', default, r.unit, text, r.lo, r.hi, open_low=not r.lo_closed,
+              group='stillness')
 
 
 def _bias(name: str, key: str, default: float, text: str) -> ParamSpec:
-    lo, hi, lo_ok, unit = BIAS_RANGES[key]
-    return _P(name, 'double', default, unit, text, lo, hi, open_low=not lo_ok,
+    r = BIAS_RANGES[key]
+    return _P(name, 'double', default, r.unit, text, r.lo, r.hi, open_low=not r.lo_closed,
               group='stillness')
 
 
 def _noise(name: str, key: str, default: float, unit: str, text: str) -> ParamSpec:
-    return _P(name, 'double', default, unit, text, 0.0, NOISE_LIMITS[key], group='covariance')
+    r = NOISE_RANGES[key]
+    return _P(name, 'double', default, unit, text, r.lo, r.hi, open_low=not r.lo_closed,
+              group='covariance')
 
 
 def _x0_column(j: int) -> tuple[float, float, float]:
