@@ -183,7 +183,7 @@ def wait_diag(ros, out, predicate, timeout=10.0, what='diagnostics'):
     ('enu', True, True), ('ned', False, True), ('enu', True, False)])
 def test_known_profile_equals_batch_pipeline(launch, ros, world, fast, orientation):
     params = {'world_frame': world, 'fast_path': fast, 'diagnostics_period': 0.2,
-              'initial_velocity': [0.1, -0.2, 0.3]}
+              'initial_velocity': [0.1, -0.2, 0.3], 'stillness': True}
     node = launch('integrator_node', params)
     pub, out = connect(ros)
     samples = profile(120, world, orientation)
