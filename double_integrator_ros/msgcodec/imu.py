@@ -82,6 +82,15 @@ def decode_imu(buf: bytes | bytearray | memoryview) -> ImuMsg:
                   v[28:37])
 
 
+def has_orientation(cov0: float, qx: float, qy: float, qz: float, qw: float) -> bool:
+    """One message carries an orientation (the rule of :attr:`ImuBatch.has_orientation`).
+
+    REP-145: ``orientation_covariance[0] != -1``; and not the all-zero quaternion of
+    drivers that leave it unset.
+    """
+    return cov0 != -1.0 and (qx != 0.0 or qy != 0.0 or qz != 0.0 or qw != 0.0)
+
+
 @dataclass(frozen=True, eq=False)
 class ImuBatch:
     """Many IMU samples as arrays (index = message order), SI units.

@@ -72,6 +72,8 @@ from .diagnostics import Window, level_and_text
 from .parameters import current_values, declare_table
 from .spin import spin
 
+_has_q = msgcodec.has_orientation   # one rule for both paths and the replay's batches
+
 #: Odometry covariance convention: the position / velocity variances of the pipeline's
 #: covariance model on the x, y, z diagonal; the orientation and angular-rate entries are
 #: -1 ("unknown", as REP-145 marks a missing orientation); off-diagonal entries 0.
@@ -251,7 +253,7 @@ class IntegratorNode(Node):
         w = m.angular_velocity
         try:
             self._handle(m.stamp_ns, m.frame_id, a[0], a[1], a[2], q[0], q[1], q[2], q[3],
-                         m.orientation_covariance[0] != -1.0 and any(q), w[0], w[1], w[2])
+                         _has_q(m.orientation_covariance[0], *q), w[0], w[1], w[2])
         except Exception:  # noqa: BLE001 - a live node must survive; counted and logged
             self._internal_error()
 
@@ -279,8 +281,9 @@ class IntegratorNode(Node):
         w = msg.angular_velocity
         try:
             self._handle(st.sec * _NS + st.nanosec, msg.header.frame_id, a.x, a.y, a.z,
-                         q.x, q.y, q.z, q.w, msg.orientation_covariance[0] != -1.0
-                         and any((q.x, q.y, q.z, q.w)), w.x, w.y, w.z)
+                         q.x, q.y, q.z, q.w,
+                         _has_q(msg.orientation_covariance[0], q.x, q.y, q.z, q.w),
+                         w.x, w.y, w.z)
         except Exception:  # noqa: BLE001 - a live node must survive; counted and logged
             self._internal_error()
 
