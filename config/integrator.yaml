@@ -94,6 +94,10 @@ integrator_node:
     # still needs |mean(|a|) - gravity| over the window below this [double; m/s^2; (0, 2];
     # default 0.5]
     still_gravity_tol: 0.5
+    # still needs the mean over the window of |R(q) a + g_vec| (the gravity-removed world
+    # acceleration, with the orientation in use) below this: a steady horizontal acceleration
+    # barely changes |a| but fails this test [double; m/s^2; (0, 2]; default 0.6]
+    still_world_accel_max: 0.6
     # a still run gives a bias estimate once it lasts this long [double; s; [0, 60]; default
     # 0.05]
     bias_min_still: 0.05

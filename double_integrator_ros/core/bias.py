@@ -11,8 +11,11 @@ from the specific force before rotation (a_world = R (a - b) + g_vec); it is kep
 later run replaces it. A start-up calibration is the same mechanism at the first still run.
 
 A run whose mean exceeds ``max_bias_mps2``, or whose residual standard deviation on some axis
-exceeds ``max_std_mps2`` (motion during calibration, vibration, a wrong attitude), is refused
-with a named status and the previous estimate stays in use.
+exceeds ``max_std_mps2`` (motion during calibration, a platform swaying or vibrating on a
+table, a wrong attitude), is refused with a named status: the refusal holds for the rest of
+the run, the estimate that the same run gave before it was found inconsistent is withdrawn,
+and the estimate from before the run stays in use. The refusal's reason and value (the
+decisive |mean| or std) stay in the state for the diagnostics (:func:`describe_refusal`).
 
 The kernel works on a flat float64 state whose layout is :data:`BIAS_FIELDS`;
 :func:`estimate_bias` is the batch form and gives the same bits as the per-sample calls.
@@ -40,10 +43,15 @@ BIAS_FIELDS: tuple[tuple[str, int], ...] = (
     ('min_still_s', 1), ('max_bias', 1), ('max_std', 1), ('rest_z', 1),
     ('count', 1), ('elapsed', 1), ('mean', 3), ('m2', 3), ('bias', 3), ('have', 1),
     ('status', 1),
+    # the estimate before the current run (restored when the run is refused), whether the
+    # current run is refused, and the last refusal: status code and decisive value (m/s^2)
+    ('prev_bias', 3), ('prev_have', 1), ('run_refused', 1), ('refusal', 1),
+    ('refusal_value', 1),
 )
 BIAS_OFFSETS = field_offsets(BIAS_FIELDS)
 (B_MIN_STILL_S, B_MAX_BIAS, B_MAX_STD, B_REST_Z, B_COUNT, B_ELAPSED, B_MEAN, B_M2, B_BIAS,
- B_HAVE, B_STATUS) = (BIAS_OFFSETS[n] for n, _ in BIAS_FIELDS)
+ B_HAVE, B_STATUS, B_PREV_BIAS, B_PREV_HAVE, B_RUN_REFUSED, B_REFUSAL, B_REFUSAL_VALUE) = (
+    BIAS_OFFSETS[n] for n, _ in BIAS_FIELDS)
 B_SIZE = BIAS_OFFSETS['size']
 
 #: Status codes (the state's 'status' field after each update).
@@ -55,6 +63,10 @@ BIAS_REFUSED_NOISY = 4  # current run refused: residual std on some axis > max_s
 BIAS_STATUS_NAMES: dict[int, str] = {
     BIAS_NONE: 'none', BIAS_ACCEPTED: 'accepted', BIAS_HELD: 'held',
     BIAS_REFUSED_LARGE: 'refused: bias too large', BIAS_REFUSED_NOISY: 'refused: not still'}
+#: What a refusal compared, and the node parameter of its bound (:func:`describe_refusal`).
+REFUSAL_TESTS: dict[int, tuple[str, str]] = {
+    BIAS_REFUSED_LARGE: ('|mean residual|', 'bias_max'),
+    BIAS_REFUSED_NOISY: ('residual std on some axis', 'bias_max_std')}
 
 
 #: Accepted ranges: (lo, hi, lo included, unit).
@@ -75,6 +87,14 @@ class BiasParams:
         for name, r in BIAS_RANGES.items():
             value = check_range(name, getattr(self, name), r)
             object.__setattr__(self, name, value)
+
+
+def describe_refusal(status: int, value: float, params: BiasParams) -> str:
+    """One line for a refusal: reason, the decisive value and the bound it exceeded."""
+    what, name = REFUSAL_TESTS[status]
+    limit = params.max_bias_mps2 if status == BIAS_REFUSED_LARGE else params.max_std_mps2
+    return (f'{BIAS_STATUS_NAMES[status]} ({what} {value:.3g} m/s^2 > {name} '
+            f'{limit:.3g} m/s^2)')
 
 
 def new_bias_state(params: BiasParams, rest_z_mps2: float) -> FloatArray:
@@ -111,16 +131,20 @@ def bias_update(state: FloatArray, still: bool, dt_s: float, qx: float, qy: floa
 
     q is the body -> world quaternion (x, y, z, w), a the specific force (m/s^2). Returns the
     status code; the estimate to subtract (sensor frame, m/s^2) is
-    ``state[B_BIAS:B_BIAS + 3]``.
+    ``state[B_BIAS:B_BIAS + 3]``. A refused run stays refused to its end (once it has been
+    seen not to be still, its later samples cannot make it so).
     """
-    have = state[B_HAVE] > 0.0
-    status = BIAS_HELD if have else BIAS_NONE
     if not still:
+        status = BIAS_HELD if state[B_HAVE] > 0.0 else BIAS_NONE
         state[B_COUNT], state[B_ELAPSED], state[B_STATUS] = 0.0, 0.0, status
         return status
     if state[B_COUNT] == 0.0:
         for i in range(B_MEAN, B_MEAN + 6):  # mean and m2 of the new run
             state[i] = 0.0
+        for i in range(3):
+            state[B_PREV_BIAS + i] = state[B_BIAS + i]
+        state[B_PREV_HAVE], state[B_RUN_REFUSED] = state[B_HAVE], 0.0
+    status = BIAS_HELD if state[B_HAVE] > 0.0 else BIAS_NONE
     c = state[B_REST_Z]
     n = state[B_COUNT] + 1.0
     if n > 1.0:
@@ -131,11 +155,23 @@ def bias_update(state: FloatArray, still: bool, dt_s: float, qx: float, qy: floa
     v1 = _welford(state, 1, ay - c * 2.0 * (qy * qz + qx * qw), n)
     v2 = _welford(state, 2, az - c * (1.0 - 2.0 * (qx * qx + qy * qy)), n)
     m0, m1, m2 = state[B_MEAN], state[B_MEAN + 1], state[B_MEAN + 2]
-    if state[B_ELAPSED] >= state[B_MIN_STILL_S] - TIME_TOL_S:
-        if not math.sqrt(m0 * m0 + m1 * m1 + m2 * m2) <= state[B_MAX_BIAS]:
+    if state[B_RUN_REFUSED] > 0.0:
+        status = int(state[B_REFUSAL])
+    elif state[B_ELAPSED] >= state[B_MIN_STILL_S] - TIME_TOL_S:
+        size = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+        spread = math.sqrt(max(v0, v1, v2))
+        if not size <= state[B_MAX_BIAS]:
             status = BIAS_REFUSED_LARGE
-        elif not math.sqrt(max(v0, v1, v2)) <= state[B_MAX_STD]:
+            state[B_REFUSAL_VALUE] = size
+        elif not spread <= state[B_MAX_STD]:
             status = BIAS_REFUSED_NOISY
+            state[B_REFUSAL_VALUE] = spread
+        if status == BIAS_REFUSED_LARGE or status == BIAS_REFUSED_NOISY:
+            # withdraw what this run gave before: the estimate from before it stays
+            state[B_RUN_REFUSED], state[B_REFUSAL] = 1.0, float(status)
+            for i in range(3):
+                state[B_BIAS + i] = state[B_PREV_BIAS + i]
+            state[B_HAVE] = state[B_PREV_HAVE]
         else:
             status = BIAS_ACCEPTED
             state[B_BIAS], state[B_BIAS + 1], state[B_BIAS + 2] = m0, m1, m2

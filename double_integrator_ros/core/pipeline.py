@@ -17,8 +17,9 @@ compiled checks, then the AHRS for an accepted sample, then the compiled step, p
 Stages of an accepted sample (issue 12):
 
 * orientation (``orientation_source``): the message's, or the AHRS estimate;
-* stillness (``stillness``): the :mod:`.stillness` detector on the raw specific force and
-  angular rate; while still the sensor-frame bias (:mod:`.bias`) is estimated, and the
+* stillness (``stillness``): the :mod:`.stillness` detector on the raw specific force, the
+  angular rate and the gravity-removed world acceleration (with this sample's orientation);
+  while still the sensor-frame bias (:mod:`.bias`) is estimated, and the
   accepted estimate is subtracted from every later sample before rotation and gravity
   removal;
 * zero-velocity update: while still x1 = x2 = x3 = 0 on every axis and the position is held;
@@ -66,7 +67,16 @@ import numpy.typing as npt
 
 from . import kernels
 from . import pipeline_kernels as pk
-from .bias import B_BIAS, B_HAVE, B_SIZE, BIAS_STATUS_NAMES, new_bias_state
+from .bias import (
+    B_BIAS,
+    B_HAVE,
+    B_REFUSAL,
+    B_REFUSAL_VALUE,
+    B_SIZE,
+    BIAS_STATUS_NAMES,
+    describe_refusal,
+    new_bias_state,
+)
 from .config import PipelineConfig
 from .errors import InputError
 from .frames import QUAT_NORM_TOL, gravity_sign
@@ -80,7 +90,7 @@ from .pipeline_kernels import (
     SampleStatus,
     Source,
 )
-from .stillness import D_GRAVITY, new_detector_state
+from .stillness import new_detector_state
 
 __all__ = ['ESTIMATE_STATUSES', 'MODES', 'REJECT_STATUSES', 'RESTART_STATUSES', 'RESTART_FIELDS',
            'ImuPipeline', 'Mode', 'PipelineOutput', 'SampleStatus']
@@ -219,8 +229,7 @@ class ImuPipeline:
 
     def _new_stillness(self) -> None:
         cfg = self._cfg
-        det = new_detector_state(cfg.still)
-        det[D_GRAVITY] = cfg.gravity_mps2
+        det = new_detector_state(cfg.still, cfg.world_frame, cfg.gravity_mps2)
         bst = new_bias_state(cfg.bias, -gravity_sign(cfg.world_frame) * cfg.gravity_mps2)
         self._aux = np.concatenate([bst, det])    # one array argument of the kernels
         self._bst = self._aux[:B_SIZE]
@@ -469,6 +478,14 @@ class ImuPipeline:
         return BIAS_STATUS_NAMES[int(self._ist[I.BIAS_STATUS])]
 
     @property
+    def last_bias_refusal(self) -> str | None:
+        """The last refused bias estimate: reason, value and bound (None: none refused)."""
+        code = int(self._bst[B_REFUSAL])
+        if code == 0:
+            return None
+        return describe_refusal(code, float(self._bst[B_REFUSAL_VALUE]), self._cfg.bias)
+
+    @property
     def integrating(self) -> bool:
         """True once the integrators run (after the first accepted sample)."""
         return bool(self._ist[I.INTEG])
@@ -482,7 +499,9 @@ class ImuPipeline:
                    external_resets=int(c[COUNT.EXTERNAL]), still=int(c[COUNT.STILL]),
                    zero_velocity_updates=int(c[COUNT.ZUPT]),
                    bias_accepted=int(c[COUNT.BIAS_ACCEPTED]),
-                   bias_refused=int(c[COUNT.BIAS_REFUSED]))
+                   bias_refused=int(c[COUNT.BIAS_REFUSED]),
+                   bias_refused_large=int(c[COUNT.BIAS_REFUSED_LARGE]),
+                   bias_refused_noisy=int(c[COUNT.BIAS_REFUSED_NOISY]))
         out['accepted'] = sum(out[s.name.lower()] for s in SampleStatus if not s.is_reject)
         out['rejected'] = sum(out[s.name.lower()] for s in SampleStatus if s.is_reject)
         return out

@@ -130,7 +130,9 @@ COUNT = layout('PipelineCounts', ('STATUS', max(SampleStatus) + 1),
                ('STILL', 1),          # samples detected still
                ('ZUPT', 1),           # zero-velocity updates (still onsets)
                ('BIAS_ACCEPTED', 1),  # still runs whose bias estimate was accepted
-               ('BIAS_REFUSED', 1))   # still runs whose bias estimate was refused
+               ('BIAS_REFUSED', 1),   # still runs whose bias estimate was refused
+               ('BIAS_REFUSED_LARGE', 1),  # of which: |mean residual| > max_bias
+               ('BIAS_REFUSED_NOISY', 1))  # of which: residual std > max_std (not still)
 #: float state
 F = layout('PipelineFloats',
            ('X', 9),                  # integrator (3, 3): axes x [x1 since anchor, x2, x3]
@@ -289,14 +291,19 @@ def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz
     q[3] = qw / qn
     still = False
     if cfg[CFG.STILLNESS] != 0.0:
-        still = detector_update(det, dt, ax, ay, az, wx, wy, wz)
+        # on the raw specific force, with the orientation of this sample (world test)
+        still = detector_update(det, dt, ax, ay, az, wx, wy, wz, q[0], q[1], q[2], q[3])
         old = ist[I.BIAS_STATUS]
         bs = bias_update(bst, still, dt, q[0], q[1], q[2], q[3], ax, ay, az)
         if bs != old:
             if bs == BIAS_ACCEPTED:
                 counts[COUNT.BIAS_ACCEPTED] += 1
-            elif bs == BIAS_REFUSED_LARGE or bs == BIAS_REFUSED_NOISY:
+            elif bs == BIAS_REFUSED_LARGE:
                 counts[COUNT.BIAS_REFUSED] += 1
+                counts[COUNT.BIAS_REFUSED_LARGE] += 1
+            elif bs == BIAS_REFUSED_NOISY:
+                counts[COUNT.BIAS_REFUSED] += 1
+                counts[COUNT.BIAS_REFUSED_NOISY] += 1
         ist[I.BIAS_STATUS] = bs
         # the sensor-frame bias (zero before any accepted estimate) off the specific force
         ax = ax - bst[B_BIAS]

@@ -74,6 +74,10 @@ def replay_bag(bag: Path, out: Path, config: Mapping[str, Any] | None = None,
     cfg = validate(user)
     run = run_pipeline(inp.imu, cfg, opt.progress)
     require_estimates(run, inp.imu_topic)
+    if run.counters['bias_refused']:
+        notes.append(f"{run.counters['bias_refused']} bias estimates refused (pipeline_counters "
+                     f'bias_refused_*), the previous estimate stayed in use; the last: '
+                     f'{run.bias_refusal}')
     dst.parent.mkdir(parents=True, exist_ok=True)
     partial = PartialDir(dst)
     tmp = partial.path

@@ -26,6 +26,8 @@ class ReplayRun:
     output: PipelineOutput       #: concatenated over the chunks
     counters: dict[str, int]     #: :meth:`ImuPipeline.counters` at the end
     config: IntegratorSettings   #: the node parameters (``.pipeline`` drives the pipeline)
+    #: :attr:`ImuPipeline.last_bias_refusal` at the end (None: no bias estimate refused)
+    bias_refusal: str | None = None
 
 
 def run_pipeline(imu: ImuBatch, config: IntegratorSettings,
@@ -56,7 +58,7 @@ def run_pipeline(imu: ImuBatch, config: IntegratorSettings,
     else:
         out = PipelineOutput(*(np.concatenate([getattr(p, f) for p in parts])
                                for f in OUTPUT_FIELDS))
-    return ReplayRun(out, pipe.counters(), config)
+    return ReplayRun(out, pipe.counters(), config, pipe.last_bias_refusal)
 
 
 def require_estimates(run: ReplayRun, imu_topic: str) -> int:

@@ -34,7 +34,8 @@ class Window:
 
     ``counts`` is the difference of two :meth:`ImuPipeline.counters` snapshots; the other
     counts are the node's own (messages decoded, undecodable, internal errors, message-lost
-    events of the subscription).
+    events of the subscription); ``bias_refusal`` the pipeline's last refused bias estimate
+    (:attr:`ImuPipeline.last_bias_refusal`, reason, value and bound).
     """
 
     seconds: float
@@ -43,6 +44,7 @@ class Window:
     undecodable: int = 0
     internal: int = 0
     lost: int = 0
+    bias_refusal: str | None = None
 
     @property
     def rejected(self) -> int:
@@ -75,4 +77,9 @@ def level_and_text(w: Window) -> tuple[bytes, str]:
         level, text = DiagnosticStatus.WARN, f'{restarts} automatic restarts {since}'
     if w.lost and level == DiagnosticStatus.OK:
         level, text = DiagnosticStatus.WARN, f'{w.lost} messages lost in the middleware {since}'
+    refused = w.counts['bias_refused']
+    if refused and level == DiagnosticStatus.OK:
+        level, text = DiagnosticStatus.WARN, (
+            f'{refused} bias estimates refused {since}, the previous one stays in use: '
+            f'{w.bias_refusal}')
     return level, text

@@ -435,7 +435,8 @@ class IntegratorNode(Node):
         totals = (self._decode_errors, self._internal_errors, self._lost)
         undecodable, internal, lost = (
             max(a - b, 0) for a, b in zip(totals, self._totals_at_period, strict=True))
-        window = Window(elapsed, self._period_received, delta, undecodable, internal, lost)
+        window = Window(elapsed, self._period_received, delta, undecodable, internal, lost,
+                        self._pipeline.last_bias_refusal)
         level, text = level_and_text(window)
         rate = self._period_received / elapsed
         cfg = self._cfg.pipeline
@@ -456,7 +457,8 @@ class IntegratorNode(Node):
                    for s in SampleStatus if s.is_reject]
         values += [(k.replace('_', ' '), str(counts[k])) for k in (
             'gap_restarts', 'time_jump_restarts', 'nonfinite_restarts', 'external_resets',
-            'zero_velocity_updates', 'bias_accepted', 'bias_refused')]
+            'zero_velocity_updates', 'bias_accepted', 'bias_refused', 'bias_refused_large',
+            'bias_refused_noisy')]
         x = self._pipeline.state
         for i, axis in enumerate('xyz'):
             values.append((f'position {axis} [m]', f'{x[i, 0]:.6g}'))
@@ -468,6 +470,7 @@ class IntegratorNode(Node):
                    ('bias estimate (sensor frame) [m/s^2]',
                     'none' if b is None else ', '.join(f'{v:.5g}' for v in b)),
                    ('bias status', pipe.bias_status),
+                   ('last bias refusal', pipe.last_bias_refusal or 'none'),
                    ('position sigma [m]', f'{pipe.position_variance ** 0.5:.4g}'),
                    ('velocity sigma [m/s]', f'{pipe.velocity_variance ** 0.5:.4g}')]
         self._period_start = now

@@ -245,10 +245,14 @@ class SweepNode(Node):
         self.method = str(vals['method'])
         check_method(self.method, self.params)
         self.max_step = check_max_step(vals['max_step'])
-        if vals['orientation_source'] == 'estimate' or vals['stillness']:
-            msg = ('the node under test has orientation_source=estimate or stillness=true; '
-                   'the sweep sends an identity orientation and no angular rate, and needs '
-                   'orientation_source message or auto and stillness=false')
+        if vals['stillness']:
+            msg = ('the node under test has stillness=True: its zero-velocity updates would '
+                   'corrupt the measured response (a sine without rotation can look still); '
+                   'start it with stillness:=false')
+            raise ConfigError(msg)
+        if vals['orientation_source'] == 'estimate':
+            msg = ("the node under test has orientation_source='estimate'; the sweep sends an "
+                   'identity orientation and no angular rate, and needs message or auto')
             raise ConfigError(msg)
         self.plan = SweepPlan(self.cfg['freqs'], self.cfg['amplitude'],
                               int(self.cfg['sample_period_ns']), int(self.cfg['n_samples']),

@@ -1,15 +1,18 @@
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from double_integrator_ros.core import frames, kernels
+from double_integrator_ros.core.bias import BiasParams
 from double_integrator_ros.core.config import PipelineConfig
 from double_integrator_ros.core.errors import InputError
 from double_integrator_ros.core.params import IntegratorParams
 from double_integrator_ros.core.pipeline import ImuPipeline, PipelineOutput, SampleStatus
+from double_integrator_ros.core.stillness import StillnessParams
 
 S = SampleStatus
 #: The integrator-only pipeline of these tests: the message's orientation, no stillness.
@@ -349,17 +352,72 @@ def test_still_then_moving_bias_zupt_and_no_detection_in_motion(world):
     np.testing.assert_allclose(out.accel_world_mps2[moving], a_world[moving], atol=0.05)
 
 
-def test_bias_from_a_vibrating_window_is_refused():
+def _vibrating(n, amplitude=0.8, bias=(0.0, 0.0, 0.0)):
+    """A level table vibrating horizontally at 63.7 Hz (2 rad per 5 ms sample): |a| ~ g,
+    mean |a_world| = 2 A / pi, the residual std on x A / sqrt(2)."""
+    f = np.tile(G, (n, 1)) + np.asarray(bias)
+    f[:, 0] += amplitude * np.sin(np.arange(n) * 2.0)
+    return f
+
+
+def test_bias_from_a_vibrating_table_is_refused_with_reason_and_value():
     n = 200
     stamps = T0 + np.arange(n, dtype=np.int64) * DT_NS
-    f = np.tile(G, (n, 1))
-    f[:, 0] = 1.0 * np.sin(np.arange(n) * 2.0)           # horizontal vibration: |a| ~ g
+    p = ImuPipeline(PipelineConfig(orientation_source='message', stillness=True))
+    out = p.process(stamps, _vibrating(n), np.tile(I4, (n, 1)))
+    assert out.still.any()                               # the detector's tests pass...
+    assert p.bias_estimate is None and p.bias_status == 'refused: not still'
+    c = p.counters()
+    assert c['bias_refused'] == c['bias_refused_noisy'] == 1 and c['bias_accepted'] == 0
+    assert c['bias_refused_large'] == 0
+    assert not out.bias_mps2.any()
+    assert re.fullmatch(r'refused: not still \(residual std on some axis 0\.5\d+ m/s\^2 > '
+                        r'bias_max_std 0\.5 m/s\^2\)', p.last_bias_refusal)
+
+
+def test_motion_during_the_start_up_calibration_withdraws_its_estimate():
+    """Quiet for 0.3 s (an estimate is accepted), then the table vibrates within the same
+    still run: the run is refused, its estimate withdrawn (none before it), and it stays
+    refused; a later quiet run after a knock is accepted."""
+    bias = np.array([0.05, -0.03, 0.08])
+    n1, n2, n3 = 60, 140, 100
+    f = np.concatenate([_vibrating(n1, 0.0, bias), _vibrating(n2, 0.8, bias),
+                        _vibrating(n3, 0.0, bias)])
+    f[n1 + n2:n1 + n2 + 3] += [0.0, 0.0, 6.0]            # the knock ends the run
+    n = len(f)
+    stamps = T0 + np.arange(n, dtype=np.int64) * DT_NS
     p = ImuPipeline(PipelineConfig(orientation_source='message', stillness=True))
     out = p.process(stamps, f, np.tile(I4, (n, 1)))
-    assert out.still.any()                               # the norm tests pass...
-    assert p.bias_estimate is None and p.bias_status == 'refused: not still'
-    assert p.counters()['bias_refused'] >= 1 and p.counters()['bias_accepted'] == 0
-    assert not out.bias_mps2.any()
+    assert out.still[25:n1 + 10].all()
+    np.testing.assert_allclose(out.bias_mps2[n1 - 1], bias, atol=1e-9)   # accepted ...
+    k = n1 + np.flatnonzero(~out.bias_mps2[n1:n1 + n2].any(axis=1))[0]
+    assert out.still[k] and not out.bias_mps2[k:n1 + n2].any()         # ... then withdrawn
+    assert p.counters()['bias_refused_noisy'] == 1
+    np.testing.assert_allclose(out.bias_mps2[-1], bias, atol=1e-9)      # the quiet run
+    assert p.counters()['bias_accepted'] == 2 and p.bias_status == 'accepted'
+
+
+def test_bias_above_its_limit_is_refused_as_too_large():
+    n = 100
+    stamps = T0 + np.arange(n, dtype=np.int64) * DT_NS
+    cfg = PipelineConfig(orientation_source='message', stillness=True,
+                         still=StillnessParams(world_accel_max_mps2=2.0),
+                         bias=BiasParams(max_bias_mps2=0.5))
+    p = ImuPipeline(cfg)
+    p.process(stamps, np.tile(G, (n, 1)) + [0.8, 0.0, 0.0], np.tile(I4, (n, 1)))
+    assert p.counters()['bias_refused_large'] == 1 and p.bias_estimate is None
+    assert p.last_bias_refusal == ('refused: bias too large (|mean residual| 0.8 m/s^2 > '
+                                   'bias_max 0.5 m/s^2)')
+
+
+def test_steady_horizontal_acceleration_is_not_taken_for_rest():
+    """1 m/s^2 sideways changes |a| by 0.05 m/s^2: the world test refuses it."""
+    n = 200
+    stamps = T0 + np.arange(n, dtype=np.int64) * DT_NS
+    p = ImuPipeline(PipelineConfig(orientation_source='message', stillness=True))
+    out = p.process(stamps, np.tile(G, (n, 1)) + [1.0, 0.0, 0.0], np.tile(I4, (n, 1)))
+    assert not out.still.any() and p.counters()['zero_velocity_updates'] == 0
+    assert out.velocity_mps[-1, 0] > 0.5
 
 
 def test_covariance_model_since_the_last_zero_velocity_update():

@@ -62,24 +62,59 @@ def test_window_statistics_match_numpy(rate_hz: float, n_win: int, level: float)
     np.testing.assert_allclose(res.gyro_norm_mean_rad_s[ok], mw[ok], rtol=1e-9, atol=1e-12)
 
 
-def test_batch_equals_per_sample_bits() -> None:
+@pytest.mark.parametrize('world', ['enu', 'ned'])
+def test_batch_equals_per_sample_bits(world: str) -> None:
     rng = np.random.default_rng(3)
     n = 4000
-    acc = rng.normal(0.0, 0.15, (n, 3)) + [0.0, 0.0, G]
+    q = np.tile(quat_from_axis_angle([0.3, -1.0, 0.2], 0.8), (n, 1))
+    up = G if world == 'enu' else -G
+    acc = rng.normal(0.0, 0.1, (n, 3)) + rotate(q, [0.0, 0.0, up], inverse=True)
     acc[1500:2500] += rng.normal(0.0, 2.0, (1000, 3))
     gyr = rng.normal(0.0, 0.1, (n, 3))
     dt = rng.uniform(0.004, 0.006, n)
     dt[3000] = 0.5  # a gap
-    res = S.detect_still(dt, acc, gyr)
-    state = S.new_detector_state(S.StillnessParams())
+    res = S.detect_still(dt, acc, gyr, quat_xyzw=q, world_frame=world)
+    state = S.new_detector_state(S.StillnessParams(), world)
     still = np.zeros(n, bool)
-    margin = np.empty(n)
+    out = np.empty((n, 2))
     for k in range(n):
-        still[k] = S.detector_update(state, dt[k], *acc[k], *gyr[k])
-        margin[k] = state[S.D_MARGIN]
+        still[k] = S.detector_update(state, dt[k], *acc[k], *gyr[k], *q[k])
+        out[k] = state[S.D_MARGIN], state[S.D_MEAN_E]
     assert np.array_equal(still, res.still)
-    assert np.array_equal(margin.view(np.int64), res.margin.view(np.int64))
+    assert np.array_equal(out[:, 0].view(np.int64), res.margin.view(np.int64))
+    assert np.array_equal(out[:, 1].view(np.int64), res.world_accel_mean_mps2.view(np.int64))
     assert still.any() and not still.all()
+
+
+@pytest.mark.parametrize(('accel_h', 'still'), [(0.0, True), (0.5, True), (1.0, False),
+                                                 (2.0, False)])
+def test_world_test_refuses_a_steady_horizontal_acceleration(accel_h: float,
+                                                             still: bool) -> None:
+    """|a| = sqrt(g^2 + a_h^2) passes the norm test (1 m/s^2: |a| - g = 0.05 m/s^2); the
+    gravity-removed world acceleration is a_h, the world test's window mean."""
+    n = 100
+    acc = np.tile([accel_h, 0.0, G], (n, 1))
+    res = S.detect_still(np.full(n, 0.005), acc, np.zeros((n, 3)))
+    assert np.nanmax(np.abs(res.accel_norm_mean_mps2 - G)) < 0.5 * S.StillnessParams(
+    ).gravity_tol_mps2
+    np.testing.assert_allclose(res.world_accel_mean_mps2[30:], accel_h, atol=1e-12)
+    assert bool(res.still[-1]) is still
+
+
+@pytest.mark.parametrize('world', ['enu', 'ned'])
+def test_world_test_uses_the_orientation(world: str) -> None:
+    """A tilted sensor at rest is still with its orientation, not with the identity."""
+    n = 100
+    q = quat_from_axis_angle([1.0, 0.0, 0.0], 0.5)
+    acc = _still_imu(q, np.zeros(3), world, n)
+    qs = np.tile(q, (n, 1))
+    assert S.detect_still(np.full(n, 0.005), acc, np.zeros((n, 3)), quat_xyzw=qs,
+                          world_frame=world).still[-1]
+    wrong = S.detect_still(np.full(n, 0.005), acc, np.zeros((n, 3)), world_frame=world)
+    assert not wrong.still[30:].any()
+    # |R a - g e_up| for a 0.5 rad tilt error: 2 g sin(0.25)
+    np.testing.assert_allclose(wrong.world_accel_mean_mps2[-1], 2.0 * G * math.sin(0.25),
+                               rtol=1e-12)
 
 
 @pytest.mark.parametrize(('name', 'slope_mps3', 'rate_z', 'still'), [
@@ -130,7 +165,8 @@ def test_gap_and_bad_sample_empty_the_window() -> None:
 
 def test_input_faster_than_max_rate_never_fires_and_flags_overflow() -> None:
     state = S.new_detector_state(S.StillnessParams(window_s=0.1, max_rate_hz=100.0))
-    fired = [S.detector_update(state, 0.001, 0.0, 0.0, G, 0.0, 0.0, 0.0) for _ in range(300)]
+    fired = [S.detector_update(state, 0.001, 0.0, 0.0, G, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+             for _ in range(300)]
     assert not any(fired) and state[S.D_OVERFLOW] == 1.0
     S.detector_reset(state)
     assert state[S.D_OVERFLOW] == 0.0
@@ -144,6 +180,8 @@ def test_input_faster_than_max_rate_never_fires_and_flags_overflow() -> None:
     ({'gravity_mps2': 1.62}, r'gravity_mps2 must be in \(9.7, 9.9\] m/s\^2, got 1.62'),
     ({'gyro_mean_max_rad_s': 'x'}, "gyro_mean_max_rad_s must be a real number, got 'x'"),
     ({'gravity_tol_mps2': 0.0}, r'gravity_tol_mps2 must be in \(0, 2\] m/s\^2, got 0.0'),
+    ({'world_accel_max_mps2': 3.0},
+     r'world_accel_max_mps2 must be in \(0, 2\] m/s\^2, got 3.0'),
     ({'min_samples': 1}, 'min_samples must be an integer >= 2, got 1'),
     ({'min_samples': True}, 'min_samples must be an integer >= 2, got True'),
     ({'window_s': 0.01, 'max_rate_hz': 100.0},
@@ -159,6 +197,9 @@ def test_detect_still_shapes_refused() -> None:
         S.detect_still(np.zeros(3), np.zeros((3, 2)), np.zeros((3, 3)))
     with pytest.raises(InputError, match=r'dt_s must be one-dimensional, got shape \(3, 1\)'):
         S.detect_still(np.zeros((3, 1)), np.zeros((3, 3)), np.zeros((3, 3)))
+    with pytest.raises(InputError, match=r'quat_xyzw must have shape \(3, 4\), got \(3, 3\)'):
+        S.detect_still(np.zeros(3), np.zeros((3, 3)), np.zeros((3, 3)),
+                       quat_xyzw=np.zeros((3, 3)))
 
 
 @pytest.mark.skipif(not (BAGS / 'ansfl_quadrotor').is_dir(), reason='shipped bags not here')
@@ -167,15 +208,21 @@ def test_never_fires_on_any_ansfl_flight() -> None:
 
     flights = sorted(p for p in (BAGS / 'ansfl_quadrotor').iterdir() if p.is_dir())
     assert len(flights) == 11
-    margins = []
+    p = S.StillnessParams()
+    margins, world = [], []
     for flight in flights:
         imu = read_imu(flight)
+        assert imu.has_orientation.all()
         dt = np.diff(imu.stamp_ns, prepend=imu.stamp_ns[0]) * 1e-9
-        res = S.detect_still(dt, imu.linear_acceleration_mps2, imu.angular_velocity_rad_s)
+        res = S.detect_still(dt, imu.linear_acceleration_mps2, imu.angular_velocity_rad_s,
+                             quat_xyzw=imu.orientation_xyzw, world_frame='ned')
         assert not res.still.any(), flight.name
         margins.append(float(np.nanmin(res.margin)))
-    # the research's figure (count window of 12 samples at 120 Hz): 2.18 on horizontal_path3
-    assert min(margins) == pytest.approx(2.185, abs=1e-3)
+        world.append(float(np.nanmin(res.world_accel_mean_mps2)) / p.world_accel_max_mps2)
+    # bench/stillness.py (docs/node.md): 3.060 on vertical_path22 (std(|a|) sets it; 2.185
+    # without the world test), and the world test alone never below 1.798 (vertical_path22)
+    assert min(margins) == pytest.approx(3.060, abs=1e-3)
+    assert min(world) == pytest.approx(1.798, abs=1e-3)
 
 
 # ------------------------------------------------------------------------------ bias
@@ -221,6 +268,32 @@ def test_bias_held_then_refused_runs_keep_the_previous_estimate() -> None:
     assert (status[141:] == B.BIAS_REFUSED_NOISY).all()
     np.testing.assert_allclose(est[10:], np.tile(good, (n - 10, 1)), atol=1e-12)
     assert B.BIAS_STATUS_NAMES[B.BIAS_REFUSED_NOISY] == 'refused: not still'
+
+
+def test_refused_run_withdraws_its_estimate_and_stays_refused() -> None:
+    """A run accepted at first, then inconsistent: the estimate from before the run comes
+    back, and a quiet end of the same run does not make it acceptable again."""
+    q = np.array([0.0, 0.0, 0.0, 1.0])
+    first, second = np.array([0.01, 0.02, -0.05]), np.array([0.1, -0.1, 0.0])
+    n = 300
+    acc = _still_imu(q, first, 'enu', n)
+    acc[50:] = _still_imu(q, second, 'enu', n - 50)
+    acc[100:140, 0] += 1.2 * np.sin(np.arange(40) * 2.0)   # vibration inside run 50-299
+    still = np.ones(n, bool)
+    still[49] = False
+    est, status = B.estimate_bias(still, np.full(n, 0.005), np.tile(q, (n, 1)), acc, G)
+    np.testing.assert_allclose(est[48], first, atol=1e-12)
+    assert (status[60:100] == B.BIAS_ACCEPTED).all()
+    np.testing.assert_allclose(est[99], second, atol=1e-12)
+    k = 100 + int(np.argmax(status[100:] == B.BIAS_REFUSED_NOISY))
+    assert k < 140 and (status[k:] == B.BIAS_REFUSED_NOISY).all()
+    np.testing.assert_allclose(est[k:], np.tile(first, (n - k, 1)), atol=1e-12)
+    state = B.new_bias_state(B.BiasParams(), G)
+    for j in range(n):
+        B.bias_update(state, still[j], 0.005, *q, *acc[j])
+    assert state[B.B_REFUSAL] == B.BIAS_REFUSED_NOISY
+    assert B.describe_refusal(B.BIAS_REFUSED_NOISY, state[B.B_REFUSAL_VALUE], B.BiasParams(
+    )).startswith('refused: not still (residual std on some axis 0.')
 
 
 def test_bias_batch_equals_per_sample_bits() -> None:

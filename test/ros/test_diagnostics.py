@@ -14,8 +14,12 @@ from double_integrator_ros.ros.diagnostics import Window, level_and_text  # noqa
 ZERO = dict.fromkeys(ImuPipeline().counters(), 0)
 
 
-def _w(received=0, undecodable=0, internal=0, lost=0, **counts):
-    return Window(1.0, received, ZERO | counts, undecodable, internal, lost)
+REFUSAL = ('refused: not still (residual std on some axis 0.566 m/s^2 > bias_max_std '
+           '0.5 m/s^2)')
+
+
+def _w(received=0, undecodable=0, internal=0, lost=0, refusal=None, **counts):
+    return Window(1.0, received, ZERO | counts, undecodable, internal, lost, refusal)
 
 
 @pytest.mark.parametrize(('window', 'level', 'text'), [
@@ -30,6 +34,11 @@ def _w(received=0, undecodable=0, internal=0, lost=0, **counts):
     (_w(10, accepted=10, still=10), DS.OK, 'integrating'),   # still samples: zero-velocity updates
     (_w(10, accepted=10, gap_restarts=1), DS.WARN, '1 automatic restarts in the last 1 s'),
     (_w(10, lost=3, accepted=10), DS.WARN, '3 messages lost in the middleware in the last 1 s'),
+    (_w(10, accepted=10, bias_refused=1, refusal=REFUSAL), DS.WARN,
+     '1 bias estimates refused in the last 1 s, the previous one stays in use: ' + REFUSAL),
+    (_w(10, accepted=10, refusal=REFUSAL), DS.OK, 'integrating'),  # an older refusal
+    (_w(10, accepted=10, internal=1, bias_refused=1, refusal=REFUSAL), DS.ERROR,
+     '1 internal errors in the last 1 s (see the log)'),
     (_w(10, internal=1, accepted=9, reject_absurd=1), DS.ERROR,
      '1 internal errors in the last 1 s (see the log)'),
 ])

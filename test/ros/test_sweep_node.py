@@ -227,3 +227,12 @@ def test_frame_id_the_node_rejects_is_refused(launch: Callable, ros_env: dict[st
     code, log = _run_failing(ros_env, {'frame_id': 'imu_b', 'output_dir': str(tmp_path / 'o')})
     assert code == 2, log
     assert "frame_id='imu_b' but the node under test accepts only imu_frame='imu_a'" in log
+
+
+def test_target_with_stillness_on_is_refused(launch: Callable, ros_env: dict[str, str],
+                                             tmp_path: Path) -> None:
+    """Zero-velocity updates would corrupt the response: one line naming the parameter."""
+    launch('integrator_node', {'stillness': True})
+    code, log = _run_failing(ros_env, {'output_dir': str(tmp_path / 'o')})
+    assert code == 2, log
+    assert 'the node under test has stillness=True' in log and 'stillness:=false' in log
