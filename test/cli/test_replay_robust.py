@@ -216,3 +216,26 @@ def test_ordered_segments_picks_the_largest_time_ordered_chain() -> None:
     # a long later segment beats a greedy early one
     assert run([5, 6, 1, 2, 3, 4, 7], [0, 2]) == ([2, 3, 4, 5, 6], 2, 1)
     assert run([7], [0]) == ([0], 1, 1)
+
+
+def test_bias_refused_on_a_vibrating_table_is_in_the_metrics(tmp_path: Path) -> None:
+    """A level IMU on a table vibrating at 64 Hz (0.8 m/s^2 on x, 200 Hz): every window
+    passes the detector, the bias run is refused; counted and noted in metrics.json."""
+    n = 400
+    f = np.tile([0.0, 0.0, 9.80665], (n, 1))
+    f[:, 0] += 0.8 * np.sin(np.arange(n) * 2.0)
+    stamps = 1_685_620_800_000_000_000 + np.arange(n, dtype=np.int64) * 5_000_000
+    imu = ImuBatch(stamps, 'imu', np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)), np.zeros(n),
+                   np.zeros((n, 3)), f, ('imu',))
+    bag = tmp_path / 'bag'
+    write_bag(bag, [('/imu/data', IMU_TYPE, stamps, encode_imu_batch(imu))])
+    out = tmp_path / 'o'
+    assert R.main([str(bag), '--out', str(out), '--no-plots', '--no-progress',
+                   '--param', 'stillness=true']) == 0
+    m = json.loads((out / 'metrics.json').read_text())
+    c = m['pipeline_counters']
+    assert c['bias_refused'] == c['bias_refused_noisy'] == 1 and c['bias_accepted'] == 0
+    assert c['zero_velocity_updates'] == 1
+    note = next(t for t in m['notes'] if 'bias estimates refused' in t)
+    assert 'refused: not still (residual std on some axis 0.5' in note
+    assert 'bias_max_std 0.5 m/s^2' in note

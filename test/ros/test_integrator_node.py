@@ -6,6 +6,7 @@ samples (bit-identical), then stops the node with SIGINT (exit status 0, via ``l
 
 from __future__ import annotations
 
+import math
 import struct
 import time
 
@@ -578,6 +579,25 @@ def test_in_process_diagnostics_recover_after_bad_input(inproc, fast):
     assert status.level == DiagnosticStatus.WARN and status.message == 'no IMU messages'
     for k in range(50, 60):
         feed(_buf(k))
+    status, _ = _status(node)
+    assert status.level == DiagnosticStatus.OK, status.message
+
+
+def test_in_process_bias_refusal_is_a_warning_naming_reason_and_value(inproc):
+    """A table vibrating at 64 Hz (0.8 m/s^2 on x): still windows, the bias run refused."""
+    node = inproc(stillness=True)
+    for k in range(200):
+        node._on_imu_raw(_buf(k, f=(0.8 * math.sin(2.0 * k), 0.0, 9.80665)))
+    status, values = _status(node)
+    assert status.level == DiagnosticStatus.WARN, status.message
+    assert status.message.startswith('1 bias estimates refused in the last '), status.message
+    assert ('the previous one stays in use: refused: not still (residual std on some axis 0.5'
+            in status.message)
+    assert values['bias refused'] == values['bias refused noisy'] == '1'
+    assert values['bias status'] == 'refused: not still'
+    assert values['last bias refusal'].endswith('> bias_max_std 0.5 m/s^2)')
+    for k in range(200, 210):              # the next period: no new refusal
+        node._on_imu_raw(_buf(k, f=(0.8 * math.sin(2.0 * k), 0.0, 9.80665)))
     status, _ = _status(node)
     assert status.level == DiagnosticStatus.OK, status.message
 
