@@ -101,11 +101,12 @@ integrator_node:
     # a still run gives a bias estimate once it lasts this long [double; s; [0, 60]; default
     # 0.05]
     bias_min_still: 0.05
-    # a still run whose mean residual exceeds this is refused (diagnostic) [double; m/s^2; (0,
-    # 5]; default 1.0]
+    # a still run whose mean residual (the bias estimate) exceeds this is refused for the rest
+    # of the run: its estimate is withdrawn, the previous one stays (WARN on /diagnostics,
+    # counted) [double; m/s^2; (0, 5]; default 1.0]
     bias_max: 1.0
-    # a still run whose residual std on some axis exceeds this is refused as not still
-    # (diagnostic) [double; m/s^2; (0, 2]; default 0.5]
+    # a still run whose residual std on some axis exceeds this is refused as not still (e.g. a
+    # vibrating table), like bias_max [double; m/s^2; (0, 2]; default 0.5]
     bias_max_std: 0.5
     # at each still onset correct the position by -v_end T / 2, as a Kalman zero-velocity
     # update does: T = still_window (window), T = the time since the last still sample

@@ -75,6 +75,8 @@ def test_initial_state_layout():
     ({'still_window': 0.0}, r'still_window must be in \(0.001, 10\] s'),
     ({'still_accel_std_max': 1.5}, r'still_accel_std_max must be in \(0, 1\] m/s\^2'),
     ({'bias_max': 0.0}, r'bias_max must be in \(0, 5\] m/s\^2'),
+    ({'still_world_accel_max': 0.0}, r'still_world_accel_max must be in \(0, 2\] m/s\^2'),
+    ({'still_world_accel_max': 2.5}, r'still_world_accel_max must be in \(0, 2\] m/s\^2'),
     ({'ahrs_accel_rejection': 91.0}, r'ahrs_accel_rejection must be in \[0, 90\] deg'),
     ({'bias_sigma': -0.1}, r'bias_sigma must be in \[0, 100\]'),
     ({'max_gap': 0.0}, r'max_gap must be in \(0, 3600\] s, got max_gap=0.0'),

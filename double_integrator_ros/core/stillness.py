@@ -20,7 +20,7 @@ estimate, so that an estimate can never vouch for the stillness it was estimated
 mean|a_world|/world_accel_max)``: a full window is still exactly when ``margin < 1``. The
 defaults are justified by the margins measured on real bags (``bench/stillness.py``, table
 in ``docs/node.md``): with ``window_s = 0.1`` the smallest margin on the shipped ANSFL
-flights is 2.185 (never still), the world test alone 1.80.
+flights is 3.060 (never still; 2.185 without the world test), the world test alone 1.798.
 
 Each update is O(1): a ring buffer of (time, |a|, |w|, |a_world|) with a Welford running
 mean and sum of squared deviations of |a| (added and removed sample by sample, so no

@@ -154,10 +154,12 @@ _SPECS = (
     _bias('bias_min_still', 'min_still_s', _BIAS.min_still_s,
           'a still run gives a bias estimate once it lasts this long'),
     _bias('bias_max', 'max_bias_mps2', _BIAS.max_bias_mps2,
-          'a still run whose mean residual exceeds this is refused (diagnostic)'),
+          'a still run whose mean residual (the bias estimate) exceeds this is refused for the '
+          'rest of the run: its estimate is withdrawn, the previous one stays (WARN on '
+          '/diagnostics, counted)'),
     _bias('bias_max_std', 'max_std_mps2', _BIAS.max_std_mps2,
           'a still run whose residual std on some axis exceeds this is refused as not still '
-          '(diagnostic)'),
+          '(e.g. a vibrating table), like bias_max'),
     _P('zupt_position_correction', 'string', _CORE.zupt_position_correction, '',
        'at each still onset correct the position by -v_end T / 2, as a Kalman zero-velocity '
        'update does: T = still_window (window), T = the time since the last still sample '
