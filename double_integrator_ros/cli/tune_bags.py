@@ -18,14 +18,19 @@ from pathlib import Path
 from ..core.errors import ConfigError, IntegratorError
 
 EPILOG = """objective (smaller is better; --objective):
-  combined (default): per moving bag, the median dead-reckoning position error after 5 s
-    and after 10 s, each divided by naive double integration's on the same input, averaged
-    (1 = naive); per bag at rest (truth p = v = 0, or no truth and a still IMU),
-    (velocity RMS / 0.05 m/s + final position drift / 0.1 m) / 2 (1 = the at-rest goal);
+  worst (default): each bag against issue 12's per-bag goals, 1 = the goal just met: a
+    moving bag scores max(DR5 / naive's DR5, DR10 / naive's DR10) / 1.05 (DRh: the median
+    dead-reckoning position error after h s), a bag at rest (truth p = v = 0, or no truth
+    and a still IMU) max(velocity RMS / 0.05 m/s, final position drift / 0.1 m);
+    J = the largest bag score (the goal is per bag: a mean hides one failing bag), equal
+    J ordered by combined.
+  combined: a moving bag scores (DR5 / naive's + DR10 / naive's) / 2 (1 = naive), a bag
+    at rest (velocity RMS / 0.05 m/s + final position drift / 0.1 m) / 2;
     J = (mean over moving bags + mean over bags at rest) / 2, or the one regime's mean.
-  moving, dr5, dr10: moving bags only; rest: bags at rest only;
+  moving, dr5, dr10: moving bags only (means of the ratios); rest: bags at rest only;
   metric:NAME: the mean of any metric in tuning.json's results (e.g.
     metric:band_velocity_rms_mps).
+  report.md's column goal gives every held-out bag's worst score whatever the objective.
 
 outputs in DIR: params.yaml (integrator_node ROS 2 parameter file of the setting chosen on
 all bags), tuning.json, report.md (held-out table), tasks.jsonl (one line per finished
@@ -34,6 +39,7 @@ task: rerunning into DIR resumes), score_per_bag.png, objective_vs_<param>.png."
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``tune-bags``."""
+    from ..fleet.objective import DEFAULT_OBJECTIVE, OBJECTIVES
     from ..fleet.validation import GROUP_BY, SCHEMES
 
     p = argparse.ArgumentParser(
@@ -73,8 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument('--group-by', choices=GROUP_BY, default='parent',
                    help="group of a bag for --validation group: its folder (default) or "
                         "its folder's folder (e.g. a platform)")
-    v.add_argument('--objective', default='combined',
-                   help='combined (default), moving, dr5, dr10, rest or metric:NAME (below)')
+    v.add_argument('--objective', default=DEFAULT_OBJECTIVE,
+                   help=f'{", ".join(OBJECTIVES)} or metric:NAME (default {DEFAULT_OBJECTIVE}; '
+                        'below)')
     v.add_argument('--imu-topic', default=None,
                    help='IMU topic (default: the first sensor_msgs/msg/Imu topic of each bag)')
     v.add_argument('--gt-topic', default=None,
@@ -148,9 +155,10 @@ def main(argv: Sequence[str] | None = None) -> int:
           f'{report.tasks_total} tasks computed ({report.executor}, {report.elapsed_s:.1f} s)')
     for t in report.failed_tasks:
         print(f"failed task {t['bag']} x {t['point']}: {t['error']}")
-    print('held-out (score; paper; naive; high-pass):')
+    print(f'held-out ({report.objective} score; goal: <= 1 met; paper; naive; high-pass):')
     for r in report.held_out:
-        vals = '  '.join(f'{r[k]:8.3g}' for k in ('score', 'paper', 'naive', 'highpass'))
+        vals = '  '.join(f'{r[k]:8.3g}' for k in ('score', 'goal', 'paper', 'naive',
+                                                   'highpass'))
         print(f'  {Path(r["bag"]).name:<28} {vals}')
     if report.chosen is None:
         print('no setting could be chosen (no finite objective)')

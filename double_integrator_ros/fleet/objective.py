@@ -9,11 +9,25 @@ Smaller is better everywhere.  Per bag ``b`` and setting ``x``:
   velocity error over the bag and ``drift`` the final position error (1 = exactly at the
   at-rest goals of issue 12: 0.05 m/s, 0.1 m).
 
-``combined`` (the default) is ``J = (mean_moving + mean_rest) / 2`` over the bags of each
-regime present (one regime's mean when the other has no bag), so one setting has to be good
-in both; ``moving`` and ``rest`` use one regime only; ``dr5`` / ``dr10`` a single horizon on
-moving bags; ``metric:NAME`` the plain mean of any metric of :func:`.bagdata.score` over
-the bags that have it finite.
+``combined`` is ``J = (mean_moving + mean_rest) / 2`` over the bags of each regime present
+(one regime's mean when the other has no bag), so one setting has to be good in both;
+``moving`` and ``rest`` use one regime only; ``dr5`` / ``dr10`` a single horizon on moving
+bags; ``metric:NAME`` the plain mean of any metric of :func:`.bagdata.score` over the bags
+that have it finite.
+
+``worst`` (the default, :data:`DEFAULT_OBJECTIVE`) scores each bag against issue 12's
+per-bag goals, so that 1 = the goal just met on that bag, and takes the worst bag:
+
+* moving bag: ``g_b(x) = max over h in H of (dr{h}(x) / dr{h}(naive)) / 1.05`` (the goal
+  "median DR position error after 5 s and 10 s <= 1.05x naive's" at the worse horizon);
+* bag at rest: ``g_b(x) = max(v_rms(x) / 0.05 m/s, drift(x) / 0.1 m)`` (both at-rest goals);
+* ``J = max over bags of g_b(x)``; points with equal ``J`` are ordered by ``combined``
+  (:attr:`Objective.tie_break`).
+
+A mean can hide one bad bag behind several good ones; the goal is per bag, and the worst
+bag is what a user of the chosen setting risks.  Held out (docs/evaluation.md, *Tuning
+across bags*), ``worst`` picks the setting that meets the flight goal on every held-out
+flight where ``combined`` fails it on some.
 """
 
 from __future__ import annotations
@@ -27,6 +41,10 @@ from .bagdata import REST_DRIFT, REST_VELOCITY
 
 REST_VELOCITY_REF_MPS = 0.05
 REST_DRIFT_REF_M = 0.1
+#: Issue 12's flight goal: DR error at 5 s and 10 s at most this times naive's, per bag.
+MOVING_GOAL_RATIO = 1.05
+DR_HORIZONS_S = (5.0, 10.0)
+DEFAULT_OBJECTIVE = 'worst'
 Metrics = Mapping[str, float]
 
 
@@ -34,15 +52,26 @@ def _finite(v: float | None) -> bool:
     return v is not None and math.isfinite(v)
 
 
-def dr_ratio(m: Metrics, horizons: Sequence[float], prefix: str = '') -> float:
-    """Mean over horizons of the setting's median DR position error relative to naive's."""
+def _dr_ratios(m: Metrics, horizons: Sequence[float], prefix: str) -> list[float]:
     ratios = []
     for h in horizons:
         key = f'dr{h:g}_position_median_m'
         num, den = m.get(prefix + key), m.get('naive.' + key)
         if _finite(num) and _finite(den) and den > 0.0:
             ratios.append(num / den)
+    return ratios
+
+
+def dr_ratio(m: Metrics, horizons: Sequence[float], prefix: str = '') -> float:
+    """Mean over horizons of the setting's median DR position error relative to naive's."""
+    ratios = _dr_ratios(m, horizons, prefix)
     return sum(ratios) / len(ratios) if ratios else math.nan
+
+
+def moving_goal_score(m: Metrics, prefix: str = '') -> float:
+    """``max over 5 s, 10 s of (DR error / naive's) / 1.05`` of a moving bag (1 = the goal)."""
+    ratios = _dr_ratios(m, DR_HORIZONS_S, prefix)
+    return max(ratios) / MOVING_GOAL_RATIO if ratios else math.nan
 
 
 def rest_score(m: Metrics, prefix: str = '') -> float:
@@ -53,15 +82,26 @@ def rest_score(m: Metrics, prefix: str = '') -> float:
     return 0.5 * (v / REST_VELOCITY_REF_MPS + d / REST_DRIFT_REF_M)
 
 
+def rest_goal_score(m: Metrics, prefix: str = '') -> float:
+    """``max(v_rms / 0.05 m/s, drift / 0.1 m)`` of a bag at rest (1 = both goals just met)."""
+    v, d = m.get(prefix + REST_VELOCITY), m.get(prefix + REST_DRIFT)
+    if not (_finite(v) and _finite(d)):
+        return math.nan
+    return max(v / REST_VELOCITY_REF_MPS, d / REST_DRIFT_REF_M)
+
+
 @dataclass(frozen=True)
 class Objective:
     """A named objective: per-bag score and the aggregation over bags."""
 
     name: str
     description: str
+    per_bag: str                               #: what one bag's score means (report.md)
     regimes: tuple[bool, ...]                  #: at_rest values that count (False = moving)
     bag_score: Callable[[Metrics, bool, str], float]
     balanced: bool = False                     #: mean of the regime means
+    worst: bool = False                        #: the largest bag score instead of a mean
+    tie_break: str | None = None               #: objective ordering points of equal value
 
     def score_bag(self, m: Metrics, at_rest: bool, prefix: str = '') -> float:
         """Score of one bag (NaN if the bag does not count for this objective)."""
@@ -71,6 +111,9 @@ class Objective:
 
     def aggregate(self, scores: Sequence[tuple[float, bool]]) -> float:
         """Combine ``(score, at_rest)`` of several bags (NaN scores ignored)."""
+        if self.worst:
+            finite = [s for s, _ in scores if _finite(s)]
+            return max(finite) if finite else math.nan
         groups: dict[bool, list[float]] = {}
         for s, rest in scores:
             if _finite(s):
@@ -79,6 +122,19 @@ class Objective:
             return math.nan
         means = [sum(v) / len(v) for v in groups.values()]
         return sum(means) / len(means)
+
+    def tie_breaker(self) -> Objective | None:
+        """The objective that orders points of equal value (None: grid order)."""
+        return OBJECTIVES[self.tie_break] if self.tie_break else None
+
+
+def goal_score(m: Metrics, at_rest: bool, prefix: str = '') -> float:
+    """A bag's score against issue 12's per-bag goals, whatever the objective (<= 1: met)."""
+    return _goal(m, at_rest, prefix)
+
+
+def _goal(m: Metrics, at_rest: bool, prefix: str) -> float:
+    return rest_goal_score(m, prefix) if at_rest else moving_goal_score(m, prefix)
 
 
 def _combined(m: Metrics, at_rest: bool, prefix: str) -> float:
@@ -92,20 +148,34 @@ def _metric(name: str) -> Callable[[Metrics, bool, str], float]:
     return f
 
 
+_PER_BAG_MEAN = ('a moving bag: the mean over 5 s and 10 s of its median dead-reckoning '
+                 'position error / naive double integration\'s on the same input (1 = naive); '
+                 'a bag at rest: (velocity RMS / 0.05 m/s + final position drift / 0.1 m) / 2 '
+                 '(1 = the at-rest goal)')
+_PER_BAG_GOAL = ('a moving bag: the larger of its 5 s and 10 s median dead-reckoning position '
+                 'errors / naive\'s, divided by 1.05; a bag at rest: max(velocity RMS / 0.05 '
+                 'm/s, final position drift / 0.1 m); 1 = issue 12\'s goal just met')
+_PER_BAG_MOVING = 'a moving bag: the DR position error / naive\'s (1 = naive)'
+
 OBJECTIVES: dict[str, Objective] = {o.name: o for o in (
+    Objective('worst', 'per bag against issue 12\'s goals (1 = goal just met): a moving bag '
+              'max over 5 s and 10 s of (DR position error / naive\'s) / 1.05, a bag at rest '
+              'max(velocity RMS / 0.05 m/s, position drift / 0.1 m); J = the largest bag '
+              'score, ties broken by combined', _PER_BAG_GOAL, (False, True), _goal,
+              worst=True, tie_break='combined'),
     Objective('combined', 'moving bags: mean over 5 s and 10 s of the median dead-reckoning '
               'position error / naive\'s; bags at rest: (velocity RMS / 0.05 m/s + position '
-              'drift / 0.1 m) / 2; J = mean of the two regime means', (False, True),
-              _combined, balanced=True),
+              'drift / 0.1 m) / 2; J = mean of the two regime means', _PER_BAG_MEAN,
+              (False, True), _combined, balanced=True),
     Objective('moving', 'moving bags only: DR position error at 5 s and 10 s relative to '
-              'naive (mean of the two ratios, mean over bags)', (False,),
+              'naive (mean of the two ratios, mean over bags)', _PER_BAG_MEAN, (False,),
               lambda m, r, p: dr_ratio(m, (5.0, 10.0), p)),
-    Objective('dr5', 'moving bags only: DR position error at 5 s / naive\'s', (False,),
-              lambda m, r, p: dr_ratio(m, (5.0,), p)),
-    Objective('dr10', 'moving bags only: DR position error at 10 s / naive\'s', (False,),
-              lambda m, r, p: dr_ratio(m, (10.0,), p)),
+    Objective('dr5', 'moving bags only: DR position error at 5 s / naive\'s',
+              _PER_BAG_MOVING, (False,), lambda m, r, p: dr_ratio(m, (5.0,), p)),
+    Objective('dr10', 'moving bags only: DR position error at 10 s / naive\'s',
+              _PER_BAG_MOVING, (False,), lambda m, r, p: dr_ratio(m, (10.0,), p)),
     Objective('rest', 'bags at rest only: (velocity RMS / 0.05 m/s + position drift / 0.1 m)'
-              ' / 2', (True,), lambda m, r, p: rest_score(m, p)),
+              ' / 2', _PER_BAG_MEAN, (True,), lambda m, r, p: rest_score(m, p)),
 )}
 
 
@@ -116,7 +186,7 @@ def get_objective(spec: str) -> Objective:
     if spec.startswith('metric:') and len(spec) > len('metric:'):
         name = spec[len('metric:'):]
         return Objective(spec, f'mean of the metric {name} over the bags that have it',
-                         (False, True), _metric(name))
+                         f'the metric {name}', (False, True), _metric(name))
     msg = (f'unknown objective {spec!r} (one of {", ".join(OBJECTIVES)}, or metric:NAME)')
     raise ConfigError(msg)
 

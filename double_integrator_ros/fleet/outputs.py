@@ -46,11 +46,13 @@ def tuning_json(report: Any, objective: Objective, options: Any) -> dict[str, An
         scores[b] = {pid: objective.score_bag(m, bool(info['at_rest']))
                      for pid, m in results[b].items()}
     held = report.held_out
-    summary = {k: _mean([r[k] for r in held]) for k in ('score', 'paper', 'naive', 'highpass')}
+    summary = {k: _mean([r[k] for r in held])
+               for k in ('score', 'goal', 'paper', 'naive', 'highpass')}
     chosen = report.chosen
     return json_safe({
         'tool': 'tune-bags',
-        'objective': {'name': objective.name, 'description': objective.description},
+        'objective': {'name': objective.name, 'description': objective.description,
+                      'per_bag': objective.per_bag},
         'options': {'validation': options.validation, 'folds': options.folds,
                     'group_by': options.group_by, 'halving': options.halving,
                     'random': options.random, 'seed': options.seed,
@@ -82,6 +84,23 @@ def _f(v: Any) -> str:
     return f'{v:.3g}'
 
 
+def _goal_summary(rows: list[dict[str, Any]]) -> list[str]:
+    """The held-out counts: better than naive, issue 12's goal met, per regime."""
+    out = []
+    for rest, name in ((False, 'Moving bags'), (True, 'Bags at rest')):
+        sel = [r for r in rows if bool(r['at_rest']) == rest and r.get('goal') is not None]
+        if not sel:
+            continue
+        met = sum(1 for r in sel if r['goal'] <= 1.0)
+        text = f'{name}: issue 12\'s goal met held out on {met} of {len(sel)}'
+        if not rest:
+            better = sum(1 for r in sel if r['score'] is not None and r['naive'] is not None
+                         and r['score'] < r['naive'])
+            text += f', better than naive (held-out score below naive\'s) on {better}'
+        out += ['', text + '.']
+    return out
+
+
 def report_md(data: dict[str, Any], command: str | None = None) -> str:
     """``report.md`` from the body of ``tuning.json``."""
     labels = {p['id']: p['label'] for p in data['points']}
@@ -91,10 +110,10 @@ def report_md(data: dict[str, Any], command: str | None = None) -> str:
     if command:
         lines += ['```', command, '```', '']
     lines += [f"**Objective** `{obj['name']}` (smaller is better): {obj['description']}.",
-              '', 'Per-bag score: a moving bag scores its median dead-reckoning position error '
-              'relative to naive double integration on the same input (1 = naive); a bag at '
-              'rest scores (velocity RMS / 0.05 m/s + final position drift / 0.1 m) / 2 '
-              '(1 = the at-rest goal).', '',
+              '', f"Per-bag score: {obj['per_bag']}. Column *goal*: the held-out setting "
+              "against issue 12's per-bag goals (at most 1 = met: median dead-reckoning "
+              "error after 5 s and 10 s at most 1.05x naive's; at rest velocity RMS at most "
+              "0.05 m/s and drift at most 0.1 m), whatever the objective.", '',
               f"**Validation** `{data['options']['validation']}`: the setting of each fold is "
               'chosen on its training bags and scored on its held-out bag(s) below.', '']
     choice = data['choice']
@@ -105,22 +124,18 @@ def report_md(data: dict[str, Any], command: str | None = None) -> str:
     else:
         lines += ['**No setting could be chosen** (no finite objective).', '']
     lines += ['## Held-out scores', '',
-              '| bag | kind | fold choice | held-out | paper | naive | high-pass |',
-              '|---|---|---|---:|---:|---:|---:|']
+              '| bag | kind | fold choice | held-out | goal | paper | naive | high-pass |',
+              '|---|---|---|---:|---:|---:|---:|---:|']
     for r in data['held_out']:
         kind = data['bags'][r['bag']]['kind']
         lines.append(f"| {r['bag']} | {kind} | {labels.get(r['chosen'], '-')} | "
-                     f"{_f(r['score'])} | {_f(r['paper'])} | {_f(r['naive'])} | "
+                     f"{_f(r['score'])} | {_f(r.get('goal'))} | {_f(r['paper'])} | "
+                     f"{_f(r['naive'])} | "
                      f"{_f(r['highpass'])} |")
     m = data['held_out_mean']
-    lines.append(f"| **mean** | | | {_f(m['score'])} | {_f(m['paper'])} | {_f(m['naive'])} "
-                 f"| {_f(m['highpass'])} |")
-    moving = [r for r in data['held_out'] if not r['at_rest'] and r['score'] is not None]
-    if moving:
-        better = sum(1 for r in moving if r['score'] < 1.0)
-        worse = sum(1 for r in moving if r['score'] > 1.05)
-        lines += ['', f'Moving bags: held-out better than naive on {better} of {len(moving)}, '
-                      f'more than 5 % worse on {worse}.']
+    lines.append(f"| **mean** | | | {_f(m['score'])} | {_f(m.get('goal'))} | {_f(m['paper'])} "
+                 f"| {_f(m['naive'])} | {_f(m['highpass'])} |")
+    lines += _goal_summary(data['held_out'])
     lines += ['', '## Bags', '', '| bag | kind | IMU msgs | duration [s] |', '|---|---|---:|---:|']
     for b, info in data['bags'].items():
         lines.append(f"| {b} | {info['kind']} | {info['imu_messages']} | "

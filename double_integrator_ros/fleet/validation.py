@@ -3,8 +3,9 @@
 Schemes: ``loo`` (leave one bag out: one fold per bag), ``kfold`` (bags dealt round-robin
 into k folds in their sorted order) and ``group`` (one fold per group, e.g. ``--group-by
 parent``: the bag's folder, a platform).  The chosen setting of a fold minimises the
-objective over the fold's training bags (ties: the first point in grid order); its score is
-reported on the fold's test bags only.
+objective over the fold's training bags (ties: the objective's tie-break objective, e.g.
+``combined`` for ``worst``, then the first point in grid order); its score is reported on
+the fold's test bags only.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import ConfigError
-from .objective import Objective
+from .objective import Objective, goal_score
 
 SCHEMES = ('loo', 'kfold', 'group')
 GROUP_BY = ('parent', 'grandparent')
@@ -88,14 +89,24 @@ def objective_on(objective: Objective, results: Results, pid: str, bags: Sequenc
 
 def choose(objective: Objective, results: Results, pids: Sequence[str], bags: Sequence[str],
            rest: Mapping[str, bool]) -> tuple[str | None, dict[str, float]]:
-    """The point minimising the objective over ``bags``, and every point's value."""
+    """The point minimising the objective over ``bags``, and every point's value.
+
+    Points of equal value are ordered by the objective's tie-break objective when it has
+    one, then by their order in ``pids``.
+    """
     values = {pid: objective_on(objective, results, pid, bags, rest) for pid in pids}
-    best: str | None = None
-    for pid in pids:
-        v = values[pid]
-        if math.isfinite(v) and (best is None or v < values[best]):
-            best = pid
-    return best, values
+    finite = [pid for pid in pids if math.isfinite(values[pid])]
+    if not finite:
+        return None, values
+    low = min(values[pid] for pid in finite)
+    tied = [pid for pid in finite if values[pid] == low]
+    tie = objective.tie_breaker()
+    if tie is not None and len(tied) > 1:
+        second = {pid: objective_on(tie, results, pid, bags, rest) for pid in tied}
+        ranked = [pid for pid in tied if math.isfinite(second[pid])]
+        if ranked:
+            return min(ranked, key=lambda pid: second[pid]), values
+    return tied[0], values
 
 
 def held_out_rows(objective: Objective, results: Results, folds: Sequence[Fold],
@@ -103,8 +114,10 @@ def held_out_rows(objective: Objective, results: Results, folds: Sequence[Fold],
                   rest: Mapping[str, bool]) -> list[dict[str, Any]]:
     """Per test bag: the fold's chosen setting, its score and the references' scores.
 
-    The baselines ``naive`` and ``highpass`` are read from the reference point's task (the
-    same pipeline input).
+    ``goal`` is the chosen setting's score against issue 12's per-bag goals
+    (:func:`.objective.goal_score`, <= 1: met), whatever the objective.  The baselines
+    ``naive`` and ``highpass`` are read from the reference point's task (the same pipeline
+    input).
     """
     rows = []
     for fold in folds:
@@ -114,7 +127,8 @@ def held_out_rows(objective: Objective, results: Results, folds: Sequence[Fold],
             mine = results.get((b, pid), {}) if pid is not None else {}
             row = {'bag': b, 'fold': fold.name, 'at_rest': rest[b], 'chosen': pid,
                    'score': objective.score_bag(mine, rest[b]) if mine else math.nan,
-                   'paper': objective.score_bag(ref, rest[b]) if ref else math.nan}
+                   'paper': objective.score_bag(ref, rest[b]) if ref else math.nan,
+                   'goal': goal_score(mine, rest[b]) if mine else math.nan}
             for base in ('naive', 'highpass'):
                 row[base] = (objective.score_bag(ref, rest[b], base + '.') if ref
                              else math.nan)

@@ -9,7 +9,15 @@ import pytest
 
 from double_integrator_ros.core.errors import ConfigError, InputError
 from double_integrator_ros.fleet.discover import find_bags
-from double_integrator_ros.fleet.objective import OBJECTIVES, dr_ratio, get_objective, rest_score
+from double_integrator_ros.fleet.objective import (
+    DEFAULT_OBJECTIVE,
+    OBJECTIVES,
+    dr_ratio,
+    get_objective,
+    moving_goal_score,
+    rest_goal_score,
+    rest_score,
+)
 from double_integrator_ros.fleet.space import (
     SearchSpace,
     build_points,
@@ -88,6 +96,62 @@ def test_objective_definitions() -> None:
         {'band_velocity_rms_mps': 0.2}, False) == 0.2
     with pytest.raises(ConfigError, match="unknown objective 'best'"):
         get_objective('best')
+
+
+def _moving(dr5: float, dr10: float) -> dict[str, float]:
+    """Metrics of a moving bag whose DR errors are ``dr5``, ``dr10`` x naive's (naive 2 m)."""
+    return {'dr5_position_median_m': 2.0 * dr5, 'naive.dr5_position_median_m': 2.0,
+            'dr10_position_median_m': 2.0 * dr10, 'naive.dr10_position_median_m': 2.0}
+
+
+def test_worst_objective_scores_bags_against_the_goals() -> None:
+    # moving: the worse horizon over 1.05 (the flight goal); rest: the worse of v / 0.05, d / 0.1
+    assert moving_goal_score(_moving(0.9, 1.1)) == pytest.approx(1.1 / 1.05)
+    assert moving_goal_score(_moving(1.05, 0.5)) == pytest.approx(1.0)
+    assert math.isnan(moving_goal_score({'dr5_position_median_m': 1.0}))
+    r = {'rest_velocity_rms_mps': 0.01, 'rest_position_drift_m': 0.3}
+    assert rest_goal_score(r) == pytest.approx(3.0)
+    assert rest_score(r) == pytest.approx(1.6)
+    worst = OBJECTIVES['worst']
+    assert worst.score_bag(r, True) == pytest.approx(3.0)
+    assert worst.score_bag(_moving(1.0, 0.95), False) == pytest.approx(1.0 / 1.05)
+    assert worst.aggregate([(0.5, False), (1.2, True), (0.9, False), (math.nan, False)]) == 1.2
+    assert math.isnan(worst.aggregate([(math.nan, True)]))
+    assert DEFAULT_OBJECTIVE in OBJECTIVES
+
+
+def test_worst_and_combined_choose_differently() -> None:
+    """A mean hides one failing bag; the worst-bag objective does not."""
+    bags = ['f/a', 'f/b', 'f/c', 'r/rest']
+    rest = {b: b == 'r/rest' for b in bags}
+    still = {'rest_velocity_rms_mps': 0.005, 'rest_position_drift_m': 0.004}
+    per_bag = {   # DR ratios (5 s, 10 s) vs naive per moving bag
+        'spiky': [(0.8, 0.8), (0.8, 0.8), (1.1, 1.2)],    # mean 0.88, fails on f/c
+        'even': [(1.0, 1.0), (0.99, 1.0), (1.0, 1.01)],   # mean 1.00, meets 1.05 everywhere
+    }
+    res = {}
+    for pid, ratios in per_bag.items():
+        for b, (r5, r10) in zip(bags[:3], ratios, strict=True):
+            res[(b, pid)] = _moving(r5, r10)
+        res[('r/rest', pid)] = still
+    pids = list(per_bag)
+    assert choose(OBJECTIVES['combined'], res, pids, bags, rest)[0] == 'spiky'
+    best, vals = choose(OBJECTIVES['worst'], res, pids, bags, rest)
+    assert best == 'even'
+    assert vals['spiky'] == pytest.approx(1.2 / 1.05)
+    assert vals['even'] == pytest.approx(1.01 / 1.05)
+
+
+def test_worst_ties_are_broken_by_combined() -> None:
+    bags = ['f/a', 'f/b']
+    rest = dict.fromkeys(bags, False)
+    # equal worst bag (1.0 on f/a), the second point better on f/b: combined orders them
+    res = {('f/a', 'first'): _moving(1.0, 1.0), ('f/b', 'first'): _moving(0.9, 0.9),
+           ('f/a', 'second'): _moving(1.0, 1.0), ('f/b', 'second'): _moving(0.7, 0.7)}
+    assert choose(OBJECTIVES['worst'], res, ['first', 'second'], bags, rest)[0] == 'second'
+    # without a tie-break objective equal values keep the grid order
+    assert choose(OBJECTIVES['dr5'], {k: _moving(1.0, 1.0) for k in res}, ['first', 'second'],
+                  bags, rest)[0] == 'first'
 
 
 def test_folds_and_choice() -> None:
