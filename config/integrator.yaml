@@ -10,18 +10,18 @@ integrator_node:
 
     # === Integrator (paper eqs. 1, 3, 4, 5, 7); changes apply at run time, state kept ===
     # epsilon = 1/R of eq. 1: time scale of the integrator (smaller = faster tracking, wider
-    # pass band) [double; (0, 1); default 0.2]
-    epsilon: 0.2
-    # gain k1 of eq. 1 (> 0, eq. 4) [double; (0, inf); default 0.1]
-    k1: 0.1
+    # pass band) [double; (0, 1); default 0.1]
+    epsilon: 0.1
+    # gain k1 of eq. 1 (> 0, eq. 4) [double; (0, inf); default 1e-06]
+    k1: 1e-06
     # gain k2 of eq. 1; eq. 4 needs k2 > epsilon^(3 alpha3) k1 / k3 [double; (0, inf); default
-    # 0.1]
-    k2: 0.1
+    # 0.001]
+    k2: 0.001
     # gain k3 of eq. 1 (> 0, eq. 4) [double; (0, inf); default 1.0]
     k3: 1.0
     # exponent alpha3 of eq. 3 in (0, 1]; 1 selects the linear integrator of eq. 5 [double;
-    # (0, 1]; default 0.3]
-    alpha3: 0.3
+    # (0, 1]; default 1.0]
+    alpha3: 1.0
     # discretisation: implicit (backward Euler, unconditionally stable), euler (forward Euler,
     # the paper's recursion; needs max_step < 2 epsilon^4 / k3), exact (zero-order hold,
     # linear alpha3 = 1 only) [string; one of implicit, euler, exact; default implicit]
@@ -82,8 +82,8 @@ integrator_node:
 
     # === Stillness detector, zero-velocity updates, sensor-frame accelerometer bias ===
     # run the stillness detector: while still, zero-velocity updates (x1 = x2 = x3 = 0,
-    # position held) and the sensor-frame accelerometer bias estimate [bool; default false]
-    stillness: false
+    # position held) and the sensor-frame accelerometer bias estimate [bool; default true]
+    stillness: true
     # detector window ending at the current sample (0.1 s: no detection in flight) [double; s;
     # (0.001, 10]; default 0.1]
     still_window: 0.1

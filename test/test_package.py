@@ -27,7 +27,7 @@ PKG = 'double_integrator_ros'
 EXECUTABLES = ('integrator_node', 'sweep_node', 'replay', 'sweep', 'figures', 'simulate', 'tune',
                'tune-bags')
 # config files other roles' issues promise; every config/*.yaml is checked as well
-REQUIRED_CONFIG = ('integrator.yaml',)
+REQUIRED_CONFIG = ('integrator.yaml', 'paper.yaml', 'quadrotor.yaml')
 BUILD_TIMEOUT_S = 600.0
 # several engineers' runs share this machine; a seeded `random` could give them one domain
 _DOMAIN_RNG = random.SystemRandom()

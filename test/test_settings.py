@@ -6,9 +6,12 @@ from pathlib import Path
 import pytest
 
 from double_integrator_ros import settings
+from double_integrator_ros.core.config import PipelineConfig
 from double_integrator_ros.core.errors import ConfigError
+from double_integrator_ros.core.params import IntegratorParams
 from double_integrator_ros.settings import (
     INTEGRATOR_PARAMS,
+    NODE_DEFAULTS,
     SWEEP_PARAMS,
     load_params_yaml,
     parse_value,
@@ -17,12 +20,18 @@ from double_integrator_ros.settings import (
 )
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'integrator.yaml'
+PAPER = CONFIG.with_name('paper.yaml')
+QUADROTOR = CONFIG.with_name('quadrotor.yaml')
 
 
-def test_defaults_validate_to_paper_parameters():
+def test_defaults_validate_to_the_node_defaults():
     s = validate()
     cfg = s.pipeline
-    assert cfg.params.epsilon == 0.2 and cfg.params.alpha3 == 0.3
+    p = cfg.params
+    # the tuned general-purpose setting (docs/evaluation.md), stillness on
+    assert (p.epsilon, p.k1, p.k2, p.k3, p.alpha3) == (0.1, 1e-6, 1e-3, 1.0, 1.0)
+    assert cfg.stillness is True and cfg.orientation_source == 'auto'
+    assert {k: s.values[k] for k in NODE_DEFAULTS} == dict(NODE_DEFAULTS)
     assert cfg.method == 'implicit' and cfg.world_frame == 'enu'
     assert cfg.gravity_mps2 == 9.80665
     assert cfg.x0 == ((0.0, 0.0, 0.0),) * 3
@@ -43,11 +52,37 @@ def test_every_spec_is_complete(table):
             assert spec.low < spec.high
 
 
+def test_core_defaults_stay_the_papers():
+    """The node's defaults differ; the core's (paper reproduction, core tests) do not."""
+    core = PipelineConfig()
+    assert core.params == IntegratorParams(epsilon=0.2, k1=0.1, k2=0.1, k3=1.0, alpha3=0.3)
+    assert core.stillness is False
+    assert validate().pipeline.params != core.params
+
+
+def test_paper_yaml_is_section_iv():
+    values = load_params_yaml(PAPER)
+    cfg = validate(values).pipeline
+    assert cfg.params == IntegratorParams()      # eps 0.2, k (0.1, 0.1, 1), alpha3 0.3
+    assert cfg.stillness is False and cfg.orientation_source == 'message'
+    # everything else is the node's default
+    rest = {k: v for k, v in validate(values).values.items() if k not in values}
+    assert rest == {k: v for k, v in validate().values.items() if k not in values}
+
+
+def test_quadrotor_yaml_validates():
+    values = load_params_yaml(QUADROTOR)
+    p = validate(values).pipeline
+    assert (p.params.epsilon, p.params.k1, p.params.k2, p.params.alpha3) == (
+        values['epsilon'], values['k1'], values['k2'], values['alpha3'])
+    assert p.stillness is True
+
+
 def test_partial_dict_and_base():
-    cfg = validate({'epsilon': 0.1})
-    assert cfg.pipeline.params.epsilon == 0.1
+    cfg = validate({'epsilon': 0.3, 'k2': 0.1})
+    assert cfg.pipeline.params.epsilon == 0.3
     cfg2 = validate({'k3': 2.0}, base=cfg.values)
-    assert cfg2.pipeline.params.epsilon == 0.1 and cfg2.pipeline.params.k3 == 2.0
+    assert cfg2.pipeline.params.epsilon == 0.3 and cfg2.pipeline.params.k3 == 2.0
     assert cfg2.replace(k1=0.2).pipeline.params.k1 == 0.2
 
 
@@ -63,10 +98,10 @@ def test_initial_state_layout():
     ({'epsilon': math.nan}, r'epsilon must be finite, got nan'),
     ({'k1': -1.0}, r'k1 must be in \(0, inf\).*k1=-1.0'),
     ({'alpha3': 1.5}, r'alpha3 must be in \(0, 1\].*alpha3=1.5'),
-    ({'k2': 0.001, 'epsilon': 0.9, 'alpha3': 1.0}, r'k2 must be > .*eq. 7.*k2=0.001'),
-    ({'k2': 0.01, 'epsilon': 0.9}, r'k2 must be > .*eq. 4.*k2=0.01'),
+    ({'k2': 0.001, 'k1': 0.1, 'epsilon': 0.9, 'alpha3': 1.0}, r'k2 must be > .*eq. 7.*k2=0.001'),
+    ({'k2': 0.01, 'k1': 0.1, 'epsilon': 0.9, 'alpha3': 0.3}, r'k2 must be > .*eq. 4.*k2=0.01'),
     ({'method': 'rk4'}, r"method must be one of implicit, euler, exact, got 'rk4'"),
-    ({'method': 'exact'}, r"'exact'.*alpha3 = 1, got alpha3=0.3"),
+    ({'method': 'exact', 'alpha3': 0.3}, r"'exact'.*alpha3 = 1, got alpha3=0.3"),
     ({'method': 'euler', 'max_step': 0.01}, r"'euler' is unstable.*max_step=0.01"),
     ({'world_frame': 'nwu'}, r"world_frame must be one of enu, ned, got 'nwu'"),
     ({'gravity': -9.8}, r'gravity must be in \(0, 100\] m/s\^2, got gravity=-9.8'),
@@ -91,7 +126,7 @@ def test_invalid_values_are_named(params, match):
 
 
 def test_ros_standard_params_are_ignored():
-    assert validate({'use_sim_time': True}).pipeline.params.epsilon == 0.2
+    assert validate({'use_sim_time': True}).values == validate().values
 
 
 def test_shipped_yaml_matches_table():

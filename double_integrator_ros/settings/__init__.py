@@ -14,7 +14,13 @@ commented parameter file of a node (``config/integrator.yaml``, ``config/sweep.y
 
 from __future__ import annotations
 
-from .integrator import INTEGRATOR_PARAMS, NODE_NAME, IntegratorSettings, validate
+from .integrator import (
+    INTEGRATOR_PARAMS,
+    NODE_DEFAULTS,
+    NODE_NAME,
+    IntegratorSettings,
+    validate,
+)
 from .sweep import SWEEP_NODE_NAME, SWEEP_PARAMS, validate_sweep
 from .table import (
     FRAME_ID_MAX_LEN,
@@ -29,7 +35,7 @@ from .yamlio import load_params_yaml, parse_value
 #: Every node's table by node name.
 TABLES: dict[str, ParamTable] = {t.node_name: t for t in (INTEGRATOR_PARAMS, SWEEP_PARAMS)}
 
-__all__ = ['FRAME_ID_MAX_LEN', 'INTEGRATOR_PARAMS', 'NODE_NAME', 'ROS_STANDARD_PARAMS',
-           'SWEEP_NODE_NAME', 'SWEEP_PARAMS', 'TABLES', 'TYPES', 'IntegratorSettings',
-           'ParamSpec', 'ParamTable', 'check_frame_id', 'load_params_yaml', 'parse_value',
-           'validate', 'validate_sweep']
+__all__ = ['FRAME_ID_MAX_LEN', 'INTEGRATOR_PARAMS', 'NODE_DEFAULTS', 'NODE_NAME',
+           'ROS_STANDARD_PARAMS', 'SWEEP_NODE_NAME', 'SWEEP_PARAMS', 'TABLES', 'TYPES',
+           'IntegratorSettings', 'ParamSpec', 'ParamTable', 'check_frame_id',
+           'load_params_yaml', 'parse_value', 'validate', 'validate_sweep']

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 from ..core.attitude import ATTITUDE_RANGES
@@ -31,10 +32,22 @@ from .table import ParamSpec, ParamTable
 
 NODE_NAME = 'integrator_node'
 
+#: THE node's defaults where they differ from the core's.  The core's own defaults
+#: (``IntegratorParams()``, ``PipelineConfig()``) stay the paper's Section IV choice
+#: (epsilon 0.2, k = (0.1, 0.1, 1), alpha3 0.3, stillness off), which the paper reproduction
+#: and config/paper.yaml use.  The node serves robots instead: the general-purpose setting
+#: chosen by leave-one-bag-out ``tune-bags`` over the 11 ANSFL flights, the PX4 rest log and
+#: the two gaitmap foot walks with objective ``worst`` (docs/evaluation.md, "Tuning across
+#: bags": the command and the held-out table), with the stillness stages on (zero-velocity
+#: updates and the sensor-frame bias; a platform that moves smoothly without vibration looks
+#: still to the detector: replay such data with config/paper.yaml or stillness false).
+NODE_DEFAULTS: Mapping[str, Any] = MappingProxyType({
+    'epsilon': 0.1, 'k1': 1e-6, 'k2': 1e-3, 'k3': 1.0, 'alpha3': 1.0, 'stillness': True})
+
 _P = ParamSpec
-_CORE = PipelineConfig()    # the pipeline's defaults live in the core
-_DEFAULT = _CORE.params
+_CORE = PipelineConfig()    # every other default of the pipeline lives in the core
 _STILL, _BIAS, _NOISE = _CORE.still, _CORE.bias, _CORE.noise
+_NODE = NODE_DEFAULTS
 
 
 def _att(name: str, key: str, default: float, unit: str, text: str) -> ParamSpec:
@@ -68,17 +81,17 @@ def _x0_column(j: int) -> tuple[float, float, float]:
 
 _SPECS = (
     # --- integrator (paper eqs. 1, 3, 4, 5, 7) ---
-    _P('epsilon', 'double', _DEFAULT.epsilon, '1',
+    _P('epsilon', 'double', _NODE['epsilon'], '1',
        'epsilon = 1/R of eq. 1: time scale of the integrator (smaller = faster tracking, '
        'wider pass band)', 0.0, 1.0, open_low=True, open_high=True, group='integrator'),
-    _P('k1', 'double', _DEFAULT.k1, '1', 'gain k1 of eq. 1 (> 0, eq. 4)',
+    _P('k1', 'double', _NODE['k1'], '1', 'gain k1 of eq. 1 (> 0, eq. 4)',
        0.0, None, open_low=True, group='integrator'),
-    _P('k2', 'double', _DEFAULT.k2, '1',
+    _P('k2', 'double', _NODE['k2'], '1',
        'gain k2 of eq. 1; eq. 4 needs k2 > epsilon^(3 alpha3) k1 / k3', 0.0, None,
        open_low=True, group='integrator'),
-    _P('k3', 'double', _DEFAULT.k3, '1', 'gain k3 of eq. 1 (> 0, eq. 4)',
+    _P('k3', 'double', _NODE['k3'], '1', 'gain k3 of eq. 1 (> 0, eq. 4)',
        0.0, None, open_low=True, group='integrator'),
-    _P('alpha3', 'double', _DEFAULT.alpha3, '1',
+    _P('alpha3', 'double', _NODE['alpha3'], '1',
        'exponent alpha3 of eq. 3 in (0, 1]; 1 selects the linear integrator of eq. 5',
        0.0, 1.0, open_low=True, group='integrator'),
     _P('method', 'string', _CORE.method, '',
@@ -136,7 +149,7 @@ _SPECS = (
          'AHRS: after this long of rejected samples the filter re-initialises on the '
          'accelerometer'),
     # --- stillness, zero-velocity updates, bias (issue 12) ---
-    _P('stillness', 'bool', _CORE.stillness, '',
+    _P('stillness', 'bool', _NODE['stillness'], '',
        'run the stillness detector: while still, zero-velocity updates (x1 = x2 = x3 = 0, '
        'position held) and the sensor-frame accelerometer bias estimate', group='stillness'),
     _still('still_window', 'window_s', _STILL.window_s,
