@@ -25,9 +25,9 @@ per-bag goals, so that 1 = the goal just met on that bag, and takes the worst ba
   (:attr:`Objective.tie_break`).
 
 A mean can hide one bad bag behind several good ones; the goal is per bag, and the worst
-bag is what a user of the chosen setting risks.  Held out (docs/evaluation.md, *Tuning
-across bags*), ``worst`` picks the setting that meets the flight goal on every held-out
-flight where ``combined`` fails it on some.
+bag is what a user of the chosen setting risks.  Over the 14 shared bags (docs/evaluation.md,
+*Tuning across bags*) the held-out choices of ``combined`` fail the flight goal on 5 of 11
+flights, those of ``worst`` on none; that is why ``worst`` is the default.
 """
 
 from __future__ import annotations

@@ -28,6 +28,11 @@ from double_integrator_ros.csvio import write_sweep_csv
 pytest.importorskip('rclpy')
 
 SWEEP_TIMEOUT_S = 120.0
+#: The node under test runs the paper's Section IV setting with stillness off
+#: (config/paper.yaml): the sweep's sinusoids are smooth and vibration-free, which the
+#: stillness detector cannot tell from rest (the node's default stillness:=true would hold
+#: them at zero velocity), and the offline references below use IntegratorParams().
+PAPER_ARGS = ['--params-file', str(Path(__file__).resolve().parents[2] / 'config' / 'paper.yaml')]
 
 
 @pytest.fixture(autouse=True)
@@ -55,13 +60,13 @@ def _offline_csv(tmp_path: Path, res) -> bytes:
 
 
 def test_lockstep_paper_is_identical_to_offline(launch: Callable, tmp_path: Path) -> None:
-    launch('integrator_node', {'stillness': False})
+    launch('integrator_node', ros_args=PAPER_ARGS)
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
         'freqs': '1,4,13', 'n_samples': 1500, 'estimator': 'paper', 'plot': True,
         'output_dir': str(out), 'sample_period_ns': 1_000_000})
     assert code == 0, log
-    params = IntegratorParams()          # the node's defaults (paper Section IV set)
+    params = IntegratorParams()          # config/paper.yaml: the paper's Section IV set
     plan = SweepPlan('1,4,13', 1.0, 1_000_000, 1500)
     records = np.load(out / 'records.npy')
     assert np.array_equal(records, offline_records(params, plan))
@@ -82,8 +87,8 @@ def test_lockstep_paper_is_identical_to_offline(launch: Callable, tmp_path: Path
 def test_lockstep_window_steady_offline_start(launch: Callable, ros, tmp_path: Path) -> None:
     """Linear node, window of 4, start=auto: the node is set to the periodic steady state
     before each reset, so the result equals run_sweep's default steady sweep."""
-    launch('integrator_node', {'stillness': False, 'alpha3': 1.0,
-                               'initial_velocity': [0.0, 0.5, 0.0]})
+    launch('integrator_node', {'alpha3': 1.0, 'initial_velocity': [0.0, 0.5, 0.0]},
+           ros_args=PAPER_ARGS)
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
         'freqs': '0.5:1.5:3.5', 'n_samples': 2000, 'estimator': 'steady', 'start': 'auto',
@@ -108,7 +113,7 @@ def test_realtime_never_fits_a_frequency_with_losses(launch: Callable,
                                                      tmp_path: Path) -> None:
     """Realtime pacing: every fitted frequency equals the offline fit; one with a lost
     sample is reported and left NaN (on a quiet machine usually nothing is lost)."""
-    launch('integrator_node', {'stillness': False})
+    launch('integrator_node', ros_args=PAPER_ARGS)
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
         'freqs': '5,20', 'n_samples': 600, 'pacing': 'realtime', 'estimator': 'paper',
@@ -184,7 +189,8 @@ def test_shipped_config_is_the_parameter_table() -> None:
 def test_a_second_node_on_the_topics_is_refused(launch: Callable, ros_env: dict[str, str],
                                                 tmp_path: Path) -> None:
     """Two nodes answering on the same topics would mix their outputs into one record."""
-    nodes = [launch('integrator_node', {'stillness': False}),
+    nodes = [launch('integrator_node', ros_args=PAPER_ARGS),
+             # renamed: the file's integrator_node section does not apply to it
              launch('integrator_node', {'stillness': False},
                     ros_args=['-r', '__node:=other_integrator'])]
     t0 = time.monotonic()
@@ -200,8 +206,8 @@ def test_a_second_node_on_the_topics_is_refused(launch: Callable, ros_env: dict[
 def test_settle_mode_vertical_axis_ned(launch: Callable, tmp_path: Path) -> None:
     """No resets between frequencies (state carried over), sine on z through NED gravity:
     the records equal the offline run through the whole schedule of what the node sees."""
-    launch('integrator_node', {'stillness': False, 'world_frame': 'ned',
-                               'imu_frame': 'imu_z'})   # frame: auto
+    launch('integrator_node', {'world_frame': 'ned', 'imu_frame': 'imu_z'},   # frame: auto
+           ros_args=PAPER_ARGS)
     out = tmp_path / 'out'
     code, log = _run_sweep_node(launch, {
         'freqs': '2,6', 'n_samples': 1200, 'between': 'settle', 'axis': 'z',
@@ -223,7 +229,7 @@ def test_settle_mode_vertical_axis_ned(launch: Callable, tmp_path: Path) -> None
 
 def test_frame_id_the_node_rejects_is_refused(launch: Callable, ros_env: dict[str, str],
                                               tmp_path: Path) -> None:
-    launch('integrator_node', {'stillness': False, 'imu_frame': 'imu_a'})
+    launch('integrator_node', {'imu_frame': 'imu_a'}, ros_args=PAPER_ARGS)
     code, log = _run_failing(ros_env, {'frame_id': 'imu_b', 'output_dir': str(tmp_path / 'o')})
     assert code == 2, log
     assert "frame_id='imu_b' but the node under test accepts only imu_frame='imu_a'" in log
