@@ -210,7 +210,7 @@ def test_parameters_by_node_names(small_bag: Path, tmp_path: Path,
                                   capsys: pytest.CaptureFixture[str]) -> None:
     yml = tmp_path / 'p.yaml'
     yml.write_text('integrator_node:\n  ros__parameters:\n    epsilon: 0.3\n    alpha3: 1.0\n'
-                   '    method: exact\n')
+                   '    method: exact\n    k2: 0.1\n')
     out = tmp_path / 'o'
     assert _run([small_bag, '--out', out, '--params-file', yml, '--param', 'k1=0.2',
                  '--no-plots', *SMALL_GRID]) == 0
@@ -218,7 +218,7 @@ def test_parameters_by_node_names(small_bag: Path, tmp_path: Path,
     p = m['node_parameters']
     assert (p['epsilon'], p['alpha3'], p['method'], p['k1']) == (0.3, 1.0, 'exact', 0.2)
     imu = read_imu(small_bag)
-    cfg = validate({'epsilon': 0.3, 'alpha3': 1.0, 'method': 'exact', 'k1': 0.2})
+    cfg = validate({'epsilon': 0.3, 'alpha3': 1.0, 'method': 'exact', 'k1': 0.2, 'k2': 0.1})
     ref = ImuPipeline(cfg.pipeline)
     r = ref.process(imu.stamp_ns, imu.linear_acceleration_mps2, imu.orientation_xyzw,
                     imu.has_orientation)

@@ -51,7 +51,7 @@ def test_outputs(fleet_bags: dict[str, Path], warm: None, tmp_path: Path) -> Non
     rest = data['results'][str(fleet_bags['rest'])]
     assert 'naive.rest_velocity_rms_mps' in next(iter(rest.values()))
     assert len(data['folds']) == 3 and data['choice']['id'] == rep.chosen.pid
-    assert '| bag | kind | fold choice | held-out | paper | naive | high-pass |' in (
+    assert '| bag | kind | fold choice | held-out | goal | paper | naive | high-pass |' in (
         out / 'report.md').read_text(encoding='utf-8')
     assert (out / 'score_per_bag.png').is_file() and (out / 'objective_vs_epsilon.png').is_file()
     params = out / 'params.yaml'

@@ -30,6 +30,9 @@ S = SampleStatus
 T0 = 1_685_620_800_000_000_000
 DT_NS = 5_000_000
 NODE = 'integrator_node'
+#: The paper's Section IV gains with stillness off (config/paper.yaml; the node's defaults
+#: are the tuned setting): the parameter checks below are written for these values.
+PAPER = {'epsilon': 0.2, 'k1': 0.1, 'k2': 0.1, 'k3': 1.0, 'alpha3': 0.3, 'stillness': False}
 
 
 class Samples:
@@ -266,7 +269,7 @@ def test_bad_inputs_time_jump_and_diagnostics(launch, ros):
 
 
 def test_parameters_and_reset_service(launch, ros):
-    params = {'diagnostics_period': 0.5}
+    params = {'diagnostics_period': 0.5, **PAPER}
     node = launch('integrator_node', params)
     pub, out = connect(ros)
     cfg_a = validate(params)
@@ -393,8 +396,8 @@ def test_reset_burst_within_queue_depth_all_answered(launch, ros, fast):
 def test_invalid_startup_parameters_exit_with_reason(ros_env, tmp_path):
     from conftest import RosProcess
 
-    p = RosProcess('integrator_node', ['-p', 'epsilon:=0.9', '-p', 'k2:=0.001'], ros_env,
-                   tmp_path)
+    p = RosProcess('integrator_node', ['-p', 'epsilon:=0.9', '-p', 'k2:=0.001', '-p', 'k1:=0.1',
+                                       '-p', 'alpha3:=0.3'], ros_env, tmp_path)
     try:
         p.proc.wait(timeout=30)
     finally:
