@@ -12,12 +12,18 @@ from double_integrator_ros.core.params import IntegratorParams
 
 
 def test_defaults_are_the_papers_and_the_tables():
-    from double_integrator_ros.settings import validate
+    from dataclasses import replace
+
+    from double_integrator_ros.settings import NODE_DEFAULTS, validate
 
     cfg = PipelineConfig()
     assert cfg.params == IntegratorParams() and cfg.method == 'implicit'
     assert cfg.x0 == ((0.0, 0.0, 0.0),) * 3
-    assert validate().pipeline == cfg        # the table's defaults come from here
+    # the table's defaults come from here, except the node's tuned gains and stillness
+    gains = {k: NODE_DEFAULTS[k] for k in ('epsilon', 'k1', 'k2', 'k3', 'alpha3')}
+    node = replace(cfg, params=IntegratorParams(**gains), stillness=NODE_DEFAULTS['stillness'])
+    assert set(NODE_DEFAULTS) == {*gains, 'stillness'}
+    assert validate().pipeline == node
 
 
 def test_x0_rows_become_float_tuples():
