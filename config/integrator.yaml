@@ -119,9 +119,20 @@ integrator_node:
     # bias standard deviation of the covariance model after an accepted bias estimate [double;
     # m/s^2; [0, 100]; default 0.01]
     bias_sigma_calibrated: 0.01
-    # velocity standard deviation right after a zero-velocity update (and at start) [double;
-    # m/s; [0, 100]; default 0.02]
+    # velocity standard deviation right after a zero-velocity update [double; m/s; [0, 100];
+    # default 0.02]
     velocity_sigma_zupt: 0.02
+    # velocity standard deviation of initial_velocity at a start or restart, until the first
+    # zero-velocity update (the node may start on a moving platform) [double; m/s; [0, 1000];
+    # default 3.0]
+    velocity_sigma_initial: 3.0
+    # attitude (tilt) error of the covariance model: g * tilt_sigma of acceleration error
+    # [double; rad; [0, 3.14159]; default 0.035]
+    tilt_sigma: 0.035
+    # acceleration error per unit of world acceleration (scale factor, misalignment, attitude
+    # error under motion), accumulated since the last zero-velocity update [double; [0, 10];
+    # default 0.05]
+    dynamic_error_fraction: 0.05
 
     # === Initial state (at start and after every restart) ===
     # initial x1 per world axis (x, y, z) at the first sample after a (re)start [double[]; m;

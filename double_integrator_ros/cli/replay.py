@@ -51,7 +51,12 @@ from ..replay import (
     TrajectoryOptions,
     replay_bag,
 )
-from ..replay.evaluation import fmt, format_table, format_trajectory_table
+from ..replay.evaluation import (
+    fmt,
+    format_consistency,
+    format_table,
+    format_trajectory_table,
+)
 from ..replay.trajectory import ALIGN_METHODS, parse_span
 
 # --------------------------------------------------------------------------- arguments
@@ -187,6 +192,8 @@ def print_summary(report: ReplayReport) -> None:
         print(format_table(ev))
         if report.evaluation.trajectory is not None:
             print(format_trajectory_table(report.evaluation.trajectory))
+        if report.evaluation.consistency is not None:
+            print(format_consistency(report.evaluation.consistency))
         best = ev.to_json()['best_per_metric']
         if best:
             print('grid: best setting per metric')

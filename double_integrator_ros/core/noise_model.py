@@ -1,21 +1,37 @@
 """Velocity and position error covariance since the last zero-velocity update (issue 12).
 
-Per axis, with tau the time since the last zero-velocity update (or calibration), the error
-of integrating an accelerometer with white noise of density N ((m/s^2)/sqrt(Hz)) and a
-constant bias of standard deviation b_sigma (m/s^2), from a velocity known to sigma_v0 (m/s):
+Per axis (the same on every axis), with tau the time since the last zero-velocity update,
+calibration or restart, the error of the integrated accelerometer is modelled as
 
-    sigma_v^2(tau) = sigma_v0^2 + N^2 tau + (b_sigma tau)^2                  (m/s)^2
-    sigma_p^2(T)   = (sigma_v0 T)^2 + N^2 T^3 / 3 + (b_sigma T^2 / 2)^2       m^2
+    sigma_a^2      = b_sigma^2 + (g delta)^2                                  (m/s^2)^2
+    sigma_v^2(tau) = sigma_v0^2 + N^2 tau + (sigma_a tau)^2 + (kappa J)^2        (m/s)^2
+    sigma_p^2(T)   = (sigma_v0 T)^2 + N^2 T^3 / 3 + (sigma_a T^2 / 2)^2 + (kappa K)^2  m^2
 
-(v0 T, the integrated random walk and b T^2 / 2 are independent). ``T`` is the time over
-which the position has been integrated from a known point (for displacement since a ZUPT,
-T = tau). Reset tau at every zero-velocity update. The report of issue 12 measured on the
-bags: b_sigma 0.2 m/s^2 uncalibrated (ANSFL: 95 % of naive-integration errors inside 2 sigma),
-0.01 m/s^2 after a still calibration (px4), N about 0.01 (m/s^2)/sqrt(Hz) for MEMS.
+* ``N`` the accelerometer white-noise density ((m/s^2)/sqrt(Hz)): a velocity random walk;
+* ``b_sigma`` the accelerometer bias standard deviation (m/s^2), before any accepted bias
+  estimate and after one (the calibrated value);
+* ``delta`` the attitude (tilt) error (rad): a tilt error of delta turns g into an
+  acceleration error of g delta, constant while the attitude error is (what the bias
+  calibration absorbs at one attitude and loses when the platform turns), on flights the
+  dominant term;
+* ``kappa`` the dynamic error (dimensionless): scale factor, axis misalignment and the
+  attitude error under motion give an acceleration error proportional to the acceleration,
+  counted coherently: ``J`` = integral of |a_world| dt since the update (m/s), ``K`` =
+  integral of ``J`` dt (m);
+* ``sigma_v0`` the velocity standard deviation at the reference: ``velocity_sigma_zupt``
+  after a zero-velocity update, ``velocity_sigma_initial`` at a start or restart (the
+  initial velocity is a guess: the node may start on a moving platform).
+
+(The terms are independent; their variances add.)  ``T`` is the time over which the
+position has been integrated from a known point: the position variance is that of the
+displacement since the last update (T = tau) plus the accumulated variance of the earlier
+segments (a zero-velocity update does not observe the position).  The defaults and the
+consistency they give on the bags (fraction of errors inside 2 sigma) are in docs/node.md.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba as nb
@@ -28,46 +44,72 @@ _JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 #: Accepted ranges [0, hi] of the parameters.
 NOISE_RANGES: dict[str, Range] = {'accel_noise_density_mps2_per_sqrt_hz': Range(0.0, 10.0, True),
                                   'bias_sigma_mps2': Range(0.0, 100.0, True),
-                                  'velocity_sigma_at_zupt_mps': Range(0.0, 100.0, True)}
+                                  'velocity_sigma_at_zupt_mps': Range(0.0, 100.0, True),
+                                  'velocity_sigma_initial_mps': Range(0.0, 1000.0, True),
+                                  'tilt_sigma_rad': Range(0.0, math.pi, True),
+                                  'dynamic_error_fraction': Range(0.0, 10.0, True)}
 
 
 @dataclass(frozen=True)
 class NoiseModelParams:
-    """Parameters of the error model (per axis, the same on every axis)."""
+    """Parameters of the error model (per axis, the same on every axis; module doc)."""
 
     accel_noise_density_mps2_per_sqrt_hz: float = 0.01
     bias_sigma_mps2: float = 0.2
     velocity_sigma_at_zupt_mps: float = 0.02
+    velocity_sigma_initial_mps: float = 3.0
+    tilt_sigma_rad: float = 0.035
+    dynamic_error_fraction: float = 0.05
 
     def __post_init__(self) -> None:
         for name, r in NOISE_RANGES.items():
             object.__setattr__(self, name, check_range(name, getattr(self, name), r))
 
-    def velocity_variance(self, tau_s: float) -> float:
-        """sigma_v^2 (m/s)^2 at ``tau_s`` after the last zero-velocity update."""
-        return velocity_variance(tau_s, self.velocity_sigma_at_zupt_mps,
-                                 self.accel_noise_density_mps2_per_sqrt_hz, self.bias_sigma_mps2)
+    def accel_sigma(self, gravity_mps2: float, bias_sigma_mps2: float | None = None) -> float:
+        """sigma_a = sqrt(b_sigma^2 + (g delta)^2), m/s^2 (``bias_sigma_mps2``: another b)."""
+        b = self.bias_sigma_mps2 if bias_sigma_mps2 is None else bias_sigma_mps2
+        return math.hypot(b, gravity_mps2 * self.tilt_sigma_rad)
 
-    def position_variance(self, t_s: float) -> float:
+    def velocity_variance(self, tau_s: float, gravity_mps2: float,
+                          accel_integral_mps: float = 0.0, *, initial: bool = False) -> float:
+        """sigma_v^2 (m/s)^2 at ``tau_s`` after the last update (``initial``: a start)."""
+        sv0 = self.velocity_sigma_initial_mps if initial else self.velocity_sigma_at_zupt_mps
+        return velocity_variance(tau_s, sv0, self.accel_noise_density_mps2_per_sqrt_hz,
+                                 self.accel_sigma(gravity_mps2),
+                                 self.dynamic_error_fraction * accel_integral_mps)
+
+    def position_variance(self, t_s: float, gravity_mps2: float,
+                          accel_double_integral_m: float = 0.0, *,
+                          initial: bool = False) -> float:
         """sigma_p^2 (m^2) of a position integrated for ``t_s`` from a known point."""
-        return position_variance(t_s, self.velocity_sigma_at_zupt_mps,
-                                 self.accel_noise_density_mps2_per_sqrt_hz, self.bias_sigma_mps2)
+        sv0 = self.velocity_sigma_initial_mps if initial else self.velocity_sigma_at_zupt_mps
+        return position_variance(t_s, sv0, self.accel_noise_density_mps2_per_sqrt_hz,
+                                 self.accel_sigma(gravity_mps2),
+                                 self.dynamic_error_fraction * accel_double_integral_m)
 
 
 @nb.njit(**_JIT)
 def velocity_variance(tau_s: float, sigma_v0_mps: float, noise_density: float,
-                      bias_sigma_mps2: float) -> float:
-    """sigma_v^2 = sigma_v0^2 + N^2 tau + (b_sigma tau)^2, (m/s)^2; tau < 0 counts as 0."""
+                      accel_sigma_mps2: float, dynamic_mps: float) -> float:
+    """sigma_v^2 = sigma_v0^2 + N^2 tau + (sigma_a tau)^2 + (kappa J)^2, (m/s)^2.
+
+    ``dynamic_mps`` is kappa J; tau < 0 counts as 0.
+    """
     tau = max(tau_s, 0.0)
-    bt = bias_sigma_mps2 * tau
-    return sigma_v0_mps * sigma_v0_mps + noise_density * noise_density * tau + bt * bt
+    bt = accel_sigma_mps2 * tau
+    return (sigma_v0_mps * sigma_v0_mps + noise_density * noise_density * tau + bt * bt
+            + dynamic_mps * dynamic_mps)
 
 
 @nb.njit(**_JIT)
 def position_variance(t_s: float, sigma_v0_mps: float, noise_density: float,
-                      bias_sigma_mps2: float) -> float:
-    """sigma_p^2 = (sigma_v0 T)^2 + N^2 T^3 / 3 + (b_sigma T^2 / 2)^2, m^2; T < 0 counts as 0."""
+                      accel_sigma_mps2: float, dynamic_m: float) -> float:
+    """sigma_p^2 = (sigma_v0 T)^2 + N^2 T^3 / 3 + (sigma_a T^2 / 2)^2 + (kappa K)^2, m^2.
+
+    ``dynamic_m`` is kappa K; T < 0 counts as 0.
+    """
     t = max(t_s, 0.0)
     vt = sigma_v0_mps * t
-    bt = 0.5 * bias_sigma_mps2 * t * t
-    return vt * vt + noise_density * noise_density * t * t * t / 3.0 + bt * bt
+    bt = 0.5 * accel_sigma_mps2 * t * t
+    return vt * vt + noise_density * noise_density * t * t * t / 3.0 + bt * bt \
+        + dynamic_m * dynamic_m

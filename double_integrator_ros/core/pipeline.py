@@ -165,6 +165,9 @@ def _config_arrays(cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray, np.ndar
     c[CFG.BSIG] = nm.bias_sigma_mps2
     c[CFG.BSIG_CAL] = cfg.bias_sigma_calibrated_mps2
     c[CFG.SV0] = nm.velocity_sigma_at_zupt_mps
+    c[CFG.SV_INIT] = nm.velocity_sigma_initial_mps
+    c[CFG.GTILT] = cfg.gravity_mps2 * nm.tilt_sigma_rad
+    c[CFG.KAPPA] = nm.dynamic_error_fraction
     c[CFG.X0:CFG.X0 + 9] = np.asarray(cfg.x0, dtype=np.float64).reshape(9)
     k = np.zeros(ICFG.SIZE, dtype=np.int64)
     k[ICFG.MAXGAP] = int(round(cfg.max_gap_s * 1e9))

@@ -139,6 +139,9 @@ F = layout('PipelineFloats',
            ('AW', 3),                 # last world acceleration
            ('ANCHOR', 3),             # position at the last zero-velocity update
            ('ANCHOR_VAR', 1),         # its variance, m^2
+           ('SV0', 1),                # velocity sigma at the reference (update or start), m/s
+           ('DYN_J', 1),              # integral of |a_world| dt since the reference, m/s
+           ('DYN_K', 1),              # integral of DYN_J dt, m
            # what the node publishes, contiguous (one tolist() per message):
            ('OUT', 9),                # published state: [anchor + x1, x2, x3] per axis
            ('Q', 4),                  # last normalised quaternion (x, y, z, w)
@@ -151,7 +154,8 @@ I = rows('PipelineInts', 'HAS_TIME', 'LAST', 'MODE', 'INTEG', 'RESTARTED',  # no
 #: float configuration
 CFG = layout('PipelineConfigRow', ('METHOD', 1), ('MAXSTEP', 1), ('GZ', 1), ('SOURCE', 1),
              ('STILLNESS', 1), ('PCORR', 1), ('MAXACC', 1), ('QTOL', 1), ('N', 1),
-             ('BSIG', 1), ('BSIG_CAL', 1), ('SV0', 1), ('X0', 9))
+             ('BSIG', 1), ('BSIG_CAL', 1), ('SV0', 1), ('SV_INIT', 1), ('GTILT', 1),
+             ('KAPPA', 1), ('X0', 9))
 #: int configuration (ns): max_gap, the longest interval integrated
 ICFG = rows('PipelineIntConfig', 'MAXGAP', 'MAX_INTERVAL')
 
@@ -226,13 +230,37 @@ def check(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz:
 
 
 @nb.njit(**JIT)
+def _accel_sigma(bst: np.ndarray, cfg: np.ndarray) -> float:
+    """sigma_a = sqrt(b_sigma^2 + (g delta)^2): calibrated b once a bias was accepted."""
+    bsig = cfg[CFG.BSIG_CAL] if bst[B_HAVE] > 0.0 else cfg[CFG.BSIG]
+    return np.sqrt(bsig * bsig + cfg[CFG.GTILT] * cfg[CFG.GTILT])
+
+
+@nb.njit(**JIT)
+def _segment_position_variance(fs: np.ndarray, bst: np.ndarray, cfg: np.ndarray,
+                               t_s: float) -> float:
+    """Position variance of the displacement over ``t_s`` since the reference."""
+    return position_variance(t_s, fs[F.SV0], cfg[CFG.N], _accel_sigma(bst, cfg),
+                             cfg[CFG.KAPPA] * fs[F.DYN_K])
+
+
+@nb.njit(**JIT)
 def _covariance(fs: np.ndarray, ist: np.ndarray, bst: np.ndarray, cfg: np.ndarray,
                 stamp: int) -> None:
     """Velocity / position variance per axis since the last zero-velocity update."""
     tau = (stamp - ist[I.T_REF]) * 1e-9
-    bsig = cfg[CFG.BSIG_CAL] if bst[B_HAVE] > 0.0 else cfg[CFG.BSIG]
-    fs[F.VVAR] = velocity_variance(tau, cfg[CFG.SV0], cfg[CFG.N], bsig)
-    fs[F.PVAR] = fs[F.ANCHOR_VAR] + position_variance(tau, cfg[CFG.SV0], cfg[CFG.N], bsig)
+    fs[F.VVAR] = velocity_variance(tau, fs[F.SV0], cfg[CFG.N], _accel_sigma(bst, cfg),
+                                   cfg[CFG.KAPPA] * fs[F.DYN_J])
+    fs[F.PVAR] = fs[F.ANCHOR_VAR] + _segment_position_variance(fs, bst, cfg, tau)
+
+
+@nb.njit(**JIT)
+def _new_reference(fs: np.ndarray, ist: np.ndarray, stamp: int, sigma_v0: float) -> None:
+    """tau, J and K counted from ``stamp``; velocity sigma ``sigma_v0`` there."""
+    ist[I.T_REF] = stamp
+    fs[F.SV0] = sigma_v0
+    fs[F.DYN_J] = 0.0
+    fs[F.DYN_K] = 0.0
 
 
 @nb.njit(**JIT)
@@ -243,7 +271,7 @@ def _initial_state(fs: np.ndarray, ist: np.ndarray, cfg: np.ndarray, stamp: int)
     for i in range(3):
         fs[F.ANCHOR + i] = 0.0
     fs[F.ANCHOR_VAR] = 0.0
-    ist[I.T_REF] = stamp
+    _new_reference(fs, ist, stamp, cfg[CFG.SV_INIT])
 
 
 @nb.njit(**JIT)
@@ -328,6 +356,10 @@ def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz
         for i in range(9):
             if not np.isfinite(x[i]):
                 finite = False
+        # the dynamic error's integrals (J: |a_world| dt, K: J dt)
+        an = np.sqrt(aw[0] * aw[0] + aw[1] * aw[1] + aw[2] * aw[2])
+        fs[F.DYN_K] += (fs[F.DYN_J] + 0.5 * an * dt) * dt
+        fs[F.DYN_J] += an * dt
         if not finite:
             counts[COUNT.NONFINITE] += 1
             _initial_state(fs, ist, cfg, stamp)
@@ -343,13 +375,12 @@ def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz
             corr = 0.5 * (seg if pc == PCORR_SEGMENT else pc)
             for i in range(3):
                 fs[F.ANCHOR + i] += x[3 * i] - corr * x[3 * i + 1]
-            bsig = cfg[CFG.BSIG_CAL] if bst[B_HAVE] > 0.0 else cfg[CFG.BSIG]
-            fs[F.ANCHOR_VAR] += position_variance(seg, cfg[CFG.SV0], cfg[CFG.N], bsig)
+            fs[F.ANCHOR_VAR] += _segment_position_variance(fs, bst, cfg, seg)
             counts[COUNT.ZUPT] += 1
     if still and status == ST.OK:
         for i in range(9):
             x[i] = 0.0
-        ist[I.T_REF] = stamp
+        _new_reference(fs, ist, stamp, cfg[CFG.SV0])
         counts[COUNT.STILL] += 1
     ist[I.STILL] = 1 if still else 0
     for i in range(3):

@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from ..bag import GroundTruth
 from ..core.baselines import DEFAULT_HIGHPASS_HZ
+from ..core.consistency import NORMAL_INSIDE_2SIGMA, Consistency, covariance_consistency
 from ..core.errors import ConfigError, InputError
 from ..core.evaluation import Estimator, Evaluation, evaluate
 from ..core.metrics import DEFAULT_HORIZONS_S, DEFAULT_WINDOW_STEP_S, Band, TruthArrays
@@ -99,6 +100,8 @@ class ReplayEvaluation:
     samples: SampleSelection
     #: ATE / RPE after alignment (:mod:`.trajectory`); None if no estimate is in the truth span
     trajectory: TrajectoryEvaluation | None = None
+    #: the published covariance against the node's errors (:mod:`core.consistency`)
+    consistency: Consistency | None = None
 
 
 def truth_arrays(gt: GroundTruth, t0_ns: int) -> TruthArrays:
@@ -202,7 +205,10 @@ def run_evaluation(run: ReplayRun, truth: TruthArrays, t0_ns: int,
     """Every baseline and integrator row on the pipeline's own world acceleration.
 
     Then the trajectory metrics (:func:`.trajectory.evaluate_trajectories`) of the node's
-    estimate and of naive integration; ``truth_frame_id`` picks the default alignment.
+    estimate and of naive integration (``truth_frame_id`` picks the default alignment), and
+    the consistency of the published covariance with the node's errors
+    (:func:`core.consistency.covariance_consistency`; in a lab-frame truth the node row's
+    alignment rotation turns the estimate into it).
     """
     out = run.output
     cfg = run.config.pipeline
@@ -231,7 +237,33 @@ def run_evaluation(run: ReplayRun, truth: TruthArrays, t0_ns: int,
             if r.estimator.kind in ('node', 'naive')}
     traj = evaluate_trajectories(rows, truth, truth_frame_id, run.config.odom_frame,
                                  options.trajectory)
-    return ReplayEvaluation(ev, truth, tuple(skipped), sel, traj)
+    return ReplayEvaluation(ev, truth, tuple(skipped), sel, traj,
+                            node_consistency(run, sel, truth, t, traj))
+
+
+def node_consistency(run: ReplayRun, sel: SampleSelection, truth: TruthArrays,
+                     t_s: npt.NDArray[np.float64],
+                     traj: TrajectoryEvaluation | None) -> Consistency | None:
+    """The published covariance against the node's errors (None: no overlap with truth).
+
+    ``t_s`` are the times of the selected samples; segments begin at every estimate that is
+    not a plain step (start or restart).
+    """
+    out = run.output
+    k = sel.index
+    rot = None
+    if traj is not None and traj.align != 'none':
+        row = next((r for r in traj.rows if r.name == 'node (as configured)'), None)
+        if row is None or row.alignment is None:
+            return None
+        rot = row.alignment.rotation
+    try:
+        return covariance_consistency(
+            t_s, out.position_m[k], out.velocity_mps[k], out.position_variance_m2[k],
+            out.velocity_variance_m2ps2[k], truth, segment_start=out.status[k] != SampleStatus.OK,
+            rotation=rot)
+    except InputError:
+        return None
 
 
 def format_table(ev: Evaluation) -> str:
@@ -284,4 +316,15 @@ def format_trajectory_table(te: TrajectoryEvaluation) -> str:
         vals += [None if js['rpe'].get(k) is None else js['rpe'][k]['rms_m'] for k in keys]
         cells = ''.join(f'{fmt(math.nan if v is None else v):>10}' for v in vals)
         lines.append(f'{r.name:<{width}}{cells}' + (f'  ({r.error})' if r.error else ''))
+    return '\n'.join(lines)
+
+
+def format_consistency(c: Consistency) -> str:
+    """The covariance-consistency lines printed after the trajectory table."""
+    lines = [f'covariance consistency ({c.samples} samples): fraction inside 2 sigma x, y, z '
+             f'(a consistent covariance: {NORMAL_INSIDE_2SIGMA:.3f}) and mean NEES per dof '
+             '(consistent: 1)']
+    for name, a in (('velocity', c.velocity), ('position', c.position)):
+        frac = ' '.join(fmt(v) for v in a.inside_2sigma)
+        lines.append(f'  {name:<9} {frac:<18} NEES/dof {fmt(a.nees_mean_per_dof)}')
     return '\n'.join(lines)

@@ -50,6 +50,8 @@ class ReplayReport:
             report['evaluation']['grid_skipped'] = list(ev.grid_skipped)
             if ev.trajectory is not None:
                 report['evaluation']['trajectory'] = ev.trajectory.to_json()
+            if ev.consistency is not None:
+                report['evaluation']['consistency'] = ev.consistency.to_json()
             if ev.samples.rejected or ev.samples.restarts:
                 # only then: the outputs of clean bags stay as they were
                 report['evaluation']['samples'] = ev.samples.to_json()

@@ -171,7 +171,17 @@ _SPECS = (
            'bias estimate'),
     _noise('velocity_sigma_zupt', 'velocity_sigma_at_zupt_mps',
            _NOISE.velocity_sigma_at_zupt_mps, 'm/s',
-           'velocity standard deviation right after a zero-velocity update (and at start)'),
+           'velocity standard deviation right after a zero-velocity update'),
+    _noise('velocity_sigma_initial', 'velocity_sigma_initial_mps',
+           _NOISE.velocity_sigma_initial_mps, 'm/s',
+           'velocity standard deviation of initial_velocity at a start or restart, until the '
+           'first zero-velocity update (the node may start on a moving platform)'),
+    _noise('tilt_sigma', 'tilt_sigma_rad', _NOISE.tilt_sigma_rad, 'rad',
+           'attitude (tilt) error of the covariance model: g * tilt_sigma of acceleration '
+           'error'),
+    _noise('dynamic_error_fraction', 'dynamic_error_fraction', _NOISE.dynamic_error_fraction,
+           '', 'acceleration error per unit of world acceleration (scale factor, misalignment, '
+           'attitude error under motion), accumulated since the last zero-velocity update'),
     # --- initial state (used at start and after every restart) ---
     _P('initial_position', 'double[]', _x0_column(0), 'm',
        'initial x1 per world axis (x, y, z) at the first sample after a (re)start',
@@ -294,7 +304,10 @@ def validate(params: Mapping[str, Any] | None = None, *,
         zupt_position_correction=v['zupt_position_correction'],
         noise=NoiseModelParams(accel_noise_density_mps2_per_sqrt_hz=v['accel_noise_density'],
                                bias_sigma_mps2=v['bias_sigma'],
-                               velocity_sigma_at_zupt_mps=v['velocity_sigma_zupt']),
+                               velocity_sigma_at_zupt_mps=v['velocity_sigma_zupt'],
+                               velocity_sigma_initial_mps=v['velocity_sigma_initial'],
+                               tilt_sigma_rad=v['tilt_sigma'],
+                               dynamic_error_fraction=v['dynamic_error_fraction']),
         bias_sigma_calibrated_mps2=v['bias_sigma_calibrated'],
         imu_frame=v['imu_frame'], max_gap_s=v['max_gap'], max_accel_mps2=v['max_accel'],
         x0=x0)

@@ -8,8 +8,16 @@ import numpy as np
 import pytest
 
 from double_integrator_ros import replay as RP
-from double_integrator_ros.bag import GroundTruth, read_imu, read_raw, write_bag, write_imu_bag
+from double_integrator_ros.bag import (
+    GroundTruth,
+    read_ground_truth,
+    read_imu,
+    read_raw,
+    write_bag,
+    write_imu_bag,
+)
 from double_integrator_ros.cli import replay as R
+from double_integrator_ros.core.consistency import covariance_consistency
 from double_integrator_ros.core.pipeline import ImuPipeline
 from double_integrator_ros.msgcodec import (
     ODOMETRY_TYPE,
@@ -18,6 +26,7 @@ from double_integrator_ros.msgcodec import (
     decode_point_stamped_many,
     decode_vector3_stamped_many,
 )
+from double_integrator_ros.replay import evaluation as RE
 from double_integrator_ros.settings import validate
 
 REPO = Path(__file__).resolve().parents[2]
@@ -108,6 +117,17 @@ def test_replay_outputs_and_identity_with_pipeline(small_bag: Path, tmp_path: Pa
     assert len(m['evaluation']['grid']) == 4
     assert 'dr4_position_median_m' in m['evaluation']['best_per_metric']
     assert m['pipeline_counters']['accepted'] == len(imu)
+    # the consistency of the published covariance, from the same numbers (the truth, every
+    # 5th sample, ends 4 samples before the IMU)
+    assert 'covariance consistency' in text
+    gt = read_ground_truth(small_bag)
+    truth = RE.truth_arrays(gt, int(imu.stamp_ns[0]))
+    t = (ref.stamp_ns - imu.stamp_ns[0]) * 1e-9
+    c = covariance_consistency(t, ref.position_m, ref.velocity_mps, ref.position_variance_m2,
+                               ref.velocity_variance_m2ps2, truth)
+    js = m['evaluation']['consistency']
+    assert js == json.loads(json.dumps(c.to_json()))
+    assert js['samples'] == len(imu) - 4 and 0.0 <= js['velocity']['inside_2sigma'][0] <= 1.0
 
 
 def test_storage_formats_give_the_same_result(small_bag: Path, tmp_path: Path) -> None:
@@ -291,6 +311,9 @@ def test_bundled_quadrotor_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str
     # bounded (the honest other side: they lose the sustained ~2 m/s cruise velocity)
     assert naive['position_growth'] > 2.0
     assert rows['nonlinear (paper)']['position_growth'] < 1.5
+    # the covariance model is not overconfident on this flight (docs/node.md's table)
+    con = m['evaluation']['consistency']
+    assert min(con['velocity']['inside_2sigma'] + con['position']['inside_2sigma']) >= 0.9
 
 
 def test_progress_bar_point_truth_and_shipped_yaml(small_bag: Path, tmp_path: Path,

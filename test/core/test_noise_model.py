@@ -15,23 +15,31 @@ from double_integrator_ros.core.noise_model import (
 )
 
 
-@pytest.mark.parametrize(('sv0', 'n', 'b', 't', 'var_v', 'var_p'), [
-    (0.0, 0.0, 0.0, 5.0, 0.0, 0.0),                          # zero
-    (0.1, 0.0, 0.0, 2.0, 0.01, 0.04),                        # constant: v0 only
-    (0.0, 0.0, 0.3, 2.0, 0.36, 0.36),                        # ramp: bias only, b t, b t^2/2
-    (0.0, 0.02, 0.0, 3.0, 0.0004 * 3.0, 0.0004 * 9.0),       # random walk: N^2 t, N^2 t^3/3
-    (0.1, 0.02, 0.3, -1.0, 0.01, 0.0),                       # before the update: as at 0
+@pytest.mark.parametrize(('sv0', 'n', 'b', 'dyn', 't', 'var_v', 'var_p'), [
+    (0.0, 0.0, 0.0, 0.0, 5.0, 0.0, 0.0),                     # zero
+    (0.1, 0.0, 0.0, 0.0, 2.0, 0.01, 0.04),                   # constant: v0 only
+    (0.0, 0.0, 0.3, 0.0, 2.0, 0.36, 0.36),                   # ramp: bias only, b t, b t^2/2
+    (0.0, 0.02, 0.0, 0.0, 3.0, 0.0004 * 3.0, 0.0004 * 9.0),  # random walk: N^2 t, N^2 t^3/3
+    (0.0, 0.0, 0.0, 0.5, 3.0, 0.25, 0.25),                   # dynamic term: (kappa J)^2
+    (0.1, 0.02, 0.3, 0.0, -1.0, 0.01, 0.0),                  # before the update: as at 0
 ])
-def test_closed_forms(sv0: float, n: float, b: float, t: float, var_v: float,
+def test_closed_forms(sv0: float, n: float, b: float, dyn: float, t: float, var_v: float,
                       var_p: float) -> None:
-    assert velocity_variance(t, sv0, n, b) == pytest.approx(var_v, rel=1e-12, abs=1e-15)
-    assert position_variance(t, sv0, n, b) == pytest.approx(var_p, rel=1e-12, abs=1e-15)
+    assert velocity_variance(t, sv0, n, b, dyn) == pytest.approx(var_v, rel=1e-12, abs=1e-15)
+    assert position_variance(t, sv0, n, b, dyn) == pytest.approx(var_p, rel=1e-12, abs=1e-15)
+
+
+def test_tilt_error_adds_g_delta_to_the_bias() -> None:
+    params = NoiseModelParams(bias_sigma_mps2=0.3, tilt_sigma_rad=0.04)
+    assert params.accel_sigma(10.0) == pytest.approx(0.5, rel=1e-12)
+    assert params.accel_sigma(10.0, 0.0) == pytest.approx(0.4, rel=1e-12)
+    assert params.velocity_variance(2.0, 10.0) == pytest.approx(0.02**2 + 0.01**2 * 2 + 1.0)
 
 
 def test_random_walk_simulation_is_consistent() -> None:
     """Many runs of v0 + bias + white noise integrated at 100 Hz: ~95 % inside 2 sigma."""
     params = NoiseModelParams(accel_noise_density_mps2_per_sqrt_hz=0.05, bias_sigma_mps2=0.02,
-                              velocity_sigma_at_zupt_mps=0.03)
+                              velocity_sigma_at_zupt_mps=0.03, tilt_sigma_rad=0.0)
     rng = np.random.default_rng(12)
     runs, rate_hz, steps = 4000, 100.0, 500
     dt = 1.0 / rate_hz
@@ -44,8 +52,8 @@ def test_random_walk_simulation_is_consistent() -> None:
     p = np.cumsum(v, axis=1) * dt
     for k in (49, 199, 499):
         t = (k + 1) * dt
-        sv = math.sqrt(params.velocity_variance(t))
-        sp = math.sqrt(params.position_variance(t))
+        sv = math.sqrt(params.velocity_variance(t, 9.81))
+        sp = math.sqrt(params.position_variance(t, 9.81))
         assert np.std(v[:, k]) == pytest.approx(sv, rel=0.05)
         assert np.std(p[:, k]) == pytest.approx(sp, rel=0.05)
         assert np.mean(np.abs(v[:, k]) < 2 * sv) == pytest.approx(0.954, abs=0.012)
@@ -54,8 +62,11 @@ def test_random_walk_simulation_is_consistent() -> None:
 
 def test_method_equals_kernel() -> None:
     params = NoiseModelParams()
-    assert params.velocity_variance(1.5) == velocity_variance(1.5, 0.02, 0.01, 0.2)
-    assert params.position_variance(1.5) == position_variance(1.5, 0.02, 0.01, 0.2)
+    a = math.hypot(0.2, 9.81 * 0.035)
+    assert params.velocity_variance(1.5, 9.81, 2.0) == velocity_variance(1.5, 0.02, 0.01, a,
+                                                                         0.05 * 2.0)
+    assert params.position_variance(1.5, 9.81, 2.0, initial=True) == position_variance(
+        1.5, 3.0, 0.01, a, 0.05 * 2.0)
 
 
 @pytest.mark.parametrize(('kwargs', 'match'), [
@@ -65,6 +76,8 @@ def test_method_equals_kernel() -> None:
     ({'velocity_sigma_at_zupt_mps': 'fast'},
      "velocity_sigma_at_zupt_mps must be a real number, got 'fast'"),
     ({'velocity_sigma_at_zupt_mps': 1e3}, r'velocity_sigma_at_zupt_mps must be in \[0, 100\]'),
+    ({'tilt_sigma_rad': 4.0}, r'tilt_sigma_rad must be in \[0, 3.14'),
+    ({'dynamic_error_fraction': -1.0}, r'dynamic_error_fraction must be in \[0, 10\]'),
 ])
 def test_params_refused(kwargs: dict, match: str) -> None:
     with pytest.raises(ConfigError, match=match):

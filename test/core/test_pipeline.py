@@ -368,22 +368,37 @@ def test_covariance_model_since_the_last_zero_velocity_update():
     out = ImuPipeline(cfg).process(stamps, f, q, angular_velocity=gyro)
     nm = cfg.noise
     sv0, n_d = nm.velocity_sigma_at_zupt_mps, nm.accel_noise_density_mps2_per_sqrt_hz
+    gd = cfg.gravity_mps2 * nm.tilt_sigma_rad
+    kappa = nm.dynamic_error_fraction
     t = (stamps - stamps[0]) * 1e-9
-    # before any zero-velocity update: since the start, uncalibrated
+    # the dynamic error's integrals J (|a_world| dt) and K (J dt) since the last still sample
+    an = np.linalg.norm(out.accel_world_mps2, axis=1)
+    j, kk = np.zeros(t.size), np.zeros(t.size)
+    for i in range(1, t.size):
+        dt = t[i] - t[i - 1]
+        if out.still[i]:
+            continue
+        kk[i] = kk[i - 1] + (j[i - 1] + 0.5 * an[i] * dt) * dt
+        j[i] = j[i - 1] + an[i] * dt
+    # before any zero-velocity update: since the start (initial velocity sigma), uncalibrated
     k = 10
+    assert not out.still[:k + 1].any()
+    sa2 = nm.bias_sigma_mps2 ** 2 + gd ** 2
     assert out.velocity_variance_m2ps2[k] == pytest.approx(
-        sv0 ** 2 + n_d ** 2 * t[k] + (nm.bias_sigma_mps2 * t[k]) ** 2, rel=1e-12)
+        nm.velocity_sigma_initial_mps ** 2 + n_d ** 2 * t[k] + sa2 * t[k] ** 2
+        + (kappa * j[k]) ** 2, rel=1e-12)
     # while still: sigma_v0; the position variance is that of the anchor
     assert np.all(out.velocity_variance_m2ps2[out.still] == sv0 ** 2)
     last = np.flatnonzero(out.still)[-1]
     k = last + 50
     tau = t[k] - t[last]
-    bc = cfg.bias_sigma_calibrated_mps2
+    sa2 = cfg.bias_sigma_calibrated_mps2 ** 2 + gd ** 2     # calibrated bias + tilt
     assert out.velocity_variance_m2ps2[k] == pytest.approx(
-        sv0 ** 2 + n_d ** 2 * tau + (bc * tau) ** 2, rel=1e-9)
+        sv0 ** 2 + n_d ** 2 * tau + sa2 * tau ** 2 + (kappa * j[k]) ** 2, rel=1e-9)
     anchor = out.position_variance_m2[last]
     assert out.position_variance_m2[k] == pytest.approx(
-        anchor + (sv0 * tau) ** 2 + n_d ** 2 * tau ** 3 / 3 + (bc * tau ** 2 / 2) ** 2, rel=1e-9)
+        anchor + (sv0 * tau) ** 2 + n_d ** 2 * tau ** 3 / 3 + sa2 * (tau ** 2 / 2) ** 2
+        + (kappa * kk[k]) ** 2, rel=1e-9)
     assert np.all(np.diff(out.position_variance_m2) >= 0.0)
 
 
