@@ -112,6 +112,8 @@ def test_decode_imu_many_mixed_lengths_equals_single() -> None:
     assert np.array_equal(b.stamp_ns, [d.stamp_ns for d in msgs])
     assert np.array_equal(b.orientation_xyzw, [d.orientation_xyzw for d in msgs])
     assert np.array_equal(b.orientation_cov0, [d.orientation_covariance[0] for d in msgs])
+    assert np.array_equal(b.orientation_covariance, [d.orientation_covariance for d in msgs])
+    assert np.array_equal(b.orientation_covariance9(), b.orientation_covariance)
     assert np.array_equal(b.angular_velocity_rad_s, [d.angular_velocity for d in msgs])
     assert np.array_equal(b.linear_acceleration_mps2, [d.linear_acceleration for d in msgs])
     assert b.frame_id == msgs[0].frame_id
@@ -213,6 +215,26 @@ def test_odometry_matches_rclpy(frame: str, child: str) -> None:
         enc = mc.OdometryEncoder(frame, child, v[7:43], v[49:85])
         assert enc.encode(stamp, v[0:3], v[3:7], None, v[43:46], v[46:49]) == ours
         assert enc.size == len(ours)
+
+
+def test_odometry_blocks_equal_full_matrices() -> None:
+    """encode_blocks (the node's fast path): the bytes of encode with the 6 x 6 matrices."""
+    enc = mc.OdometryEncoder('odom', 'base_link')
+    rot = [4e-4, 1e-5, -2e-5, 1e-5, 5e-4, 3e-5, -2e-5, 3e-5, 9e-3]
+    pose = np.zeros((6, 6))
+    pose[:3, :3] = np.diag([0.1, 0.2, 0.3])
+    pose[3:, 3:] = np.reshape(rot, (3, 3))
+    twist = np.diag([0.4, 0.5, 0.6, -1.0, -1.0, -1.0])
+    ours = enc.encode_blocks(STAMPS[3], (1.0, 2.0, 3.0), (0.0, 0.0, 0.6, 0.8), (0.1, 0.2, 0.3),
+                             rot, (4.0, 5.0, 6.0), (7.0, 8.0, 9.0), np.diag(twist).tolist())
+    assert ours == enc.encode(STAMPS[3], (1.0, 2.0, 3.0), (0.0, 0.0, 0.6, 0.8),
+                              pose.reshape(36), (4.0, 5.0, 6.0), (7.0, 8.0, 9.0),
+                              twist.reshape(36))
+    m = deserialize_message(ours, Odometry)
+    assert np.reshape(m.pose.covariance, (6, 6))[3:, 3:].reshape(9).tolist() == rot
+    with pytest.raises(InputError, match='cannot encode Odometry'):
+        enc.encode_blocks(STAMPS[3], (1.0, 2.0), (0.0, 0.0, 0.6, 0.8), (0.1, 0.2, 0.3), rot,
+                          (4.0, 5.0, 6.0), (7.0, 8.0, 9.0), np.diag(twist).tolist())
 
 
 def test_odometry_many_and_decode() -> None:

@@ -305,10 +305,8 @@ def write_bag(out: str | os.PathLike[str], topics: Sequence[TopicData], storage:
 
 
 def encode_imu_batch(imu: ImuBatch, frame_id: str | None = None) -> list[bytes]:
-    """CDR Imu messages of a batch (covariances: only orientation_covariance[0] is kept)."""
-    n = len(imu)
-    ocov = np.zeros((n, 9))
-    ocov[:, 0] = imu.orientation_cov0
+    """CDR Imu messages of a batch (of the covariances only the orientation's is kept)."""
+    ocov = imu.orientation_covariance9()
     return ImuEncoder(imu.frame_id if frame_id is None else frame_id).encode_many(
         imu.stamp_ns, imu.orientation_xyzw, ocov, imu.angular_velocity_rad_s, np.zeros(9),
         imu.linear_acceleration_mps2, np.zeros(9))

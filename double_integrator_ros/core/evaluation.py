@@ -34,6 +34,9 @@ from .metrics import (
 from .params import IntegratorParams
 from .timeseries import FloatArray, check_series
 
+#: The name of the row of the pipeline's own estimate.
+NODE_ROW = 'node (as configured)'
+
 
 @dataclass(frozen=True)
 class Estimator:
@@ -258,7 +261,7 @@ def evaluate(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, truth: TruthAr
     if node is not None:
         nt, npos, nvel = (np.asarray(x, dtype=np.float64) for x in node)
         ndr = dr['__integrators__'][sets.index(node_params)] if node_params else None
-        rows.append(RowResult(Estimator('node (as configured)', 'node', node_params),
+        rows.append(RowResult(Estimator(NODE_ROW, 'node', node_params),
                               metrics_of(npos, nvel, ndr, nt), nt, npos, nvel))
     for e in baselines:
         pos, vel = full[e.name]

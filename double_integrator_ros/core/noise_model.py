@@ -35,6 +35,8 @@ import math
 from dataclasses import dataclass
 
 import numba as nb
+import numpy as np
+import numpy.typing as npt
 
 from .params import Range, check_range
 
@@ -113,3 +115,36 @@ def position_variance(t_s: float, sigma_v0_mps: float, noise_density: float,
     bt = 0.5 * accel_sigma_mps2 * t * t
     return vt * vt + noise_density * noise_density * t * t * t / 3.0 + bt * bt \
         + dynamic_m * dynamic_m
+
+
+#: An unknown variance in the odometry covariance (the node's convention, as REP-145's -1).
+UNKNOWN_VARIANCE = -1.0
+
+
+def orientation_covariance(message_cov9: npt.ArrayLike, used_message: npt.ArrayLike,
+                           tilt_sigma_rad: float) -> npt.NDArray[np.float64]:
+    """The (N, 9) row-major rotation block of the published pose covariance (rad^2).
+
+    * The message's orientation was used: its ``orientation_covariance`` as it is
+      (``sensor_msgs/Imu``: rotation about the fixed x, y, z axes), except an all-zero one,
+      which ``sensor_msgs/Imu`` defines as "covariance unknown": -1 on the diagonal.
+    * The orientation was estimated (imufusion AHRS, no covariance of its own): roll and
+      pitch (rotation about x, y) ``tilt_sigma_rad^2``, the tilt error the acceleration
+      error model assumes; heading -1 (unknown: without a magnetometer it starts at 0 and
+      drifts with the gyroscope).
+
+    Off-diagonal entries are 0 except in a passed-through message covariance.
+    """
+    cov = np.asarray(message_cov9, dtype=np.float64).reshape(-1, 9)
+    used = np.broadcast_to(np.asarray(used_message, dtype=np.bool_), cov.shape[:1])
+    out = np.zeros_like(cov)
+    unknown = ~np.any(cov != 0.0, axis=1)
+    out[used] = cov[used]
+    tilt = tilt_sigma_rad * tilt_sigma_rad
+    for k in (0, 4, 8):                  # the diagonal of the 3 x 3 block
+        out[used & unknown, k] = UNKNOWN_VARIANCE
+    est = ~used
+    out[est, 0] = tilt
+    out[est, 4] = tilt
+    out[est, 8] = UNKNOWN_VARIANCE
+    return out

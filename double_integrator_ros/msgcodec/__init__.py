@@ -40,6 +40,7 @@ from .cdr import (
 )
 from .encoders import (
     ODOMETRY_DIAGONAL,
+    ODOMETRY_ROTATION_BLOCK,
     ImuEncoder,
     OdometryEncoder,
     PointStampedEncoder,
@@ -66,9 +67,9 @@ from .truth import (
 )
 
 __all__ = [
-    'IMU_TYPE', 'MAX_FRAME_ID_BYTES', 'ODOMETRY_DIAGONAL', 'ODOMETRY_TYPE', 'POINT_STAMPED_TYPE',
-    'POSE_STAMPED_TYPE',
-    'VECTOR3_STAMPED_TYPE', 'ImuBatch', 'ImuEncoder', 'ImuMsg', 'OdometryEncoder',
+    'IMU_TYPE', 'MAX_FRAME_ID_BYTES', 'ODOMETRY_DIAGONAL', 'ODOMETRY_ROTATION_BLOCK',
+    'ODOMETRY_TYPE', 'POINT_STAMPED_TYPE', 'POSE_STAMPED_TYPE', 'VECTOR3_STAMPED_TYPE',
+    'ImuBatch', 'ImuEncoder', 'ImuMsg', 'OdometryEncoder',
     'PointStampedEncoder', 'PoseBatch', 'PoseStampedEncoder', 'Vector3Batch',
     'Vector3StampedEncoder', 'decode_imu', 'decode_imu_many', 'decode_odometry_many',
     'decode_point_stamped_many', 'decode_pose_stamped_many', 'decode_vector3_stamped_many',

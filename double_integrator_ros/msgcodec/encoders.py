@@ -184,6 +184,8 @@ class ImuEncoder(_TemplateEncoder):
 
 #: Indices of the diagonal in a row-major 6 x 6 covariance (x, y, z, rot x, rot y, rot z).
 ODOMETRY_DIAGONAL: tuple[int, ...] = (0, 7, 14, 21, 28, 35)
+#: Indices of the rotation block (rows and columns 3-5, row-major) in a 6 x 6 covariance.
+ODOMETRY_ROTATION_BLOCK: tuple[int, ...] = (21, 22, 23, 27, 28, 29, 33, 34, 35)
 
 
 class OdometryEncoder(_TemplateEncoder):
@@ -209,9 +211,12 @@ class OdometryEncoder(_TemplateEncoder):
         self._pcov = self.pose_covariance36.astype('<f8').tobytes()
         self._tcov = self.twist_covariance36.astype('<f8').tobytes()
         self._struct = struct.Struct(f'<4siI{len(self._mid)}s7d288s6d288s')
-        # the same message with diagonal covariances: 48 zero bytes between diagonal entries
+        # the same message with a diagonal twist covariance (48 zero bytes between diagonal
+        # entries) and a pose covariance of a diagonal position block and a full rotation
+        # block
         diag = 'd' + '48xd' * 5
-        self._diag_struct = struct.Struct(f'<4siI{len(self._mid)}s7d{diag}6d{diag}')
+        blocks = 'd48xd48xd48x3d24x3d24x3d'
+        self._block_struct = struct.Struct(f'<4siI{len(self._mid)}s7d{blocks}6d{diag}')
 
     def encode(self, stamp_ns: int, position: Sequence[float],
                orientation_xyzw: Sequence[float],
@@ -239,25 +244,28 @@ class OdometryEncoder(_TemplateEncoder):
                    f' linear={linear!r} angular={angular!r}: {err}')
             raise InputError(msg) from err
 
-    def encode_diagonal(self, stamp_ns: int, position: Sequence[float],
-                        orientation_xyzw: Sequence[float], pose_variance6: Sequence[float],
-                        linear: Sequence[float], angular: Sequence[float],
-                        twist_variance6: Sequence[float]) -> bytes:
-        """One message with diagonal covariances (6 values each, off-diagonal 0).
+    def encode_blocks(self, stamp_ns: int, position: Sequence[float],
+                      orientation_xyzw: Sequence[float], position_variance3: Sequence[float],
+                      rotation_covariance9: Sequence[float], linear: Sequence[float],
+                      angular: Sequence[float], twist_variance6: Sequence[float]) -> bytes:
+        """One message: pose covariance = a position diagonal + a full rotation block.
 
-        The same bytes as :meth:`encode` with the full matrices, at the cost of a plain pack
-        (the live node's per-message covariance).
+        The same bytes as :meth:`encode` with the full matrices (``rotation_covariance9``
+        row-major at :data:`ODOMETRY_ROTATION_BLOCK`; twist covariance diagonal), at the
+        cost of a plain pack (the live node's per-message covariance).
         """
         sec, nsec = divmod(stamp_ns, NS)
         if not INT32_MIN <= sec <= INT32_MAX:
             split_stamp(stamp_ns)
         try:
-            return self._diag_struct.pack(ENCAP_LE, sec, nsec, self._mid, *position,
-                                          *orientation_xyzw, *pose_variance6, *linear,
-                                          *angular, *twist_variance6)
+            return self._block_struct.pack(ENCAP_LE, sec, nsec, self._mid, *position,
+                                           *orientation_xyzw, *position_variance3,
+                                           *rotation_covariance9, *linear, *angular,
+                                           *twist_variance6)
         except (struct.error, ValueError, TypeError) as err:
             msg = (f'cannot encode Odometry position={position!r} orientation={orientation_xyzw!r}'
-                   f' variances={pose_variance6!r}, {twist_variance6!r}: {err}')
+                   f' variances={position_variance3!r}, {rotation_covariance9!r}, '
+                   f'{twist_variance6!r}: {err}')
             raise InputError(msg) from err
 
     def encode_many(self, stamp_ns: npt.ArrayLike, position: npt.ArrayLike,

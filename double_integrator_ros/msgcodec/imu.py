@@ -106,6 +106,9 @@ class ImuBatch:
     angular_velocity_rad_s: np.ndarray    # (N, 3) rad/s
     linear_acceleration_mps2: np.ndarray  # (N, 3) m/s^2, specific force (gravity included)
     frame_ids: tuple[str, ...] = field(default=())
+    #: (N, 9) the whole row-major orientation_covariance (the decoder fills it; None: only
+    #: ``orientation_cov0`` is known, the rest counts as 0)
+    orientation_covariance: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
@@ -118,6 +121,14 @@ class ImuBatch:
         drivers that leave it unset.
         """
         return (self.orientation_cov0 != -1.0) & np.any(self.orientation_xyzw != 0.0, axis=1)
+
+    def orientation_covariance9(self) -> np.ndarray:
+        """(N, 9) orientation_covariance: the stored one, or ``orientation_cov0`` then zeros."""
+        if self.orientation_covariance is not None:
+            return np.asarray(self.orientation_covariance, dtype=np.float64)
+        c = np.zeros((len(self), 9))
+        c[:, 0] = self.orientation_cov0
+        return c
 
     @property
     def mixed_frames(self) -> bool:
@@ -140,7 +151,8 @@ def decode_imu_many(bufs: Messages) -> ImuBatch:
     InputError
         A buffer is too short, has an unknown encapsulation or a bad string.
     """
-    fields = {'q': (0, 4), 'c0': (4, 1), 'w': (13, 3), 'a': (25, 3)}
+    fields = {'q': (0, 4), 'oc': (4, 9), 'w': (13, 3), 'a': (25, 3)}
     b = bulk_decode(bufs, IMU_TYPE, IMU_DOUBLES, fields)
-    return ImuBatch(b.stamp_ns, b.first_frame, b.values['q'], b.values['c0'], b.values['w'],
-                    b.values['a'], b.frame_ids)
+    oc = b.values['oc'].reshape(-1, 9)
+    return ImuBatch(b.stamp_ns, b.first_frame, b.values['q'], np.ascontiguousarray(oc[:, 0]),
+                    b.values['w'], b.values['a'], b.frame_ids, oc)

@@ -20,7 +20,7 @@ from ..bag import GroundTruth
 from ..core.baselines import DEFAULT_HIGHPASS_HZ
 from ..core.consistency import NORMAL_INSIDE_2SIGMA, Consistency, covariance_consistency
 from ..core.errors import ConfigError, InputError
-from ..core.evaluation import Estimator, Evaluation, evaluate
+from ..core.evaluation import NODE_ROW, Estimator, Evaluation, evaluate
 from ..core.metrics import DEFAULT_HORIZONS_S, DEFAULT_WINDOW_STEP_S, Band, TruthArrays
 from ..core.params import IntegratorParams
 from ..core.pipeline import SampleStatus
@@ -237,31 +237,41 @@ def run_evaluation(run: ReplayRun, truth: TruthArrays, t0_ns: int,
             if r.estimator.kind in ('node', 'naive')}
     traj = evaluate_trajectories(rows, truth, truth_frame_id, run.config.odom_frame,
                                  options.trajectory)
-    return ReplayEvaluation(ev, truth, tuple(skipped), sel, traj,
-                            node_consistency(run, sel, truth, t, traj))
+    rot = node_rotation(traj)
+    con = None if rot is False else node_consistency(run, sel, truth, t, rot)
+    return ReplayEvaluation(ev, truth, tuple(skipped), sel, traj, con)
+
+
+def node_rotation(traj: TrajectoryEvaluation | None) -> npt.NDArray[np.float64] | None | bool:
+    """The rotation of the node row's trajectory alignment into the truth's frame.
+
+    None: the truth is in the estimate's world frame (no alignment); False: an alignment
+    was asked for but the node row has none (nothing to compare in the truth's frame).
+    """
+    if traj is None or traj.align == 'none':
+        return None
+    row = next((r for r in traj.rows if r.name == NODE_ROW), None)
+    if row is None or row.alignment is None:
+        return False
+    return row.alignment.rotation
 
 
 def node_consistency(run: ReplayRun, sel: SampleSelection, truth: TruthArrays,
                      t_s: npt.NDArray[np.float64],
-                     traj: TrajectoryEvaluation | None) -> Consistency | None:
+                     rotation: npt.NDArray[np.float64] | None = None) -> Consistency | None:
     """The published covariance against the node's errors (None: no overlap with truth).
 
-    ``t_s`` are the times of the selected samples; segments begin at every estimate that is
-    not a plain step (start or restart).
+    ``t_s`` are the times of the selected samples (truth time base); segments begin at
+    every estimate that is not a plain step (start or restart); ``rotation`` turns the
+    estimate's world frame into the truth's (:func:`node_rotation`).
     """
     out = run.output
     k = sel.index
-    rot = None
-    if traj is not None and traj.align != 'none':
-        row = next((r for r in traj.rows if r.name == 'node (as configured)'), None)
-        if row is None or row.alignment is None:
-            return None
-        rot = row.alignment.rotation
     try:
         return covariance_consistency(
             t_s, out.position_m[k], out.velocity_mps[k], out.position_variance_m2[k],
             out.velocity_variance_m2ps2[k], truth, segment_start=out.status[k] != SampleStatus.OK,
-            rotation=rot)
+            rotation=rotation)
     except InputError:
         return None
 

@@ -11,6 +11,7 @@ import numpy.typing as npt
 
 from .. import msgcodec as mc
 from ..bag import MessageRows, TopicData
+from ..core.noise_model import orientation_covariance
 from ..core.pipeline import SampleStatus
 from ..msgcodec import ImuBatch
 from .run import ReplayRun
@@ -36,22 +37,26 @@ def log_times(stamps_ns: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
     return np.maximum.accumulate(stamps_ns - k) + k if stamps_ns.size else stamps_ns
 
 
-def odometry_covariances(pos_var: np.ndarray, vel_var: np.ndarray) -> tuple[
+def odometry_covariances(pos_var: np.ndarray, vel_var: np.ndarray,
+                         rot9: np.ndarray | None = None) -> tuple[
         Callable[[int, int], np.ndarray], Callable[[int, int], np.ndarray]]:
     """Row-range builders of the (n, 36) pose and twist covariances the node publishes.
 
-    Pose: the position variance on the x, y, z diagonal, -1 (unknown) on the orientation
-    diagonal; twist: the velocity variance on the linear diagonal, -1 on the angular one
+    Pose: the position variance on the x, y, z diagonal and the (n, 9) rotation block
+    ``rot9`` (:func:`core.noise_model.orientation_covariance`; None: -1, unknown, on its
+    diagonal); twist: the velocity variance on the linear diagonal, -1 on the angular one
     (:data:`double_integrator_ros.msgcodec.ODOMETRY_DIAGONAL`).
     """
-    def build(var: np.ndarray) -> Callable[[int, int], np.ndarray]:
+    def build(var: np.ndarray, block: np.ndarray | None) -> Callable[[int, int], np.ndarray]:
         def rows(lo: int, hi: int) -> np.ndarray:
             c = np.zeros((hi - lo, 36))
             c[:, mc.ODOMETRY_DIAGONAL[:3]] = var[lo:hi, None]
             c[:, mc.ODOMETRY_DIAGONAL[3:]] = -1.0
+            if block is not None:
+                c[:, mc.ODOMETRY_ROTATION_BLOCK] = block[lo:hi]
             return c
         return rows
-    return build(pos_var), build(vel_var)
+    return build(pos_var, rot9), build(vel_var, None)
 
 
 def encode_outputs(run: ReplayRun, imu: ImuBatch) -> list[TopicData]:
@@ -64,7 +69,8 @@ def encode_outputs(run: ReplayRun, imu: ImuBatch) -> list[TopicData]:
     ``.materialise()`` gives the ``(N, size)`` array): the messages the node publishes
     for the same samples (``integrator_node._publish``: msgcodec template encoders,
     header stamps = the IMU stamps, frames from ``odom_frame``/``base_frame``, the
-    pipeline's normalised orientation, covariance diagonal -1, ``publish_odometry``/
+    pipeline's normalised orientation, the covariances of :func:`odometry_covariances`
+    (the rotation block from each message's orientation covariance), ``publish_odometry``/
     ``publish_vectors`` honoured); the identity with the live node over DDS is tested in
     ``test/cli/test_replay_vs_node.py``.
     """
@@ -75,8 +81,13 @@ def encode_outputs(run: ReplayRun, imu: ImuBatch) -> list[TopicData]:
     logged = log_times(stamps)
     x = out.state[keep]
     q = out.orientation_xyzw[keep]    # the pipeline's (normalised message or estimated)
+    pc = cfg.pipeline
+    rot9 = orientation_covariance(
+        imu.orientation_covariance9()[keep],
+        imu.has_orientation[keep] & (pc.orientation_source != 'estimate'),
+        pc.noise.tilt_sigma_rad)
     pose_cov, twist_cov = odometry_covariances(out.position_variance_m2[keep],
-                                               out.velocity_variance_m2ps2[keep])
+                                               out.velocity_variance_m2ps2[keep], rot9)
     odom = mc.OdometryEncoder(cfg.odom_frame, cfg.base_frame)
     vec = mc.Vector3StampedEncoder(cfg.odom_frame)
     pnt = mc.PointStampedEncoder(cfg.odom_frame)

@@ -60,6 +60,7 @@ from std_srvs.srv import Trigger
 
 from .. import msgcodec
 from ..core.errors import ConfigError, InputError
+from ..core.noise_model import orientation_covariance
 from ..core.pipeline import (
     ESTIMATE_STATUSES,
     REJECT_STATUSES,
@@ -75,9 +76,14 @@ from .spin import spin
 _has_q = msgcodec.has_orientation   # one rule for both paths and the replay's batches
 
 #: Odometry covariance convention: the position / velocity variances of the pipeline's
-#: covariance model on the x, y, z diagonal; the orientation and angular-rate entries are
-#: -1 ("unknown", as REP-145 marks a missing orientation); off-diagonal entries 0.
+#: covariance model on the x, y, z diagonal; the orientation block from
+#: core.noise_model.orientation_covariance (the IMU's, or the estimated attitude's); the
+#: angular-rate entries -1 ("unknown", as REP-145 marks a missing orientation); other
+#: off-diagonal entries 0.
 UNKNOWN = -1.0
+#: Distinct (orientation covariance, source) pairs whose rotation block is kept (a driver
+#: publishes one covariance, or a few; the cache is emptied when it would grow beyond this).
+_ROT_CACHE_SIZE = 64
 
 OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                         reliability=ReliabilityPolicy.RELIABLE)
@@ -100,11 +106,17 @@ _REASONS = {
 }
 
 
-def _diagonal36(variance: float) -> list[float]:
-    """A 6 x 6 covariance: ``variance`` on the x, y, z diagonal, -1 (unknown) on the rest."""
+def _covariance36(variance: float, rotation9: Sequence[float] | None = None) -> list[float]:
+    """A 6 x 6 covariance: ``variance`` on the x, y, z diagonal, then the rotation block.
+
+    ``rotation9`` row-major (None: -1, unknown, on its diagonal); 0 elsewhere.
+    """
     c = [0.0] * 36
     for i, j in enumerate(msgcodec.ODOMETRY_DIAGONAL):
         c[j] = variance if i < 3 else UNKNOWN
+    if rotation9 is not None:
+        for j, v in zip(msgcodec.ODOMETRY_ROTATION_BLOCK, rotation9, strict=True):
+            c[j] = v
     return c
 
 
@@ -121,6 +133,9 @@ class IntegratorNode(Node):
         ImuPipeline(self._cfg.pipeline).process_one(1, 0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, 1.0,
                                            True, True)
         self._pending: IntegratorSettings | None = None
+        # the pose covariance's rotation block per (message covariance, used the message)
+        self._rot_cache: dict[tuple[tuple[float, ...], bool], list[float]] = {}
+        self._rot9: list[float] = [UNKNOWN, 0.0, 0.0, 0.0, UNKNOWN, 0.0, 0.0, 0.0, UNKNOWN]
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
         self.fast_path: bool = self._cfg.fast_path
@@ -205,6 +220,7 @@ class IntegratorNode(Node):
             return
         restarted = self._pipeline.configure(cfg.pipeline)
         old, self._cfg = self._cfg, cfg
+        self._rot_cache.clear()     # orientation_source / tilt_sigma may have changed
         if (old.odom_frame, old.base_frame) != (cfg.odom_frame, cfg.base_frame):
             self._build_encoders()
         self._update_want()
@@ -253,7 +269,8 @@ class IntegratorNode(Node):
         w = m.angular_velocity
         try:
             self._handle(m.stamp_ns, m.frame_id, a[0], a[1], a[2], q[0], q[1], q[2], q[3],
-                         _has_q(m.orientation_covariance[0], *q), w[0], w[1], w[2])
+                         _has_q(m.orientation_covariance[0], *q), w[0], w[1], w[2],
+                         m.orientation_covariance)
         except Exception:  # noqa: BLE001 - a live node must survive; counted and logged
             self._internal_error()
 
@@ -280,10 +297,10 @@ class IntegratorNode(Node):
         a = msg.linear_acceleration
         w = msg.angular_velocity
         try:
+            oc = msg.orientation_covariance
             self._handle(st.sec * _NS + st.nanosec, msg.header.frame_id, a.x, a.y, a.z,
-                         q.x, q.y, q.z, q.w,
-                         _has_q(msg.orientation_covariance[0], q.x, q.y, q.z, q.w),
-                         w.x, w.y, w.z)
+                         q.x, q.y, q.z, q.w, _has_q(oc[0], q.x, q.y, q.z, q.w),
+                         w.x, w.y, w.z, tuple(oc.tolist()))
         except Exception:  # noqa: BLE001 - a live node must survive; counted and logged
             self._internal_error()
 
@@ -296,7 +313,8 @@ class IntegratorNode(Node):
 
     def _handle(self, stamp_ns: int, frame_id: str, ax: float, ay: float, az: float,
                 qx: float, qy: float, qz: float, qw: float, has_q: bool,
-                wx: float = 0.0, wy: float = 0.0, wz: float = 0.0) -> None:
+                wx: float = 0.0, wy: float = 0.0, wz: float = 0.0,
+                orientation_cov: tuple[float, ...] = (0.0,) * 9) -> None:
         self._received += 1
         self._period_received += 1
         if self._last_rx_stamp:
@@ -312,6 +330,8 @@ class IntegratorNode(Node):
         # set membership of the int code: SampleStatus.is_estimate etc. without building
         # an enum member per message
         if status in ESTIMATE_STATUSES:
+            if self._want[0]:
+                self._rot9 = self._rotation_block(orientation_cov, has_q)
             self._publish(stamp_ns)
             if status in RESTART_STATUSES:
                 self._log_restart(SampleStatus(status), stamp_ns)
@@ -319,6 +339,22 @@ class IntegratorNode(Node):
             self._log_rejected(SampleStatus(status), stamp_ns, frame_id)
 
     # ------------------------------------------------------------------ output
+    def _rotation_block(self, cov: tuple[float, ...], has_q: bool) -> list[float]:
+        """The pose covariance's rotation block (core.noise_model.orientation_covariance).
+
+        The message's orientation is used when it has one and orientation_source is not
+        'estimate' (the pipeline's rule); cached per distinct (covariance, used) pair.
+        """
+        pc = self._cfg.pipeline
+        key = (cov, has_q and pc.orientation_source != 'estimate')
+        rot = self._rot_cache.get(key)
+        if rot is None:
+            if len(self._rot_cache) >= _ROT_CACHE_SIZE:
+                self._rot_cache.clear()
+            rot = orientation_covariance(cov, key[1], pc.noise.tilt_sigma_rad)[0].tolist()
+            self._rot_cache[key] = rot
+        return rot
+
     def _publish(self, stamp_ns: int) -> None:
         p = self._pipeline
         o = p.outputs.tolist()   # state (3 x 3), orientation, body velocity, variances
@@ -327,8 +363,8 @@ class IntegratorNode(Node):
         if self.fast_path:
             if w_odom:
                 pv, vv = o[16], o[17]
-                self._pub_odom.publish(self._enc_odom.encode_diagonal(
-                    stamp_ns, pos, o[9:13], (pv, pv, pv, UNKNOWN, UNKNOWN, UNKNOWN), o[13:16],
+                self._pub_odom.publish(self._enc_odom.encode_blocks(
+                    stamp_ns, pos, o[9:13], (pv, pv, pv), self._rot9, o[13:16],
                     (0.0, 0.0, 0.0), (vv, vv, vv, UNKNOWN, UNKNOWN, UNKNOWN)))
             if w_vel:
                 self._pub_vel.publish(self._enc_vec.encode(stamp_ns, (o[1], o[4], o[7])))
@@ -348,10 +384,10 @@ class IntegratorNode(Node):
                 pp.x, pp.y, pp.z = pos
                 qq = m.pose.pose.orientation
                 qq.x, qq.y, qq.z, qq.w = p.orientation.tolist()
-                m.pose.covariance = _diagonal36(p.position_variance)
+                m.pose.covariance = _covariance36(p.position_variance, self._rot9)
                 tl = m.twist.twist.linear
                 tl.x, tl.y, tl.z = p.velocity_body.tolist()
-                m.twist.covariance = _diagonal36(p.velocity_variance)
+                m.twist.covariance = _covariance36(p.velocity_variance)
                 self._pub_odom.publish(m)
             for want, pub, cls, col in ((w_vel, self._pub_vel, Vector3Stamped, 1),
                                         (w_pos, self._pub_pos, PointStamped, 0),

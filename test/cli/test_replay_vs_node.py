@@ -41,6 +41,8 @@ from double_integrator_ros.replay.outputs import log_times  # noqa: E402
 REPO = Path(__file__).resolve().parents[2]
 
 QUAD = REPO / 'bags' / 'ansfl_quadrotor' / 'horizontal_path11'
+#: An IMU orientation covariance with off-diagonal terms, row-major (rad^2).
+OCOV = [4e-4, 1e-5, -2e-5, 1e-5, 5e-4, 3e-5, -2e-5, 3e-5, 9e-3]
 _spec = importlib.util.spec_from_file_location('_ros_helpers', REPO / 'test' / 'ros' /
                                                'conftest.py')
 H = importlib.util.module_from_spec(_spec)  # type: ignore[arg-type]
@@ -82,18 +84,20 @@ def ros(ros_env: dict[str, str]) -> Iterator[Any]:
 
 
 @pytest.mark.skipif(not QUAD.is_dir(), reason='bundled quadrotor bag missing')
-@pytest.mark.parametrize(('params', 'shift_s'), [
-    ({'world_frame': 'ned'}, 0),
+@pytest.mark.parametrize(('params', 'shift_s', 'ocov'), [
+    ({'world_frame': 'ned'}, 0, True),
     ({'world_frame': 'ned', 'epsilon': 0.3, 'alpha3': 1.0, 'method': 'exact',
-      'fast_path': 'false'}, 0),
+      'fast_path': 'false'}, 0, True),
     # one header stamp 1 s ahead (log time unchanged): a gap restart, then a time jump
-    ({'world_frame': 'ned'}, 1),
+    ({'world_frame': 'ned'}, 1, False),
 ])
 def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
-                                 params: dict[str, Any], shift_s: int) -> None:
+                                 params: dict[str, Any], shift_s: int, ocov: bool) -> None:
     n = 240
     stamps_all, raw_all = read_raw(QUAD, '/imu/data', (IMU_TYPE,))
     stamps, raw = stamps_all[:n], [bytes(x) for x in raw_all[:n]]
+    if ocov:   # an orientation covariance (passed through to the pose) in the first half
+        raw = _with_orientation_covariance(raw, n // 2)
     if shift_s:
         moved = bytearray(raw[120])
         sec = int.from_bytes(moved[4:8], 'little', signed=True) + shift_s
@@ -104,6 +108,14 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
 
     out, live = _live_then_replay(node, ros, tmp_path, params, stamps, raw,
                                   encode_ground_truth(gt) + (gt.stamp_ns,))
+    if ocov:
+        from rclpy.serialization import deserialize_message
+
+        first, last = (np.asarray(deserialize_message(bytes(live[RP.TOPIC_ODOMETRY][i]),
+                                                      Odometry).pose.covariance)
+                       .reshape(6, 6)[3:, 3:] for i in (0, -1))
+        assert first.reshape(9).tolist() == OCOV
+        assert last.tolist() == (-np.eye(3)).tolist()      # all-zero covariance: unknown
     if shift_s:  # the node published the moved stamp, then went back to the others
         live_st = decode_point_stamped_many([bytes(x) for x in live[RP.TOPIC_POSITION]])
         assert np.count_nonzero(np.diff(live_st.stamp_ns) < 0) == 1
@@ -111,6 +123,19 @@ def test_replay_equals_live_node(node: Any, ros: Any, tmp_path: Path,
 
         c = json.loads((out / 'metrics.json').read_text())['pipeline_counters']
         assert (c['gap_restarts'], c['time_jump_restarts']) == (1, 1)
+
+
+def _with_orientation_covariance(raw: list[bytes], k: int) -> list[bytes]:
+    """The messages re-encoded with a full orientation covariance in the first ``k``."""
+    from double_integrator_ros.msgcodec import decode_imu_many, encode_imu_many
+
+    imu = decode_imu_many(raw)
+    cov = imu.orientation_covariance9().copy()
+    cov[:k] = OCOV
+    out = encode_imu_many(imu.stamp_ns, imu.frame_id, imu.orientation_xyzw, cov,
+                          imu.angular_velocity_rad_s, np.zeros(9), imu.linear_acceleration_mps2,
+                          np.zeros(9))
+    return [bytes(x) for x in out]
 
 
 def _still_then_turning_imu(n: int) -> tuple[np.ndarray, list[bytes]]:
@@ -199,4 +224,11 @@ def _live_then_replay(node: Any, ros: Any, tmp_path: Path, params: dict[str, Any
                 np.testing.assert_array_equal(getattr(mine, field), getattr(live, field))
         if params.get('fast_path', 'true') == 'true':
             assert [bytes(x) for x in data] == [bytes(x) for x in got[t]], t
+        if t == RP.TOPIC_ODOMETRY:   # the covariances, on every path (rclpy's decoder)
+            from rclpy.serialization import deserialize_message
+
+            for a, b in zip(data, got[t], strict=True):
+                ma, mb = (deserialize_message(bytes(x), Odometry) for x in (a, b))
+                assert ma.pose.covariance.tolist() == mb.pose.covariance.tolist()
+                assert ma.twist.covariance.tolist() == mb.twist.covariance.tolist()
     return out, got

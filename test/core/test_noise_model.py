@@ -10,6 +10,7 @@ import pytest
 from double_integrator_ros.core.errors import ConfigError
 from double_integrator_ros.core.noise_model import (
     NoiseModelParams,
+    orientation_covariance,
     position_variance,
     velocity_variance,
 )
@@ -82,3 +83,16 @@ def test_method_equals_kernel() -> None:
 def test_params_refused(kwargs: dict, match: str) -> None:
     with pytest.raises(ConfigError, match=match):
         NoiseModelParams(**kwargs)
+
+
+def test_orientation_covariance_rules() -> None:
+    """REP-145 pass-through; all-zero (unknown) -> -1; estimated -> tilt^2, heading -1."""
+    full = np.array([4e-4, 1e-5, -2e-5, 1e-5, 5e-4, 3e-5, -2e-5, 3e-5, 9e-3])
+    cov = np.stack([full, np.zeros(9), full, np.r_[-1.0, np.zeros(8)]])
+    out = orientation_covariance(cov, [True, True, False, False], 0.05)
+    assert out[0].tolist() == full.tolist()
+    assert out[1].tolist() == np.diag([-1.0, -1.0, -1.0]).reshape(9).tolist()
+    est = np.diag([0.05 ** 2, 0.05 ** 2, -1.0]).reshape(9).tolist()
+    assert out[2].tolist() == est and out[3].tolist() == est
+    # one message (the node's call)
+    assert orientation_covariance(tuple(full), True, 0.05).shape == (1, 9)

@@ -23,6 +23,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from double_integrator_ros import msgcodec  # noqa: E402
 from double_integrator_ros.core import frames  # noqa: E402
+from double_integrator_ros.core.noise_model import orientation_covariance  # noqa: E402
 from double_integrator_ros.core.pipeline import ImuPipeline, SampleStatus  # noqa: E402
 from double_integrator_ros.settings import validate  # noqa: E402
 
@@ -30,14 +31,18 @@ S = SampleStatus
 T0 = 1_685_620_800_000_000_000
 DT_NS = 5_000_000
 NODE = 'integrator_node'
+#: An IMU orientation covariance with off-diagonal terms, row-major (rad^2).
+OCOV = [4e-4, 1e-5, -2e-5, 1e-5, 5e-4, 3e-5, -2e-5, 3e-5, 9e-3]
 
 
 class Samples:
     """IMU samples as arrays (what both the node and the batch pipeline get)."""
 
-    def __init__(self, stamps, f, q, hasq, frame_ids, gyro=None):
+    def __init__(self, stamps, f, q, hasq, frame_ids, gyro=None, ocov=None):
         self.stamps = np.asarray(stamps, dtype=np.int64)
         self.gyro = np.zeros((len(self.stamps), 3)) if gyro is None else np.asarray(gyro, float)
+        # orientation_covariance (N, 9); [0] = -1 where there is no orientation
+        self.ocov = np.zeros((len(self.stamps), 9)) if ocov is None else np.asarray(ocov, float)
         self.f = np.asarray(f, dtype=float)
         self.q = np.asarray(q, dtype=float)
         self.hasq = np.asarray(hasq, dtype=bool)
@@ -53,6 +58,7 @@ class Samples:
         m.header.frame_id = self.frame_ids[k]
         o = m.orientation
         o.x, o.y, o.z, o.w = (float(v) for v in self.q[k])
+        m.orientation_covariance = self.ocov[k].tolist()
         if not self.hasq[k]:
             m.orientation_covariance[0] = -1.0
         a = m.linear_acceleration
@@ -83,7 +89,11 @@ def profile(n, world='enu', orientation=True, seed=0, t0=T0, frame='imu_link'):
         f = a_world + g_body
         f[:40] = g_body + 0.001 * rng.normal(size=(40, 3))   # still period first
     gyro = 0.01 * rng.normal(size=(n, 3))
-    return Samples(stamps, f, q, np.full(n, orientation), [frame] * n, gyro)
+    # a full orientation covariance (rad^2, off-diagonal terms) for the first half, then
+    # zeros ("unknown", sensor_msgs/Imu)
+    ocov = np.zeros((n, 9))
+    ocov[:n // 2] = OCOV
+    return Samples(stamps, f, q, np.full(n, orientation), [frame] * n, gyro, ocov)
 
 
 class Outputs:
@@ -139,6 +149,13 @@ def check_outputs(out, samples_list, expected_list, cfg, first=0):
     stamps = np.concatenate([s.stamps for s in samples_list])
     q = np.concatenate([e.orientation_xyzw for e in expected_list])
     has = np.concatenate([e.has_estimate for e in expected_list])
+    # the pose covariance's rotation block: the message's, or the estimated attitude's
+    pc = cfg.pipeline
+    rot = orientation_covariance(
+        np.concatenate([s.ocov for s in samples_list])[has],
+        np.concatenate([s.hasq for s in samples_list])[has] & (pc.orientation_source
+                                                                != 'estimate'),
+        pc.noise.tilt_sigma_rad).reshape(-1, 3, 3)
     pvar = np.concatenate([e.position_variance_m2 for e in expected_list])[has]
     vvar = np.concatenate([e.velocity_variance_m2ps2 for e in expected_list])[has]
     state = np.concatenate([e.state for e in expected_list])[has]
@@ -155,11 +172,16 @@ def check_outputs(out, samples_list, expected_list, cfg, first=0):
         assert [t.x, t.y, t.z] == vbody[k].tolist()
         o = m.pose.pose.orientation
         assert [o.x, o.y, o.z, o.w] == q[k].tolist()   # the message's (normalised) or estimated
-        # the covariance model on x, y, z; orientation / angular rate unknown (-1)
-        for c, var in ((m.pose.covariance, pvar[k]), (m.twist.covariance, vvar[k])):
+        # the covariance model on x, y, z; the orientation block (pose); angular rate
+        # unknown (-1, twist)
+        for c, var, block in ((m.pose.covariance, pvar[k], rot[k]),
+                              (m.twist.covariance, vvar[k], -np.eye(3))):
             cov = np.asarray(c).reshape(6, 6)
-            assert np.diag(cov).tolist() == [var] * 3 + [-1.0] * 3
-            assert np.count_nonzero(cov - np.diag(np.diag(cov))) == 0
+            assert np.diag(cov)[:3].tolist() == [var] * 3
+            assert cov[3:, 3:].tolist() == block.tolist()
+            rest = cov.copy()
+            rest[3:, 3:] = 0.0
+            assert np.count_nonzero(rest - np.diag(np.diag(rest))) == 0
         assert [vel[k].vector.x, vel[k].vector.y, vel[k].vector.z] == state[k, :, 1].tolist()
         assert [pos[k].point.x, pos[k].point.y, pos[k].point.z] == state[k, :, 0].tolist()
         assert [acc[k].vector.x, acc[k].vector.y, acc[k].vector.z] == state[k, :, 2].tolist()
@@ -194,6 +216,17 @@ def test_known_profile_equals_batch_pipeline(launch, ros, world, fast, orientati
     assert expected.has_estimate.sum() > 60
     drive(ros, pub, out, samples, expected, node)
     check_outputs(out, [samples], [expected], cfg)
+    # REP-145 pass-through of the orientation covariance: the IMU's as it is (first half),
+    # unknown (-1) where it is all zeros; the estimated attitude: tilt_sigma^2 on roll and
+    # pitch, heading unknown
+    first, last = (np.asarray(out.odom[i].pose.covariance).reshape(6, 6)[3:, 3:]
+                   for i in (0, -1))
+    if orientation:
+        assert first.reshape(9).tolist() == OCOV
+        assert last.tolist() == (-np.eye(3)).tolist()
+    else:
+        tilt = cfg.pipeline.noise.tilt_sigma_rad ** 2
+        assert first.tolist() == np.diag([tilt, tilt, -1.0]).tolist() == last.tolist()
     n = len(samples)
     d = wait_diag(ros, out, lambda m: diag_values(m)['messages received'] == str(n))
     values = diag_values(d)
