@@ -55,7 +55,7 @@ DEFAULT_BAGS = (sorted(p for p in (SHARED / 'ansfl_quadrotor').glob('*') if p.is
 #: --lobo grid
 GRID: dict[str, tuple[float, ...]] = {'velocity_sigma_initial': (1.0, 2.0, 3.0, 4.0),
                                       'tilt_sigma': (0.0, 0.01, 0.02, 0.035, 0.05),
-                                      'dynamic_error_fraction': (0.0, 0.025, 0.05, 0.1)}
+                                      'dynamic_error_fraction': (0.0, 0.05, 0.1, 0.2)}
 TARGET = 0.95
 
 

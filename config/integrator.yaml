@@ -129,10 +129,10 @@ integrator_node:
     # attitude (tilt) error of the covariance model: g * tilt_sigma of acceleration error
     # [double; rad; [0, 3.14159]; default 0.035]
     tilt_sigma: 0.035
-    # acceleration error per unit of world acceleration (scale factor, misalignment, attitude
-    # error under motion), accumulated since the last zero-velocity update [double; [0, 10];
-    # default 0.05]
-    dynamic_error_fraction: 0.05
+    # velocity / position error per unit of velocity change / displacement since the last
+    # zero-velocity update (scale factor, misalignment, attitude error under motion) [double;
+    # [0, 10]; default 0.1]
+    dynamic_error_fraction: 0.1
 
     # === Initial state (at start and after every restart) ===
     # initial x1 per world axis (x, y, z) at the first sample after a (re)start [double[]; m;

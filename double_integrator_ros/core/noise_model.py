@@ -4,8 +4,8 @@ Per axis (the same on every axis), with tau the time since the last zero-velocit
 calibration or restart, the error of the integrated accelerometer is modelled as
 
     sigma_a^2      = b_sigma^2 + (g delta)^2                                  (m/s^2)^2
-    sigma_v^2(tau) = sigma_v0^2 + N^2 tau + (sigma_a tau)^2 + (kappa J)^2        (m/s)^2
-    sigma_p^2(T)   = (sigma_v0 T)^2 + N^2 T^3 / 3 + (sigma_a T^2 / 2)^2 + (kappa K)^2  m^2
+    sigma_v^2(tau) = sigma_v0^2 + N^2 tau + (sigma_a tau)^2 + (kappa |dv|)^2     (m/s)^2
+    sigma_p^2(T)   = (sigma_v0 T)^2 + N^2 T^3 / 3 + (sigma_a T^2 / 2)^2 + (kappa |dp|)^2  m^2
 
 * ``N`` the accelerometer white-noise density ((m/s^2)/sqrt(Hz)): a velocity random walk;
 * ``b_sigma`` the accelerometer bias standard deviation (m/s^2), before any accepted bias
@@ -14,10 +14,11 @@ calibration or restart, the error of the integrated accelerometer is modelled as
   acceleration error of g delta, constant while the attitude error is (what the bias
   calibration absorbs at one attitude and loses when the platform turns), on flights the
   dominant term;
-* ``kappa`` the dynamic error (dimensionless): scale factor, axis misalignment and the
-  attitude error under motion give an acceleration error proportional to the acceleration,
-  counted coherently: ``J`` = integral of |a_world| dt since the update (m/s), ``K`` =
-  integral of ``J`` dt (m);
+* ``kappa`` the dynamic error (dimensionless): a scale-factor error s or an axis
+  misalignment / attitude error m (rad) turns a velocity change dv into an error s dv or
+  m x dv, so the error is a fraction of the motion: ``dv`` = integral of a_world dt since
+  the update (the velocity change of plain integration, m/s; vibration averages out of it),
+  ``dp`` = integral of ``dv`` dt (m);
 * ``sigma_v0`` the velocity standard deviation at the reference: ``velocity_sigma_zupt``
   after a zero-velocity update, ``velocity_sigma_initial`` at a start or restart (the
   initial velocity is a guess: the node may start on a moving platform).
@@ -61,7 +62,7 @@ class NoiseModelParams:
     velocity_sigma_at_zupt_mps: float = 0.02
     velocity_sigma_initial_mps: float = 3.0
     tilt_sigma_rad: float = 0.035
-    dynamic_error_fraction: float = 0.05
+    dynamic_error_fraction: float = 0.1
 
     def __post_init__(self) -> None:
         for name, r in NOISE_RANGES.items():
@@ -74,7 +75,10 @@ class NoiseModelParams:
 
     def velocity_variance(self, tau_s: float, gravity_mps2: float,
                           accel_integral_mps: float = 0.0, *, initial: bool = False) -> float:
-        """sigma_v^2 (m/s)^2 at ``tau_s`` after the last update (``initial``: a start)."""
+        """sigma_v^2 (m/s)^2 at ``tau_s`` after the last update (``initial``: a start).
+
+        ``accel_integral_mps`` is |dv|, the velocity change since the update.
+        """
         sv0 = self.velocity_sigma_initial_mps if initial else self.velocity_sigma_at_zupt_mps
         return velocity_variance(tau_s, sv0, self.accel_noise_density_mps2_per_sqrt_hz,
                                  self.accel_sigma(gravity_mps2),
@@ -83,7 +87,7 @@ class NoiseModelParams:
     def position_variance(self, t_s: float, gravity_mps2: float,
                           accel_double_integral_m: float = 0.0, *,
                           initial: bool = False) -> float:
-        """sigma_p^2 (m^2) of a position integrated for ``t_s`` from a known point."""
+        """sigma_p^2 (m^2) of a position integrated for ``t_s`` from a known point (|dp|)."""
         sv0 = self.velocity_sigma_initial_mps if initial else self.velocity_sigma_at_zupt_mps
         return position_variance(t_s, sv0, self.accel_noise_density_mps2_per_sqrt_hz,
                                  self.accel_sigma(gravity_mps2),
@@ -93,9 +97,9 @@ class NoiseModelParams:
 @nb.njit(**_JIT)
 def velocity_variance(tau_s: float, sigma_v0_mps: float, noise_density: float,
                       accel_sigma_mps2: float, dynamic_mps: float) -> float:
-    """sigma_v^2 = sigma_v0^2 + N^2 tau + (sigma_a tau)^2 + (kappa J)^2, (m/s)^2.
+    """sigma_v^2 = sigma_v0^2 + N^2 tau + (sigma_a tau)^2 + (kappa |dv|)^2, (m/s)^2.
 
-    ``dynamic_mps`` is kappa J; tau < 0 counts as 0.
+    ``dynamic_mps`` is kappa |dv|; tau < 0 counts as 0.
     """
     tau = max(tau_s, 0.0)
     bt = accel_sigma_mps2 * tau
@@ -106,9 +110,9 @@ def velocity_variance(tau_s: float, sigma_v0_mps: float, noise_density: float,
 @nb.njit(**_JIT)
 def position_variance(t_s: float, sigma_v0_mps: float, noise_density: float,
                       accel_sigma_mps2: float, dynamic_m: float) -> float:
-    """sigma_p^2 = (sigma_v0 T)^2 + N^2 T^3 / 3 + (sigma_a T^2 / 2)^2 + (kappa K)^2, m^2.
+    """sigma_p^2 = (sigma_v0 T)^2 + N^2 T^3 / 3 + (sigma_a T^2 / 2)^2 + (kappa |dp|)^2, m^2.
 
-    ``dynamic_m`` is kappa K; T < 0 counts as 0.
+    ``dynamic_m`` is kappa |dp|; T < 0 counts as 0.
     """
     t = max(t_s, 0.0)
     vt = sigma_v0_mps * t

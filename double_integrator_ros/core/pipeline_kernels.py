@@ -140,8 +140,8 @@ F = layout('PipelineFloats',
            ('ANCHOR', 3),             # position at the last zero-velocity update
            ('ANCHOR_VAR', 1),         # its variance, m^2
            ('SV0', 1),                # velocity sigma at the reference (update or start), m/s
-           ('DYN_J', 1),              # integral of |a_world| dt since the reference, m/s
-           ('DYN_K', 1),              # integral of DYN_J dt, m
+           ('DYN_V', 3),              # integral of a_world dt since the reference, m/s
+           ('DYN_P', 3),              # integral of DYN_V dt, m
            # what the node publishes, contiguous (one tolist() per message):
            ('OUT', 9),                # published state: [anchor + x1, x2, x3] per axis
            ('Q', 4),                  # last normalised quaternion (x, y, z, w)
@@ -237,11 +237,17 @@ def _accel_sigma(bst: np.ndarray, cfg: np.ndarray) -> float:
 
 
 @nb.njit(**JIT)
+def _norm3(fs: np.ndarray, o: int) -> float:
+    """Length of the 3-vector at ``fs[o:o + 3]``."""
+    return np.sqrt(fs[o] * fs[o] + fs[o + 1] * fs[o + 1] + fs[o + 2] * fs[o + 2])
+
+
+@nb.njit(**JIT)
 def _segment_position_variance(fs: np.ndarray, bst: np.ndarray, cfg: np.ndarray,
                                t_s: float) -> float:
     """Position variance of the displacement over ``t_s`` since the reference."""
     return position_variance(t_s, fs[F.SV0], cfg[CFG.N], _accel_sigma(bst, cfg),
-                             cfg[CFG.KAPPA] * fs[F.DYN_K])
+                             cfg[CFG.KAPPA] * _norm3(fs, F.DYN_P))
 
 
 @nb.njit(**JIT)
@@ -250,17 +256,18 @@ def _covariance(fs: np.ndarray, ist: np.ndarray, bst: np.ndarray, cfg: np.ndarra
     """Velocity / position variance per axis since the last zero-velocity update."""
     tau = (stamp - ist[I.T_REF]) * 1e-9
     fs[F.VVAR] = velocity_variance(tau, fs[F.SV0], cfg[CFG.N], _accel_sigma(bst, cfg),
-                                   cfg[CFG.KAPPA] * fs[F.DYN_J])
+                                   cfg[CFG.KAPPA] * _norm3(fs, F.DYN_V))
     fs[F.PVAR] = fs[F.ANCHOR_VAR] + _segment_position_variance(fs, bst, cfg, tau)
 
 
 @nb.njit(**JIT)
 def _new_reference(fs: np.ndarray, ist: np.ndarray, stamp: int, sigma_v0: float) -> None:
-    """tau, J and K counted from ``stamp``; velocity sigma ``sigma_v0`` there."""
+    """Count tau and the dynamic integrals from ``stamp``, velocity sigma ``sigma_v0`` there."""
     ist[I.T_REF] = stamp
     fs[F.SV0] = sigma_v0
-    fs[F.DYN_J] = 0.0
-    fs[F.DYN_K] = 0.0
+    for i in range(3):
+        fs[F.DYN_V + i] = 0.0
+        fs[F.DYN_P + i] = 0.0
 
 
 @nb.njit(**JIT)
@@ -356,10 +363,11 @@ def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz
         for i in range(9):
             if not np.isfinite(x[i]):
                 finite = False
-        # the dynamic error's integrals (J: |a_world| dt, K: J dt)
-        an = np.sqrt(aw[0] * aw[0] + aw[1] * aw[1] + aw[2] * aw[2])
-        fs[F.DYN_K] += (fs[F.DYN_J] + 0.5 * an * dt) * dt
-        fs[F.DYN_J] += an * dt
+        # the dynamic error's integrals: the velocity change and the displacement of plain
+        # integration since the reference (not the integrator's, whose gains leak)
+        for i in range(3):
+            fs[F.DYN_P + i] += (fs[F.DYN_V + i] + 0.5 * aw[i] * dt) * dt
+            fs[F.DYN_V + i] += aw[i] * dt
         if not finite:
             counts[COUNT.NONFINITE] += 1
             _initial_state(fs, ist, cfg, stamp)

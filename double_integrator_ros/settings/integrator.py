@@ -180,8 +180,9 @@ _SPECS = (
            'attitude (tilt) error of the covariance model: g * tilt_sigma of acceleration '
            'error'),
     _noise('dynamic_error_fraction', 'dynamic_error_fraction', _NOISE.dynamic_error_fraction,
-           '', 'acceleration error per unit of world acceleration (scale factor, misalignment, '
-           'attitude error under motion), accumulated since the last zero-velocity update'),
+           '', 'velocity / position error per unit of velocity change / displacement since '
+           'the last zero-velocity update (scale factor, misalignment, attitude error under '
+           'motion)'),
     # --- initial state (used at start and after every restart) ---
     _P('initial_position', 'double[]', _x0_column(0), 'm',
        'initial x1 per world axis (x, y, z) at the first sample after a (re)start',

@@ -65,9 +65,9 @@ def test_method_equals_kernel() -> None:
     params = NoiseModelParams()
     a = math.hypot(0.2, 9.81 * 0.035)
     assert params.velocity_variance(1.5, 9.81, 2.0) == velocity_variance(1.5, 0.02, 0.01, a,
-                                                                         0.05 * 2.0)
+                                                                         0.1 * 2.0)
     assert params.position_variance(1.5, 9.81, 2.0, initial=True) == position_variance(
-        1.5, 3.0, 0.01, a, 0.05 * 2.0)
+        1.5, 3.0, 0.01, a, 0.1 * 2.0)
 
 
 @pytest.mark.parametrize(('kwargs', 'match'), [

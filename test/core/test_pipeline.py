@@ -371,15 +371,17 @@ def test_covariance_model_since_the_last_zero_velocity_update():
     gd = cfg.gravity_mps2 * nm.tilt_sigma_rad
     kappa = nm.dynamic_error_fraction
     t = (stamps - stamps[0]) * 1e-9
-    # the dynamic error's integrals J (|a_world| dt) and K (J dt) since the last still sample
-    an = np.linalg.norm(out.accel_world_mps2, axis=1)
-    j, kk = np.zeros(t.size), np.zeros(t.size)
+    # the dynamic error's integrals dv (a_world dt) and dp (dv dt) since the last still
+    # sample, as norms
+    aw = out.accel_world_mps2
+    dv, dp = np.zeros((t.size, 3)), np.zeros((t.size, 3))
     for i in range(1, t.size):
         dt = t[i] - t[i - 1]
         if out.still[i]:
             continue
-        kk[i] = kk[i - 1] + (j[i - 1] + 0.5 * an[i] * dt) * dt
-        j[i] = j[i - 1] + an[i] * dt
+        dp[i] = dp[i - 1] + (dv[i - 1] + 0.5 * aw[i] * dt) * dt
+        dv[i] = dv[i - 1] + aw[i] * dt
+    j, kk = np.linalg.norm(dv, axis=1), np.linalg.norm(dp, axis=1)
     # before any zero-velocity update: since the start (initial velocity sigma), uncalibrated
     k = 10
     assert not out.still[:k + 1].any()
