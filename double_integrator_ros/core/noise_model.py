@@ -131,7 +131,8 @@ def orientation_covariance(message_cov9: npt.ArrayLike, used_message: npt.ArrayL
 
     * The message's orientation was used: its ``orientation_covariance`` as it is
       (``sensor_msgs/Imu``: rotation about the fixed x, y, z axes), except an all-zero one,
-      which ``sensor_msgs/Imu`` defines as "covariance unknown": -1 on the diagonal.
+      which ``sensor_msgs/Imu`` defines as "covariance unknown", and one with NaN or Inf:
+      -1 on the diagonal.
     * The orientation was estimated (imufusion AHRS, no covariance of its own): roll and
       pitch (rotation about x, y) ``tilt_sigma_rad^2``, the tilt error the acceleration
       error model assumes; heading -1 (unknown: without a magnetometer it starts at 0 and
@@ -142,8 +143,9 @@ def orientation_covariance(message_cov9: npt.ArrayLike, used_message: npt.ArrayL
     cov = np.asarray(message_cov9, dtype=np.float64).reshape(-1, 9)
     used = np.broadcast_to(np.asarray(used_message, dtype=np.bool_), cov.shape[:1])
     out = np.zeros_like(cov)
-    unknown = ~np.any(cov != 0.0, axis=1)
-    out[used] = cov[used]
+    # all zero: "unknown" (sensor_msgs/Imu); NaN / Inf: not a covariance, also unknown
+    unknown = ~np.any(cov != 0.0, axis=1) | ~np.all(np.isfinite(cov), axis=1)
+    out[used & ~unknown] = cov[used & ~unknown]
     tilt = tilt_sigma_rad * tilt_sigma_rad
     for k in (0, 4, 8):                  # the diagonal of the 3 x 3 block
         out[used & unknown, k] = UNKNOWN_VARIANCE

@@ -94,5 +94,8 @@ def test_orientation_covariance_rules() -> None:
     assert out[1].tolist() == np.diag([-1.0, -1.0, -1.0]).reshape(9).tolist()
     est = np.diag([0.05 ** 2, 0.05 ** 2, -1.0]).reshape(9).tolist()
     assert out[2].tolist() == est and out[3].tolist() == est
+    bad = full.copy()
+    bad[4] = np.nan
+    assert orientation_covariance(bad, True, 0.05)[0].tolist() == out[1].tolist()
     # one message (the node's call)
     assert orientation_covariance(tuple(full), True, 0.05).shape == (1, 9)
