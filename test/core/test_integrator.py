@@ -236,6 +236,31 @@ def test_many_parameter_sets_and_batch_shapes() -> None:
         simulate(sets, t, three[:2], per_set=True)
 
 
+def test_run_lanes_groups_linear_lanes_apart_with_the_same_bits() -> None:
+    """run_lanes: nonlinear lanes first, linear ones after, each lane's bits as alone."""
+    from double_integrator_ros.core.params import params_table
+
+    rng = np.random.default_rng(3)
+    sets = [PAPER, LINEAR, IntegratorParams.from_R(3, alpha3=0.5), LINEAR]
+    table = params_table(sets)
+    lane_param = rng.integers(0, len(sets), 21).astype(np.int64)
+    n = 300
+    dts = np.full(n, 1 / 120)
+    a = np.ascontiguousarray(np.cumsum(rng.normal(size=(lane_param.size, n)), axis=1) * 0.1)
+    x0 = rng.normal(size=(lane_param.size, 3))
+    order, n_non = kernels.linear_last(table, lane_param)
+    linear = table[lane_param, 4] == 1.0
+    assert n_non == int(np.count_nonzero(~linear))
+    assert order.tolist() == [*np.flatnonzero(~linear), *np.flatnonzero(linear)]
+    out = np.empty((lane_param.size, n, 3))
+    kernels.run_lanes(table, lane_param, dts, a, x0, 0, 1e-3, out)
+    for lane in range(lane_param.size):
+        one = np.empty((1, n, 3))
+        kernels.run_lanes(table, lane_param[lane:lane + 1], dts, a[lane:lane + 1],
+                          x0[lane:lane + 1], 0, 1e-3, one)
+        assert one[0].tobytes() == out[lane].tobytes()
+
+
 def test_step_errors_leave_the_state_unchanged() -> None:
     d = DoubleIntegrator(PAPER, 2)
     d.step(0.0, [1.0, 2.0])

@@ -31,7 +31,8 @@ Modules (one job each; this ``__init__`` exports their public names):
 * :mod:`.implicit` - the grouped backward-Euler solver :func:`implicit_lanes`, its work
   array (:data:`SR`, :func:`work_array`) and stages;
 * :mod:`.step` - the step function :func:`advance` / :func:`advance_s`;
-* :mod:`.lanes` - the parallel batch :func:`run_lanes`;
+* :mod:`.lanes` - the parallel batch :func:`run_lanes` (linear lanes grouped apart:
+  :func:`linear_last`);
 * :mod:`.stream` - the streaming buffer (:data:`STREAM`) and :func:`stream_step`.
 """
 
@@ -39,7 +40,7 @@ from __future__ import annotations
 
 from .explicit import EXACT, EXACT_BLOCK, dx3, euler_substep, spow, zoh_matrices
 from .implicit import SR, implicit_lanes, work_array
-from .lanes import LANE_GROUP, run_lanes
+from .lanes import LANE_GROUP, linear_last, run_lanes
 from .step import advance, advance_s
 from .stream import STREAM, STREAM_HEADER, StepStatus, stream_step
 from .substeps import checked_substeps, substep_count
@@ -47,5 +48,6 @@ from .substeps import checked_substeps, substep_count
 __all__ = [
     'EXACT', 'EXACT_BLOCK', 'LANE_GROUP', 'SR', 'STREAM', 'STREAM_HEADER', 'StepStatus',
     'advance', 'advance_s', 'checked_substeps', 'dx3', 'euler_substep', 'implicit_lanes',
-    'run_lanes', 'spow', 'stream_step', 'substep_count', 'work_array', 'zoh_matrices',
+    'linear_last', 'run_lanes', 'spow', 'stream_step', 'substep_count', 'work_array',
+    'zoh_matrices',
 ]

@@ -7,6 +7,7 @@ import numpy as np
 
 from ..compiled import JIT
 from ..params import MC
+from ..params import PARAM_ROW as PR
 from .explicit import EXACT_BLOCK
 from .implicit import SR, lane_params, lanes_interval, work_array
 from .step import advance
@@ -17,27 +18,54 @@ LANE_GROUP = 8
 
 
 @nb.njit(**JIT)
+def linear_last(P: np.ndarray, lane_param: np.ndarray) -> tuple[np.ndarray, int]:  # noqa: N803
+    """The lanes in group order: the nonlinear ones (alpha3 != 1), then the linear ones.
+
+    Returns ``(order, n_nonlinear)``; each class keeps the lanes' own order.  A group of
+    :func:`run_lanes` takes the vector powers of all its lanes whenever one lane needs
+    them, so a linear lane (a closed-form substep, no power) grouped with nonlinear ones
+    costs as much as they do; kept apart, a group of linear lanes costs ~10x less.
+    """
+    n = lane_param.size
+    order = np.empty(n, dtype=np.int64)
+    k = 0
+    for lane in range(n):
+        if P[lane_param[lane], PR.AL3] != 1.0:
+            order[k] = lane
+            k += 1
+    n_nonlinear = k
+    for lane in range(n):
+        if P[lane_param[lane], PR.AL3] == 1.0:
+            order[k] = lane
+            k += 1
+    return order, n_nonlinear
+
+
+@nb.njit(**JIT)
 def _run_group(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N803
-               a: np.ndarray, x0: np.ndarray, max_step: float, out: np.ndarray, l0: int,
-               w: int) -> None:
-    """Lanes l0..l0+w-1 of :func:`run_lanes` with the implicit method, as one group."""
+               a: np.ndarray, x0: np.ndarray, max_step: float, out: np.ndarray,
+               order: np.ndarray, g0: int, w: int) -> None:
+    """Lanes order[g0..g0+w-1] of :func:`run_lanes` with the implicit method, as one group."""
     S = work_array(w)  # noqa: N806
     for j in range(w):
-        lane_params(S, j, P, lane_param[l0 + j])
-        S[SR.X1, j] = x0[l0 + j, 0]
-        S[SR.X2, j] = x0[l0 + j, 1]
-        S[SR.X3, j] = x0[l0 + j, 2]
+        lane = order[g0 + j]
+        lane_params(S, j, P, lane_param[lane])
+        S[SR.X1, j] = x0[lane, 0]
+        S[SR.X2, j] = x0[lane, 1]
+        S[SR.X3, j] = x0[lane, 2]
         for i in range(3):
-            out[l0 + j, 0, i] = x0[l0 + j, i]
+            out[lane, 0, i] = x0[lane, i]
     for k in range(1, a.shape[1]):
         for j in range(w):
-            S[SR.A0, j] = a[l0 + j, k - 1]
-            S[SR.A1, j] = a[l0 + j, k]
+            lane = order[g0 + j]
+            S[SR.A0, j] = a[lane, k - 1]
+            S[SR.A1, j] = a[lane, k]
         lanes_interval(S, w, dts[k], max_step)
         for j in range(w):
-            out[l0 + j, k, 0] = S[SR.X1, j]
-            out[l0 + j, k, 1] = S[SR.X2, j]
-            out[l0 + j, k, 2] = S[SR.X3, j]
+            lane = order[g0 + j]
+            out[lane, k, 0] = S[SR.X1, j]
+            out[lane, k, 1] = S[SR.X2, j]
+            out[lane, k, 2] = S[SR.X3, j]
 
 
 @nb.njit(**JIT)
@@ -66,13 +94,21 @@ def run_lanes(P: np.ndarray, lane_param: np.ndarray, dts: np.ndarray,  # noqa: N
     intervals (dts[0] unused); a: (L, N) input; x0: (L, 3); out: (L, N, 3) states, with
     out[:, 0] = x0 (the state at the first sample).  The implicit method takes groups of
     :data:`LANE_GROUP` lanes per :func:`implicit_lanes` stage (the same bits as one lane at
-    a time).
+    a time), the nonlinear lanes and the linear ones in separate groups
+    (:func:`linear_last`), each class its own parallel loop (so that the threads share the
+    costly groups evenly).
     """
     L = a.shape[0]  # noqa: N806
     if method == MC.IMPLICIT:
         G = LANE_GROUP  # noqa: N806
-        for g in nb.prange((L + G - 1) // G):
-            _run_group(P, lane_param, dts, a, x0, max_step, out, g * G, min(G, L - g * G))
+        order, n_non = linear_last(P, lane_param)
+        for g in nb.prange((n_non + G - 1) // G):
+            _run_group(P, lane_param, dts, a, x0, max_step, out, order, g * G,
+                       min(G, n_non - g * G))
+        n_lin = L - n_non
+        for g in nb.prange((n_lin + G - 1) // G):
+            _run_group(P, lane_param, dts, a, x0, max_step, out, order, n_non + g * G,
+                       min(G, n_lin - g * G))
         return
     for lane in nb.prange(L):
         _run_lane(P[lane_param[lane]], dts, a, x0, method, max_step, out, lane)
