@@ -56,7 +56,8 @@ from ..replay.trajectory import ALIGN_METHODS, parse_span
 
 # --------------------------------------------------------------------------- arguments
 
-def _floats(text: str) -> list[float]:
+def float_list(text: str) -> list[float]:
+    """Finite comma-separated numbers (the argparse type of ``--horizons 5,10,20`` etc.)."""
     try:
         vals = [float(v) for v in text.replace(' ', '').split(',') if v]
     except ValueError as err:
@@ -102,21 +103,21 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument('--band', type=float, nargs=2, metavar=('LO_HZ', 'HI_HZ'), default=None,
                    help=f'evaluation band in Hz (default {DEFAULT_BAND_HZ[0]:g} '
                         f'{DEFAULT_BAND_HZ[1]:g}, capped at 0.8x the truth Nyquist)')
-    g.add_argument('--horizons', type=_floats, default=list(DEFAULT_HORIZONS_S),
+    g.add_argument('--horizons', type=float_list, default=list(DEFAULT_HORIZONS_S),
                    help='dead-reckoning horizons in s (default 5,10,20)')
     g.add_argument('--window-step', type=float, default=DEFAULT_WINDOW_STEP_S,
                    help=f'spacing of dead-reckoning restarts in s (default '
                         f'{DEFAULT_WINDOW_STEP_S:g})')
-    g.add_argument('--highpass-hz', type=_floats, default=[DEFAULT_HIGHPASS_HZ],
+    g.add_argument('--highpass-hz', type=float_list, default=[DEFAULT_HIGHPASS_HZ],
                    help=f'cut-off(s) of the high-pass baseline in Hz (default '
                         f'{DEFAULT_HIGHPASS_HZ:g})')
-    g.add_argument('--grid-epsilon', type=_floats, default=list(DEFAULT_GRID_EPSILON),
+    g.add_argument('--grid-epsilon', type=float_list, default=list(DEFAULT_GRID_EPSILON),
                    help='epsilon values of the parameter grid (default 0.2,0.3,0.5)')
-    g.add_argument('--grid-alpha3', type=_floats, default=list(DEFAULT_GRID_ALPHA3),
+    g.add_argument('--grid-alpha3', type=float_list, default=list(DEFAULT_GRID_ALPHA3),
                    help='alpha3 values of the parameter grid (default 0.3,0.5,1)')
-    g.add_argument('--grid-k1', type=_floats, default=None,
+    g.add_argument('--grid-k1', type=float_list, default=None,
                    help="k1 values of the grid (default: the node's k1)")
-    g.add_argument('--grid-k2', type=_floats, default=None,
+    g.add_argument('--grid-k2', type=float_list, default=None,
                    help="k2 values of the grid (default: the node's k2)")
     g.add_argument('--tune-metric', default=None,
                    help=f'metric that picks the tuned rows from the grid (default '

@@ -35,6 +35,7 @@ task: rerunning into DIR resumes), score_per_bag.png, objective_vs_<param>.png."
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``tune-bags``."""
     from ..fleet.validation import GROUP_BY, SCHEMES
+    from .replay import float_list
 
     p = argparse.ArgumentParser(
         prog='tune-bags', epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -75,6 +76,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "its folder's folder (e.g. a platform)")
     v.add_argument('--objective', default='combined',
                    help='combined (default), moving, dr5, dr10, rest or metric:NAME (below)')
+    v.add_argument('--horizons', type=float_list, default=None, metavar='H1,H2,...',
+                   help='dead-reckoning horizons in s (default 5,10: those of the objectives, '
+                        'plus H of --objective metric:drH_...; replay\'s 5,10,20 makes the '
+                        'run ~1.5x slower: 20 s windows are twice as long)')
     v.add_argument('--imu-topic', default=None,
                    help='IMU topic (default: the first sensor_msgs/msg/Imu topic of each bag)')
     v.add_argument('--gt-topic', default=None,
@@ -118,6 +123,7 @@ def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> object:
         grid=grid, ranges=ranges, random=args.random, seed=args.seed, halving=args.halving,
         base=node_parameters(args.params_file, args.param), validation=args.validation,
         folds=args.folds, group_by=args.group_by, objective=args.objective,
+        horizons_s=args.horizons,
         imu_topic=args.imu_topic, gt_topic=args.gt_topic, workers=args.workers,
         chunk=max(0, args.chunk),
         scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout,

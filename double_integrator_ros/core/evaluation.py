@@ -164,6 +164,29 @@ def _dr_flat(row: dict[str, float]) -> dict[str, float]:
     return {'dr' + k[1:]: v for k, v in row.items()}
 
 
+def dead_reckoning_rows(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, truth: TruthArrays,
+                        sets: Sequence[IntegratorParams], *, method: str = 'implicit',
+                        max_step: float = 1e-3,
+                        horizons_s: Sequence[float] = DEFAULT_HORIZONS_S,
+                        step_s: float = DEFAULT_WINDOW_STEP_S) -> list[dict[str, float]]:
+    """The dead-reckoning metrics (``dr{h}_...``) of each parameter set, nothing else.
+
+    The same windows and the same batched integration as the rows of :func:`evaluate`
+    (the same bits: a lane's arithmetic does not depend on the other lanes), without the
+    full-run estimate and its band, full-run and boundedness metrics: for a caller that
+    takes those from another estimate (``tune-bags`` takes them from the node's output).
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    a = np.ascontiguousarray(accel_world_mps2, dtype=np.float64)
+    check_series('dead_reckoning_rows', t, a)
+    plist = list(sets)
+    if not plist:
+        return []
+    dr = dead_reckoning_errors(t, a, truth, {'sets': _integrator_runner(plist, method, max_step)},
+                               horizons_s=horizons_s, step_s=step_s)
+    return [_dr_flat(row) for row in dr['sets']]
+
+
 def evaluate(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, truth: TruthArrays, *,
              baselines: Sequence[Estimator], integrators: Sequence[Estimator],
              grid: Sequence[IntegratorParams] = (), method: str = 'implicit',

@@ -30,13 +30,23 @@ import numpy as np
 
 from ..core.baselines import DEFAULT_HIGHPASS_HZ
 from ..core.errors import InputError
-from ..core.evaluation import Estimator, evaluate
-from ..core.metrics import Band, TruthArrays, bandpass_errors, boundedness, full_run_errors
+from ..core.evaluation import Estimator, dead_reckoning_rows, evaluate
+from ..core.metrics import (
+    DEFAULT_HORIZONS_S,
+    DEFAULT_WINDOW_STEP_S,
+    Band,
+    TruthArrays,
+    bandpass_errors,
+    boundedness,
+    full_run_errors,
+)
 
 KINDS = ('moving', 'stationary', 'no_truth')
-#: Dead-reckoning horizons and window spacing of every score (s): the replay's defaults.
-HORIZONS_S: tuple[float, ...] = (5.0, 10.0, 20.0)
-WINDOW_STEP_S = 2.0
+#: Dead-reckoning horizons of :func:`score` by default, and the window spacing of every
+#: score (s): the replay's defaults (``tune-bags`` passes its own horizons, see
+#: :func:`.run.default_horizons`).
+HORIZONS_S: tuple[float, ...] = DEFAULT_HORIZONS_S
+WINDOW_STEP_S = DEFAULT_WINDOW_STEP_S
 #: Truth with every |p| and |v| at most this is "stationary" (m, m/s).
 STATIONARY_TOL = 1e-6
 #: A bag without truth counts as at rest when its specific-force norm has at most this
@@ -44,7 +54,6 @@ STATIONARY_TOL = 1e-6
 REST_MAX_STD_MPS2 = 0.3
 REST_VELOCITY = 'rest_velocity_rms_mps'
 REST_DRIFT = 'rest_position_drift_m'
-BASELINES = ('naive', 'highpass')
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,24 +126,28 @@ def at_rest(prepared: PreparedBag) -> bool:
     return prepared.kind != 'moving'
 
 
-def score(prepared: PreparedBag, values: Mapping[str, Any]) -> dict[str, float]:
+def score(prepared: PreparedBag, values: Mapping[str, Any],
+          horizons_s: Sequence[float] = HORIZONS_S) -> dict[str, float]:
     """Every metric of one setting on one bag (NaN where a metric does not apply).
 
     ``values`` are ``integrator_node`` parameters by table name, over the bag's own
     :attr:`PreparedBag.base_values`; they are validated by
-    :func:`double_integrator_ros.settings.validate` (ConfigError when invalid).
+    :func:`double_integrator_ros.settings.validate` (ConfigError when invalid).  The
+    metrics are those ``replay`` reports for the setting with ``--horizons`` =
+    ``horizons_s`` (the same bits; a horizon's metrics do not depend on the others).
     """
-    return score_many(prepared, [values])[0]
+    return score_many(prepared, [values], horizons_s)[0]
 
 
-def score_many(prepared: PreparedBag, settings: Sequence[Mapping[str, Any]]
-               ) -> list[dict[str, float]]:
+def score_many(prepared: PreparedBag, settings: Sequence[Mapping[str, Any]],
+               horizons_s: Sequence[float] = HORIZONS_S) -> list[dict[str, float]]:
     """:func:`score` of several settings on one bag, the same numbers as one at a time.
 
     The node's pipeline runs once per setting; the dead-reckoning windows of every setting
     that sees the same pipeline input (same world acceleration, method and substep) run as
-    one batched :func:`core.metrics.evaluate` (the integrator's lanes give the same bits
-    batched or alone), and the baselines once per such group.
+    one batched :func:`core.evaluation.dead_reckoning_rows` (the integrator's lanes give the
+    same bits batched or alone), and the baselines (:func:`core.evaluation.evaluate`) once
+    per such group.
     """
     from ..replay.run import run_pipeline
     from ..settings import validate
@@ -160,22 +173,26 @@ def score_many(prepared: PreparedBag, settings: Sequence[Mapping[str, Any]]
         o = run.output
         t = (o.stamp_ns[keep] - prepared.t0_ns) * 1e-9
         plist = list(dict.fromkeys(runs[i][0].params for i in idx))
-        ev = evaluate(t, o.accel_world_mps2[keep], prepared.truth, baselines=[
+        a = o.accel_world_mps2[keep]
+        ev = evaluate(t, a, prepared.truth, baselines=[
             Estimator('naive', 'naive'),
             Estimator('highpass', 'highpass', cutoff_hz=DEFAULT_HIGHPASS_HZ)],
-            integrators=[], grid=plist, method=pc.method, max_step=pc.max_step_s,
-            horizons_s=HORIZONS_S, step_s=WINDOW_STEP_S)
+            integrators=[], method=pc.method, max_step=pc.max_step_s,
+            horizons_s=horizons_s, step_s=WINDOW_STEP_S)
+        # the settings' windows only: their band, full-run and boundedness metrics are
+        # the node's own (node_metrics), as replay's "node" row
+        dr_rows = dead_reckoning_rows(t, a, prepared.truth, plist, method=pc.method,
+                                      max_step=pc.max_step_s, horizons_s=horizons_s,
+                                      step_s=WINDOW_STEP_S)
         band = Band(*ev.settings['band_hz'])  # type: ignore[misc]
         base: dict[str, float] = {}
         for row in ev.rows:
-            if row.estimator.kind not in BASELINES:
-                continue          # the grid's "tuned" rows: not needed here
             _flatten(base, row.metrics, row.estimator.name + '.', at_rest(prepared))
         for i in idx:
             ipc, irun, ikeep = runs[i]
             io = irun.output
             it = (io.stamp_ns[ikeep] - prepared.t0_ns) * 1e-9
-            grid_row = ev.grid[plist.index(ipc.params)].metrics
+            grid_row = dr_rows[plist.index(ipc.params)]
             mine = node_metrics(it, io.position_m[ikeep], io.velocity_mps[ikeep],
                                 prepared.truth, band, grid_row)
             _flatten(out[i], mine, '', at_rest(prepared))

@@ -57,7 +57,7 @@ def tuning_json(report: Any, objective: Objective, options: Any) -> dict[str, An
                     'grid': {k: list(v) for k, v in options.grid.items()},
                     'ranges': {k: list(v) for k, v in options.ranges.items()},
                     'base': dict(options.base), 'imu_topic': options.imu_topic,
-                    'gt_topic': options.gt_topic},
+                    'gt_topic': options.gt_topic, 'horizons_s': list(report.horizons_s)},
         'bags': report.bags, 'failed_bags': report.failed_bags, 'problems': report.problems,
         'points': [p.to_json() for p in report.points],
         'skipped_points': report.skipped_points, 'reference': report.reference.to_json(),

@@ -15,6 +15,7 @@ computes only the tasks missing there.
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -30,6 +31,41 @@ from .tasks import Task, TaskStore, task_key
 from .validation import Fold, choose, held_out_rows, make_folds
 
 ALL = '__all__'
+#: Dead-reckoning horizons of a run without ``horizons_s`` (s): those of the objectives.
+TUNE_HORIZONS_S: tuple[float, ...] = (5.0, 10.0)
+_DR_METRIC = re.compile(r'metric:(?:[a-z]+\.)?dr([0-9.]+(?:e[+-]?[0-9]+)?)_')
+
+
+def default_horizons(objective: str) -> tuple[float, ...]:
+    """The horizons scored without ``--horizons``: 5 and 10 s, and H of ``metric:drH_...``.
+
+    5 s and 10 s are what the built-in objectives use.  ``replay`` also reports 20 s by
+    default; tune-bags leaves it out unless asked (``--horizons 5,10,20``): a 20 s window
+    integrates twice the samples of a 10 s one, and the windows of every setting are most
+    of the time of a task (``bench/tune_bags.py``: 1.5x faster without 20 s).  The metrics of
+    the horizons computed are the same bits either way.
+    """
+    hs = list(TUNE_HORIZONS_S)
+    m = _DR_METRIC.match(objective)
+    if m and float(m.group(1)) not in hs:
+        hs.append(float(m.group(1)))
+    return tuple(sorted(hs))
+
+
+def check_horizons(horizons_s: Sequence[float]) -> tuple[float, ...]:
+    """Distinct horizons (s), each finite and > 0, in the order given."""
+    out: list[float] = []
+    for h in horizons_s:
+        v = float(h)
+        if not (math.isfinite(v) and v > 0.0):
+            msg = f'--horizons must be finite numbers > 0 s, got {h!r}'
+            raise ConfigError(msg)
+        if v not in out:
+            out.append(v)
+    if not out:
+        msg = f'--horizons needs at least one horizon, got {list(horizons_s)!r}'
+        raise ConfigError(msg)
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -46,6 +82,7 @@ class TuneOptions:
     folds: int = 5
     group_by: str = 'parent'
     objective: str = 'combined'
+    horizons_s: Sequence[float] | None = None  #: None: default_horizons(objective)
     imu_topic: str | None = None
     gt_topic: str | None = None
     workers: int | None = None
@@ -83,6 +120,7 @@ class TuneReport:
     elapsed_s: float = 0.0
     problems: list[str] = field(default_factory=list)
     halving_rounds: dict[str, list[list[str]]] = field(default_factory=dict)
+    horizons_s: tuple[float, ...] = ()        #: dead-reckoning horizons scored (s)
 
 
 class _Runner:
@@ -127,7 +165,7 @@ class _Runner:
 
 
 def _chunked(pairs: Sequence[tuple[str, Point]], store: TaskStore, opt: TuneOptions,
-             slots: int, n_bags: int) -> list[Task]:
+             slots: int, n_bags: int, horizons: tuple[float, ...]) -> list[Task]:
     """Score tasks for the (bag, point) pairs not in the store: per bag, chunks of points.
 
     ``opt.chunk`` points per task, or (0) enough chunks per bag for about two tasks per
@@ -136,7 +174,7 @@ def _chunked(pairs: Sequence[tuple[str, Point]], store: TaskStore, opt: TuneOpti
     """
     todo: dict[str, dict[str, Point]] = {}
     for b, p in pairs:
-        if task_key('score', b, opt.imu_topic, opt.gt_topic, p.pid) not in store:
+        if task_key('score', b, opt.imu_topic, opt.gt_topic, p.pid, horizons) not in store:
             todo.setdefault(b, {})[p.pid] = p
     per_bag = max(1, math.ceil(2 * slots / max(1, n_bags)))
     tasks = []
@@ -145,7 +183,7 @@ def _chunked(pairs: Sequence[tuple[str, Point]], store: TaskStore, opt: TuneOpti
         size = opt.chunk or max(1, math.ceil(len(plist) / per_bag))
         for i in range(0, len(plist), size):
             chunk = tuple((p.pid, dict(p.values)) for p in plist[i:i + size])
-            tasks.append(Task('score', b, opt.imu_topic, opt.gt_topic, chunk))
+            tasks.append(Task('score', b, opt.imu_topic, opt.gt_topic, chunk, horizons))
     return tasks
 
 
@@ -197,6 +235,8 @@ def tune_bags(inputs: Sequence[str | Path], out: str | Path,
     opt = options or TuneOptions()
     t_start = time.perf_counter()
     objective = get_objective(opt.objective)
+    horizons = check_horizons(default_horizons(opt.objective) if opt.horizons_s is None
+                              else opt.horizons_s)
     space = SearchSpace(grid={k: tuple(v) for k, v in opt.grid.items()}, ranges=opt.ranges,
                         base=dict(opt.base), random=opt.random, seed=opt.seed)
     points, skipped = build_points(space)
@@ -234,14 +274,14 @@ def tune_bags(inputs: Sequence[str | Path], out: str | Path,
         folds = make_folds(usable, opt.validation, opt.folds, opt.group_by)
 
         def score_tasks(pairs: Sequence[tuple[str, Point]]) -> list[Task]:
-            return _chunked(pairs, store, opt, executor.slots, len(usable))
+            return _chunked(pairs, store, opt, executor.slots, len(usable), horizons)
 
         def results() -> dict[tuple[str, str], dict[str, float]]:
             res = {}
             for b in usable:
                 for p in [*points, ref]:
                     rec = store.records.get(task_key('score', b, opt.imu_topic, opt.gt_topic,
-                                                     p.pid))
+                                                     p.pid, horizons))
                     if rec is not None and rec['ok']:
                         res[(b, p.pid)] = rec['metrics']
             return res
@@ -276,7 +316,8 @@ def tune_bags(inputs: Sequence[str | Path], out: str | Path,
             held_out=held_out_rows(objective, res, folds, fold_choice, ref.pid, rest),
             chosen=by_id.get(best) if best else None, overall=overall,
             executor=executor.describe(), tasks_total=runner.total,
-            tasks_computed=runner.computed, problems=problems, halving_rounds=rounds)
+            tasks_computed=runner.computed, problems=problems, halving_rounds=rounds,
+            horizons_s=horizons)
     finally:
         executor.close()
     report.elapsed_s = time.perf_counter() - t_start

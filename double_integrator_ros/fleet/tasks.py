@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .bagdata import PreparedBag, at_rest, load_bag, score_many
+from .bagdata import HORIZONS_S, PreparedBag, at_rest, load_bag, score_many
 
 #: Decoded bags kept per worker process.
 CACHE_SIZE = 8
@@ -44,10 +44,12 @@ class Task:
     imu_topic: str | None = None
     gt_topic: str | None = None
     points: tuple[tuple[str, Mapping[str, Any]], ...] = ()   #: (point id, values)
+    horizons_s: tuple[float, ...] = HORIZONS_S  #: dead-reckoning horizons of a score task
 
     def record_key(self, pid: str = '') -> str:
         """Key of the record of point ``pid`` (of the probe: ``pid=''``)."""
-        return task_key(self.kind, self.bag, self.imu_topic, self.gt_topic, pid)
+        return task_key(self.kind, self.bag, self.imu_topic, self.gt_topic, pid,
+                        self.horizons_s if self.kind == 'score' else ())
 
     @property
     def keys(self) -> list[str]:
@@ -66,9 +68,12 @@ class Task:
 
 
 def task_key(kind: str, bag: str, imu_topic: str | None, gt_topic: str | None,
-             pid: str) -> str:
-    """``kind-<hash>`` of everything that determines a record."""
-    text = json.dumps([kind, bag, imu_topic, gt_topic, pid])
+             pid: str, horizons_s: tuple[float, ...] = ()) -> str:
+    """``kind-<hash>`` of everything that determines a record (a score's: its horizons too)."""
+    fields: list[Any] = [kind, bag, imu_topic, gt_topic, pid]
+    if horizons_s:
+        fields.append([float(h) for h in horizons_s])
+    text = json.dumps(fields)
     return f'{kind}-{hashlib.sha1(text.encode("utf-8")).hexdigest()[:20]}'
 
 
@@ -121,12 +126,12 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         _maybe_crash()
         values = [v for _, v in task.points]
         try:
-            metrics = score_many(prepared, values)
+            metrics = score_many(prepared, values, task.horizons_s)
         except Exception:  # noqa: BLE001 - one bad setting: score them one by one
             metrics = []
             for v in values:
                 try:
-                    metrics.append(score_many(prepared, [v])[0])
+                    metrics.append(score_many(prepared, [v], task.horizons_s)[0])
                 except Exception as err:  # noqa: BLE001
                     metrics.append(_error(err))
         for r, m in zip(recs, metrics, strict=True):

@@ -121,6 +121,43 @@ def test_batched_scores_equal_one_at_a_time(fleet_bags: dict[str, Path]) -> None
     assert load_bag(fleet_bags['rest']).kind == 'stationary'
 
 
+@pytest.mark.parametrize('horizons', [(5.0, 10.0, 20.0), (5.0, 10.0)])
+def test_scores_equal_replay_metrics(fleet_bags: dict[str, Path], tmp_path: Path,
+                                     horizons: tuple[float, ...]) -> None:
+    """A setting's tune-bags metrics are the bits replay reports for it (node, baselines)."""
+    from double_integrator_ros.core.baselines import DEFAULT_HIGHPASS_HZ
+    from double_integrator_ros.fleet.bagdata import load_bag, score_many
+    from double_integrator_ros.replay import EvaluationOptions, ReplayOptions, replay_bag
+
+    bag = load_bag(fleet_bags['fly1'])
+    settings = [{'epsilon': 0.3, 'alpha3': 0.5}, {'epsilon': 0.2, 'alpha3': 1.0, 'k2': 0.5}]
+    scores = score_many(bag, settings, horizons)
+    for i, (values, mine) in enumerate(zip(settings, scores, strict=True)):
+        rep = replay_bag(fleet_bags['fly1'], tmp_path / f'rp{i}', values, ReplayOptions(
+            plots=False, csv=False, evaluation=EvaluationOptions(horizons_s=horizons)))
+        rows = {r.estimator.name: r.metrics for r in rep.evaluation.evaluation.rows}
+        expect = {**rows['node (as configured)'],
+                  **{f'naive.{k}': v for k, v in rows['naive'].items()},
+                  **{f'highpass.{k}': v
+                     for k, v in rows[f'high-pass {DEFAULT_HIGHPASS_HZ:g} Hz'].items()}}
+        assert {'dr5_position_median_m', f'dr{horizons[-1]:g}_windows'} <= set(expect)
+        assert set(expect) <= set(mine)
+        assert not [k for k, v in expect.items()
+                    if not (v == mine[k] or (math.isnan(v) and math.isnan(mine[k])))]
+
+
+def test_default_horizons() -> None:
+    from double_integrator_ros.fleet.run import check_horizons, default_horizons
+
+    assert default_horizons('combined') == default_horizons('dr5') == (5.0, 10.0)
+    assert default_horizons('metric:dr20_position_median_m') == (5.0, 10.0, 20.0)
+    assert default_horizons('metric:naive.dr2.5_velocity_p90_mps') == (2.5, 5.0, 10.0)
+    assert check_horizons([10, 5, 10.0]) == (10.0, 5.0)
+    for bad in ([], [0.0], [math.inf]):
+        with pytest.raises(ConfigError):
+            check_horizons(bad)
+
+
 def test_fleet_layering() -> None:
     """fleet/ never imports ros/ or cli/; only fleet/bagdata.py touches the replay."""
     import ast

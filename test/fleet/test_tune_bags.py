@@ -51,6 +51,8 @@ def test_outputs(fleet_bags: dict[str, Path], warm: None, tmp_path: Path) -> Non
     rest = data['results'][str(fleet_bags['rest'])]
     assert 'naive.rest_velocity_rms_mps' in next(iter(rest.values()))
     assert len(data['folds']) == 3 and data['choice']['id'] == rep.chosen.pid
+    assert data['options']['horizons_s'] == [5.0, 10.0] and 'dr20_windows' not in fly[
+        rep.chosen.pid]
     assert '| bag | kind | fold choice | held-out | paper | naive | high-pass |' in (
         out / 'report.md').read_text(encoding='utf-8')
     assert (out / 'score_per_bag.png').is_file() and (out / 'objective_vs_epsilon.png').is_file()
@@ -101,6 +103,12 @@ def test_resume_recomputes_only_missing_tasks(fleet_bags: dict[str, Path], warm:
     assert again.tasks_computed == 4
     assert _tuning(out) == before
     assert tune_bags(_inputs(fleet_bags), out, _opts(workers=0)).tasks_computed == 0
+    # other horizons are other records: the score tasks are redone, the probes are not
+    wide = tune_bags(_inputs(fleet_bags), out, _opts(workers=0, horizons_s=(5, 10, 20)))
+    assert wide.tasks_computed == 3 * 3
+    assert _tuning(out)['options']['horizons_s'] == [5.0, 10.0, 20.0]
+    fly = next(iter(_tuning(out)['results'][str(fleet_bags['fly1'])].values()))
+    assert 'dr20_windows' in fly and 'highpass.dr20_windows' in fly
 
 
 def test_bad_bag_is_listed_and_skipped(fleet_bags: dict[str, Path], warm: None,
