@@ -5,9 +5,11 @@ calling thread as each finishes, in completion order (the caller keys results, s
 does not change the outcome).
 
 * :class:`LocalExecutor`: :class:`concurrent.futures.ProcessPoolExecutor` (forkserver
-  processes) with all cores by default.  When a worker process dies the pool breaks: the
-  tasks that had not finished are resubmitted to a fresh pool, at most ``retries`` times
-  each (then recorded as failed).
+  processes) with all cores by default, one pool for every :meth:`~LocalExecutor.run` of
+  the executor (so the workers' numba code and decoded bags serve the probes, the scores
+  and every halving round).  When a worker process dies the pool breaks: the tasks that
+  had not finished are resubmitted to a fresh pool, at most ``retries`` times each (then
+  recorded as failed).
 * :class:`DaskExecutor`: a ``distributed.Client`` on ``tcp://HOST:PORT``; the scheduler
   retries a task whose worker died.  An unreachable scheduler is a :class:`ConfigError`
   after ``timeout_s``.
@@ -67,6 +69,7 @@ class LocalExecutor:
             raise ConfigError(msg)
         self.retries = retries
         self.restarts = 0
+        self._pool: ProcessPoolExecutor | None = None
 
     @property
     def slots(self) -> int:
@@ -87,29 +90,35 @@ class LocalExecutor:
         attempts: dict[str, int] = {}
         while pending:
             again: list[Task] = []
-            with ProcessPoolExecutor(max_workers=min(self.workers, len(pending)),
-                                     mp_context=_context(), initializer=_worker_env,
-                                     initargs=(_inherited_env(),)) as pool:
-                futures = {pool.submit(run_task, t): t for t in pending}
-                for fut in as_completed(futures):
-                    task = futures[fut]
-                    try:
-                        rec = fut.result()
-                    except BrokenProcessPool:
-                        attempts[task.key] = attempts.get(task.key, 0) + 1
-                        if attempts[task.key] > self.retries:
-                            on_result(failed_records(
-                                task, f'worker process died {attempts[task.key]} times'))
-                        else:
-                            again.append(task)
-                        continue
-                    on_result(rec)
+            if self._pool is None:
+                # processes start on demand, up to the workers: no more than tasks
+                self._pool = ProcessPoolExecutor(
+                    max_workers=self.workers, mp_context=_context(),
+                    initializer=_worker_env, initargs=(_inherited_env(),))
+            futures = {self._pool.submit(run_task, t): t for t in pending}
+            for fut in as_completed(futures):
+                task = futures[fut]
+                try:
+                    rec = fut.result()
+                except BrokenProcessPool:
+                    attempts[task.key] = attempts.get(task.key, 0) + 1
+                    if attempts[task.key] > self.retries:
+                        on_result(failed_records(
+                            task, f'worker process died {attempts[task.key]} times'))
+                    else:
+                        again.append(task)
+                    continue
+                on_result(rec)
             if again:
                 self.restarts += 1
+                self.close()                 # a broken pool takes no more tasks
             pending = again
 
     def close(self) -> None:
-        """Nothing to release (a pool lives for one :meth:`run`)."""
+        """Stop the worker processes (a later :meth:`run` starts new ones)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
 
 class DaskExecutor:

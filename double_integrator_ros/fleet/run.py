@@ -165,21 +165,23 @@ class _Runner:
 
 
 def _chunked(pairs: Sequence[tuple[str, Point]], store: TaskStore, opt: TuneOptions,
-             slots: int, n_bags: int, horizons: tuple[float, ...]) -> list[Task]:
+             slots: int, sizes: Mapping[str, int], horizons: tuple[float, ...]) -> list[Task]:
     """Score tasks for the (bag, point) pairs not in the store: per bag, chunks of points.
 
     ``opt.chunk`` points per task, or (0) enough chunks per bag for about two tasks per
     worker slot over all bags; a chunk's points are scored in one batched run on a worker
-    that decodes the bag once.
+    that decodes the bag once.  The tasks of the largest bags (``sizes``: IMU messages)
+    come first, so that the last tasks to start are the short ones.
     """
+    n_bags = len(sizes)
     todo: dict[str, dict[str, Point]] = {}
     for b, p in pairs:
         if task_key('score', b, opt.imu_topic, opt.gt_topic, p.pid, horizons) not in store:
             todo.setdefault(b, {})[p.pid] = p
     per_bag = max(1, math.ceil(2 * slots / max(1, n_bags)))
     tasks = []
-    for b, pts in todo.items():
-        plist = list(pts.values())
+    for b in sorted(todo, key=lambda b: -sizes.get(b, 0)):
+        plist = list(todo[b].values())
         size = opt.chunk or max(1, math.ceil(len(plist) / per_bag))
         for i in range(0, len(plist), size):
             chunk = tuple((p.pid, dict(p.values)) for p in plist[i:i + size])
@@ -271,10 +273,11 @@ def tune_bags(inputs: Sequence[str | Path], out: str | Path,
                   f'{next(iter(failed.items()))[0]}: {next(iter(failed.values()))}'
             raise InputError(msg)
         rest = {b: bool(bags[b]['at_rest']) for b in usable}
+        sizes = {b: int(bags[b].get('imu_messages', 0)) for b in usable}
         folds = make_folds(usable, opt.validation, opt.folds, opt.group_by)
 
         def score_tasks(pairs: Sequence[tuple[str, Point]]) -> list[Task]:
-            return _chunked(pairs, store, opt, executor.slots, len(usable), horizons)
+            return _chunked(pairs, store, opt, executor.slots, sizes, horizons)
 
         def results() -> dict[tuple[str, str], dict[str, float]]:
             res = {}
