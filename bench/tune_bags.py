@@ -7,10 +7,11 @@ alpha3 {0.3, 0.5, 1} x k2 {0.1, 0.2, 0.5}).  Figures (wall-clock, one run each, 
 output directory; the machine may be shared: the load average is printed with each figure,
 and only ratios of the same run compare):
 
-* ``tune-bags`` with 1 and with 2 local worker processes at its default horizons (5 s and
-  10 s, the objectives'), and with 1 worker at ``--horizons 5,10,20`` (every metric
-  ``replay`` reports): bags x points per second (the probe and reference tasks included in
-  the time) and the scaling 1 -> 2 workers;
+* the ``tune-bags`` CLI (a process of its own: start-up, imports, the worker processes,
+  probes, the reference point, outputs) with 1 and with 2 local worker processes at its
+  default horizons (5 s and 10 s, the objectives'), and with 1 worker at ``--horizons
+  5,10,20`` (every metric ``replay`` reports): bags x points per second and the scaling
+  1 -> 2 workers;
 * baseline 1, what issue 13 describes: the ``replay`` CLI as a process per bag and point
   (``python -m double_integrator_ros replay BAG --param ... --grid-... --no-plots
   --no-csv``: start-up, imports, numba cache load, decoding, pipeline, evaluation, output
@@ -29,6 +30,7 @@ import argparse
 import contextlib
 import io
 import itertools
+import json
 import os
 import subprocess
 import sys
@@ -38,8 +40,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from double_integrator_ros.cli import replay
-from double_integrator_ros.fleet import TuneOptions, tune_bags
 from double_integrator_ros.fleet.bagdata import load_bag, score
+from double_integrator_ros.fleet.outputs import TUNING_JSON
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_BAGS = [REPO / 'bags/ansfl_quadrotor/horizontal_path11',
@@ -87,10 +89,17 @@ def _seconds_per_task(run: Replay, bags: list[Path], k: int, tmp: Path) -> float
 
 def _tune_seconds(bags: list[Path], workers: int, out: Path,
                   horizons: tuple[float, ...] | None) -> tuple[float, int]:
+    """Wall time of the ``tune-bags`` CLI, a process of its own (as a user runs it)."""
+    cmd = [sys.executable, '-m', 'double_integrator_ros', 'tune-bags', *map(str, bags),
+           '--out', str(out), '--workers', str(workers), '--fresh', '--no-plots',
+           '--no-progress', *(f'--grid={k}={",".join(map(str, v))}' for k, v in GRID.items())]
+    if horizons is not None:
+        cmd += ['--horizons', ','.join(f'{h:g}' for h in horizons)]
     t0 = time.perf_counter()
-    rep = tune_bags(bags, out, TuneOptions(grid=GRID, workers=workers, progress=False,
-                                           plots=False, resume=False, horizons_s=horizons))
-    return time.perf_counter() - t0, len(rep.bags) * len(rep.points)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, cwd=REPO)
+    wall = time.perf_counter() - t0
+    data = json.loads((out / TUNING_JSON).read_text(encoding='utf-8'))
+    return wall, len(data['bags']) * len(data['points'])
 
 
 def main() -> None:
