@@ -53,7 +53,7 @@ def default_horizons(objective: str) -> tuple[float, ...]:
 
 
 def check_horizons(horizons_s: Sequence[float]) -> tuple[float, ...]:
-    """Distinct horizons (s), each finite and > 0, in the order given."""
+    """Distinct horizons (s), each finite and > 0, sorted (one task key per set)."""
     out: list[float] = []
     for h in horizons_s:
         v = float(h)
@@ -65,7 +65,7 @@ def check_horizons(horizons_s: Sequence[float]) -> tuple[float, ...]:
     if not out:
         msg = f'--horizons needs at least one horizon, got {list(horizons_s)!r}'
         raise ConfigError(msg)
-    return tuple(out)
+    return tuple(sorted(out))
 
 
 @dataclass(frozen=True)

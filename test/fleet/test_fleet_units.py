@@ -152,7 +152,7 @@ def test_default_horizons() -> None:
     assert default_horizons('combined') == default_horizons('dr5') == (5.0, 10.0)
     assert default_horizons('metric:dr20_position_median_m') == (5.0, 10.0, 20.0)
     assert default_horizons('metric:naive.dr2.5_velocity_p90_mps') == (2.5, 5.0, 10.0)
-    assert check_horizons([10, 5, 10.0]) == (10.0, 5.0)
+    assert check_horizons([10, 5, 10.0]) == (5.0, 10.0)
     for bad in ([], [0.0], [math.inf]):
         with pytest.raises(ConfigError):
             check_horizons(bad)
