@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from _shared import shared_bags  # noqa: E402  (bench/ is the script directory)
 
 from double_integrator_ros.core.consistency import NORMAL_INSIDE_2SIGMA, Consistency
 from double_integrator_ros.core.evaluation import NODE_ROW
@@ -48,7 +49,7 @@ from double_integrator_ros.settings import validate
 from double_integrator_ros.settings.yamlio import parse_value
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent.parent / 'shared' / 'bags'
+SHARED = shared_bags()
 DEFAULT_BAGS = (sorted(p for p in (SHARED / 'ansfl_quadrotor').glob('*') if p.is_dir())
                 + [SHARED / 'px4_rest' / 'cubeorange_rest_6s', SHARED / 'gaitmap_foot' / 'left',
                    SHARED / 'gaitmap_foot' / 'right'])

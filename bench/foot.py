@@ -38,9 +38,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _shared import shared_bags  # noqa: E402  (bench/ is the script directory)
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_RIGHT = REPO.parent.parent / 'shared' / 'bags' / 'gaitmap_foot' / 'right'
+SHARED_RIGHT = shared_bags() / 'gaitmap_foot' / 'right'
 WORKER = Path(__file__).with_name('foot_gaitmap.py')
 NODE_ROW = 'node (as configured)'
 STAMP_SLACK_S = 1e-6

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numba as nb
 import numpy as np
+from _shared import shared_bags  # noqa: E402  (bench/ is the script directory)
 
 from double_integrator_ros.bag.reader import read_ground_truth, read_imu
 from double_integrator_ros.core import stillness as S
@@ -39,7 +40,7 @@ from double_integrator_ros.core.config import PipelineConfig
 from double_integrator_ros.core.pipeline import ImuPipeline
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = Path('/work/shared/bags')
+SHARED = shared_bags()
 TESTS = ('std', 'gyro', 'norm', 'world')
 #: Truth-still: speed below this (m/s), as the research prototype of issue 12.
 TRUTH_STILL_MPS = 0.1
