@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from _shared import shared_bags  # noqa: E402  (bench/ is the script directory)
 
 from double_integrator_ros.core.consistency import NORMAL_INSIDE_2SIGMA, Consistency
 from double_integrator_ros.core.evaluation import NODE_ROW
@@ -47,6 +46,9 @@ from double_integrator_ros.replay.run import run_pipeline
 from double_integrator_ros.replay.trajectory import TrajectoryOptions, evaluate_trajectories
 from double_integrator_ros.settings import validate
 from double_integrator_ros.settings.yamlio import parse_value
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/, also when imported
+from _shared import shared_bags  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = shared_bags()

@@ -38,7 +38,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _shared import shared_bags  # noqa: E402  (bench/ is the script directory)
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/, also when imported
+from _shared import shared_bags  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_RIGHT = shared_bags() / 'gaitmap_foot' / 'right'

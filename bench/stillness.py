@@ -1,7 +1,7 @@
 """Stillness detector margins and bias refusals on real bags, and the detector's cost.
 
 Run: .venv/bin/python bench/stillness.py [BAG ...]
-(default: every bag under /work/shared/bags plus bags/synthetic_section4)
+(default: every bag under ../shared/bags, see bench/_shared.py, plus bags/synthetic_section4)
 
 Per bag the IMU samples go through the pipeline (``ImuPipeline``, stillness on, the
 orientation it uses: the message's, or imufusion's where the messages have none; world frame
@@ -25,6 +25,7 @@ from Python, against a compiled no-op call with the same arguments.
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
@@ -32,12 +33,14 @@ from pathlib import Path
 
 import numba as nb
 import numpy as np
-from _shared import shared_bags  # noqa: E402  (bench/ is the script directory)
 
 from double_integrator_ros.bag.reader import read_ground_truth, read_imu
 from double_integrator_ros.core import stillness as S
 from double_integrator_ros.core.config import PipelineConfig
 from double_integrator_ros.core.pipeline import ImuPipeline
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/, also when imported
+from _shared import shared_bags  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = shared_bags()
@@ -150,11 +153,16 @@ def cost() -> None:
 
 def main() -> None:
     """Print the margin table of the bags given (default: the shared and synthetic bags)."""
-    if len(sys.argv) > 1:
-        bags = [Path(a) for a in sys.argv[1:]]
-    else:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('bags', nargs='*', type=Path,
+                    help=f'bags (default: every bag under {SHARED} and the synthetic one)')
+    bags = ap.parse_args().bags
+    if not bags:
         bags = sorted(p.parent for p in SHARED.glob('*/*/metadata.yaml'))
         bags.append(REPO / 'bags' / 'synthetic_section4')
+    missing = [b for b in bags if not b.exists()]
+    if missing:
+        sys.exit(f'stillness bench: no such bag: {str(missing[0])!r}')
     p = S.StillnessParams()
     print(f'thresholds: window {p.window_s} s, std(|a|) {p.accel_std_max_mps2}, mean|w| '
           f'{p.gyro_mean_max_rad_s}, ||a|-g| {p.gravity_tol_mps2}, mean|a_world| '

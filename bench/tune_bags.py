@@ -11,7 +11,7 @@ and only ratios of the same run compare):
   probes, the reference point, outputs) with 1 and with 2 local worker processes at its
   default horizons (5 s and 10 s, the objectives'), and with 1 worker at ``--horizons
   5,10,20`` (every metric ``replay`` reports): bags x points per second and the scaling
-  1 -> 2 workers;
+  1 -> 2 workers, of the wall clock and of the task phase (``run.elapsed_s``);
 * baseline 1, what issue 13 describes: the ``replay`` CLI as a process per bag and point
   (``python -m double_integrator_ros replay BAG --param ... --grid-... --no-plots
   --no-csv``: start-up, imports, numba cache load, decoding, pipeline, evaluation, output
@@ -88,8 +88,10 @@ def _seconds_per_task(run: Replay, bags: list[Path], k: int, tmp: Path) -> float
 
 
 def _tune_seconds(bags: list[Path], workers: int, out: Path,
-                  horizons: tuple[float, ...] | None) -> tuple[float, int]:
-    """Wall time of the ``tune-bags`` CLI, a process of its own (as a user runs it)."""
+                  horizons: tuple[float, ...] | None) -> tuple[float, int, float]:
+    """Wall time of the ``tune-bags`` CLI (a process of its own, as a user runs it), its
+    number of tasks and its task phase (``tuning.json`` -> ``run.elapsed_s``: the tasks
+    on the workers, without the start-up and the outputs)."""
     cmd = [sys.executable, '-m', 'double_integrator_ros', 'tune-bags', *map(str, bags),
            '--out', str(out), '--workers', str(workers), '--fresh', '--no-plots',
            '--no-progress', *(f'--grid={k}={",".join(map(str, v))}' for k, v in GRID.items())]
@@ -99,7 +101,7 @@ def _tune_seconds(bags: list[Path], workers: int, out: Path,
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, cwd=REPO)
     wall = time.perf_counter() - t0
     data = json.loads((out / TUNING_JSON).read_text(encoding='utf-8'))
-    return wall, len(data['bags']) * len(data['points'])
+    return wall, len(data['bags']) * len(data['points']), float(data['run']['elapsed_s'])
 
 
 def main() -> None:
@@ -131,12 +133,13 @@ def main() -> None:
           f'points/bag): {per_cli:.2f} s per bag x point -> {n * per_cli:.0f} s for the grid')
     print(f'baseline 2, replay in-process (cli.replay.main, sampled {args.replay_sample} '
           f'points/bag): {per_replay:.2f} s per bag x point -> {n * per_replay:.0f} s')
-    for (label, w), (wall, _) in runs.items():
-        print(f'tune-bags, {label}, {w} local worker(s): {wall:.1f} s, {n / wall:.2f} '
-              f'bag x point/s; ratio vs baseline 1: {per_cli * n / wall:.1f}x, vs baseline 2: '
-              f'{per_replay * n / wall:.1f}x')
-    one, two = runs[('default horizons 5,10', 1)][0], runs[('default horizons 5,10', 2)][0]
-    print(f'scaling 1 -> 2 workers: {one / two:.2f}x')
+    for (label, w), (wall, _, tasks) in runs.items():
+        print(f'tune-bags, {label}, {w} local worker(s): {wall:.1f} s (task phase '
+              f'{tasks:.1f} s), {n / wall:.2f} bag x point/s; ratio vs baseline 1: '
+              f'{per_cli * n / wall:.1f}x, vs baseline 2: {per_replay * n / wall:.1f}x')
+    one, two = runs[('default horizons 5,10', 1)], runs[('default horizons 5,10', 2)]
+    print(f'scaling 1 -> 2 workers: {one[0] / two[0]:.2f}x wall clock, {one[2] / two[2]:.2f}x '
+          f'task phase (the serial start-up of a small run weighs on the first)')
     print('\n'.join(lines))
 
 
