@@ -32,7 +32,7 @@ import numpy.typing as npt
 
 from .arrays import as_vectors
 from .errors import InputError
-from .params import Range, check_range, finite_float
+from .params import Range, check_fields, finite_float
 from .stillness import TIME_TOL_S, field_offsets
 
 FloatArray = npt.NDArray[np.float64]
@@ -84,9 +84,7 @@ class BiasParams:
     max_std_mps2: float = 0.5
 
     def __post_init__(self) -> None:
-        for name, r in BIAS_RANGES.items():
-            value = check_range(name, getattr(self, name), r)
-            object.__setattr__(self, name, value)
+        check_fields(self, BIAS_RANGES)
 
 
 def describe_refusal(status: int, value: float, params: BiasParams) -> str:

@@ -39,7 +39,7 @@ import numba as nb
 import numpy as np
 import numpy.typing as npt
 
-from .params import Range, check_range
+from .params import Range, check_fields
 
 _JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 
@@ -65,8 +65,7 @@ class NoiseModelParams:
     dynamic_error_fraction: float = 0.1
 
     def __post_init__(self) -> None:
-        for name, r in NOISE_RANGES.items():
-            object.__setattr__(self, name, check_range(name, getattr(self, name), r))
+        check_fields(self, NOISE_RANGES)
 
     def accel_sigma(self, gravity_mps2: float, bias_sigma_mps2: float | None = None) -> float:
         """sigma_a = sqrt(b_sigma^2 + (g delta)^2), m/s^2 (``bias_sigma_mps2``: another b)."""

@@ -14,7 +14,7 @@ becomes the linear double integrator of eq. 5, whose condition eq. 7 is eq. 4 at
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import NamedTuple
@@ -75,6 +75,15 @@ def check_range(name: str, value: object, r: Range) -> float:
                f'got {value!r}')
         raise ConfigError(msg)
     return v
+
+
+def check_fields(obj: object, ranges: Mapping[str, Range]) -> None:
+    """:func:`check_range` every field of the frozen dataclass ``obj`` named in ``ranges``.
+
+    Each is stored back as a float; the first one out of range raises :class:`ConfigError`.
+    """
+    for name, r in ranges.items():
+        object.__setattr__(obj, name, check_range(name, getattr(obj, name), r))
 
 
 def finite_float(name: str, value: object) -> float:

@@ -48,7 +48,7 @@ import numpy.typing as npt
 from .arrays import as_vectors
 from .errors import ConfigError, InputError
 from .frames import gravity_sign, rotate_scalar
-from .params import Range, check_range
+from .params import Range, check_fields
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -119,8 +119,7 @@ class StillnessParams:
     max_rate_hz: float = 4000.0
 
     def __post_init__(self) -> None:
-        for name, r in STILLNESS_RANGES.items():
-            object.__setattr__(self, name, check_range(name, getattr(self, name), r))
+        check_fields(self, STILLNESS_RANGES)
         ms = self.min_samples
         if isinstance(ms, bool) or not isinstance(ms, int | np.integer) or ms < 2:
             msg = f'min_samples must be an integer >= 2, got {ms!r}'
