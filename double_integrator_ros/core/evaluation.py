@@ -9,7 +9,7 @@ metrics of :mod:`.metrics` for each; the result is an :class:`Evaluation` whose
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -190,6 +190,26 @@ def dead_reckoning_rows(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, tru
     return [_dr_flat(row) for row in dr['sets']]
 
 
+def estimate_metrics(t_s: FloatArray, position_m: FloatArray, velocity_mps: FloatArray,
+                     truth: TruthArrays, band: Band,
+                     dr_metrics: Mapping[str, float] | None = None) -> dict[str, float]:
+    """The metrics of one row of :func:`evaluate` for a full-run estimate.
+
+    Band, full-run and boundedness metrics of ``(t_s, position_m, velocity_mps)``, with the
+    row's dead-reckoning metrics ``dr_metrics`` (``dr{h}_...``, as
+    :func:`dead_reckoning_rows` gives them) between the band and full-run ones.
+    """
+    m: dict[str, float] = {f'band_{k}': v for k, v in
+                           bandpass_errors(t_s, position_m, velocity_mps, truth, band).items()
+                           if k not in ('lo_hz', 'hi_hz', 'span_s')}
+    if dr_metrics is not None:
+        m.update(dr_metrics)
+    m.update({f'full_{k}': v for k, v in
+              full_run_errors(t_s, position_m, velocity_mps, truth).items()})
+    m.update(boundedness(t_s, position_m, velocity_mps))
+    return m
+
+
 def evaluate(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, truth: TruthArrays, *,
              baselines: Sequence[Estimator], integrators: Sequence[Estimator],
              grid: Sequence[IntegratorParams] = (), method: str = 'implicit',
@@ -265,15 +285,8 @@ def evaluate(t_s: npt.ArrayLike, accel_world_mps2: npt.ArrayLike, truth: TruthAr
 
     def metrics_of(pos: FloatArray, vel: FloatArray, dr_row: dict[str, float] | None,
                    tt: FloatArray = t) -> dict[str, float]:
-        m: dict[str, float] = {}
-        m.update({f'band_{k}': v for k, v in
-                  bandpass_errors(tt, pos, vel, truth, band).items()
-                  if k not in ('lo_hz', 'hi_hz', 'span_s')})
-        if dr_row is not None:
-            m.update(_dr_flat(dr_row))
-        m.update({f'full_{k}': v for k, v in full_run_errors(tt, pos, vel, truth).items()})
-        m.update(boundedness(tt, pos, vel))
-        return m
+        return estimate_metrics(tt, pos, vel, truth, band,
+                                None if dr_row is None else _dr_flat(dr_row))
 
     def set_row(est: Estimator) -> RowResult:
         i = sets.index(est.params)  # type: ignore[arg-type]

@@ -30,15 +30,12 @@ import numpy as np
 
 from ..core.baselines import DEFAULT_HIGHPASS_HZ
 from ..core.errors import InputError
-from ..core.evaluation import Estimator, dead_reckoning_rows, evaluate
+from ..core.evaluation import Estimator, dead_reckoning_rows, estimate_metrics, evaluate
 from ..core.metrics import (
     DEFAULT_HORIZONS_S,
     DEFAULT_WINDOW_STEP_S,
     Band,
     TruthArrays,
-    bandpass_errors,
-    boundedness,
-    full_run_errors,
 )
 
 KINDS = ('moving', 'stationary', 'no_truth')
@@ -180,7 +177,7 @@ def score_many(prepared: PreparedBag, settings: Sequence[Mapping[str, Any]],
             integrators=[], method=pc.method, max_step=pc.max_step_s,
             horizons_s=horizons_s, step_s=WINDOW_STEP_S)
         # the settings' windows only: their band, full-run and boundedness metrics are
-        # the node's own (node_metrics), as replay's "node" row
+        # the node's own (estimate_metrics), as replay's "node" row
         dr_rows = dead_reckoning_rows(t, a, prepared.truth, plist, method=pc.method,
                                       max_step=pc.max_step_s, horizons_s=horizons_s,
                                       step_s=WINDOW_STEP_S)
@@ -193,29 +190,12 @@ def score_many(prepared: PreparedBag, settings: Sequence[Mapping[str, Any]],
             io = irun.output
             it = (io.stamp_ns[ikeep] - prepared.t0_ns) * 1e-9
             grid_row = dr_rows[plist.index(ipc.params)]
-            mine = node_metrics(it, io.position_m[ikeep], io.velocity_mps[ikeep],
-                                prepared.truth, band, grid_row)
+            mine = estimate_metrics(it, io.position_m[ikeep], io.velocity_mps[ikeep],
+                                    prepared.truth, band, grid_row)
             _flatten(out[i], mine, '', at_rest(prepared))
             out[i].update(base)
             out[i]['accepted'] = float(irun.counters.get('accepted', 0))
     return [{k: (v if math.isfinite(v) else float('nan')) for k, v in m.items()} for m in out]
-
-
-def node_metrics(t: np.ndarray, pos: np.ndarray, vel: np.ndarray, truth: TruthArrays,
-                 band: Band, grid_row: Mapping[str, float]) -> dict[str, float]:
-    """The metrics :func:`core.metrics.evaluate` gives its ``node`` row.
-
-    Band, full-run and boundedness metrics of the pipeline's own estimate; the
-    dead-reckoning metrics (windows restarted from the truth with the node's parameters)
-    are those of the grid row of the same parameters.
-    """
-    m: dict[str, float] = {f'band_{k}': v for k, v in
-                           bandpass_errors(t, pos, vel, truth, band).items()
-                           if k not in ('lo_hz', 'hi_hz', 'span_s')}
-    m.update({k: v for k, v in grid_row.items() if k.startswith('dr')})
-    m.update({f'full_{k}': v for k, v in full_run_errors(t, pos, vel, truth).items()})
-    m.update(boundedness(t, pos, vel))
-    return m
 
 
 def _flatten(into: dict[str, float], metrics: Mapping[str, float], prefix: str,
