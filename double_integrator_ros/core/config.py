@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from .attitude import AttitudeEstimator
 from .bias import BiasParams
@@ -103,6 +104,15 @@ class PipelineConfig:
     max_gap_s: float = 0.5
     max_accel_mps2: float = 200.0
     x0: tuple[Vector3, Vector3, Vector3] = ((0.0, 0.0, 0.0),) * 3
+
+    def uses_message_orientation(self, has_orientation: Any) -> Any:
+        """Whether a sample's own orientation is used (a bool, or a bool array per sample).
+
+        The message's when it carries one (``has_orientation``: msgcodec.has_orientation)
+        and the source is not ``'estimate'``; the pipeline's kernel applies the same rule
+        (``pipeline_kernels.uses_message``).
+        """
+        return has_orientation & (self.orientation_source != 'estimate')
 
     def __post_init__(self) -> None:
         """Check the combinations and domains; the constructor raises ConfigError."""

@@ -84,7 +84,7 @@ def encode_outputs(run: ReplayRun, imu: ImuBatch) -> list[TopicData]:
     pc = cfg.pipeline
     rot9 = orientation_covariance(
         imu.orientation_covariance9()[keep],
-        imu.has_orientation[keep] & (pc.orientation_source != 'estimate'),
+        pc.uses_message_orientation(imu.has_orientation[keep]),
         pc.noise.tilt_sigma_rad)
     pose_cov, twist_cov = odometry_covariances(out.position_variance_m2[keep],
                                                out.velocity_variance_m2ps2[keep], rot9)

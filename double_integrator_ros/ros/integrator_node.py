@@ -346,7 +346,7 @@ class IntegratorNode(Node):
         'estimate' (the pipeline's rule); cached per distinct (covariance, used) pair.
         """
         pc = self._cfg.pipeline
-        key = (cov, has_q and pc.orientation_source != 'estimate')
+        key = (cov, bool(pc.uses_message_orientation(has_q)))
         rot = self._rot_cache.get(key)
         if rot is None:
             if len(self._rot_cache) >= _ROT_CACHE_SIZE:
