@@ -74,20 +74,24 @@ def moving_goal_score(m: Metrics, prefix: str = '') -> float:
     return max(ratios) / MOVING_GOAL_RATIO if ratios else math.nan
 
 
-def rest_score(m: Metrics, prefix: str = '') -> float:
-    """``(v_rms / 0.05 m/s + drift / 0.1 m) / 2`` of a bag at rest."""
+def _rest_ratios(m: Metrics, prefix: str) -> tuple[float, float] | None:
+    """``(v_rms / 0.05 m/s, drift / 0.1 m)`` of a bag at rest, None if either is missing."""
     v, d = m.get(prefix + REST_VELOCITY), m.get(prefix + REST_DRIFT)
     if not (_finite(v) and _finite(d)):
-        return math.nan
-    return 0.5 * (v / REST_VELOCITY_REF_MPS + d / REST_DRIFT_REF_M)
+        return None
+    return v / REST_VELOCITY_REF_MPS, d / REST_DRIFT_REF_M
+
+
+def rest_score(m: Metrics, prefix: str = '') -> float:
+    """``(v_rms / 0.05 m/s + drift / 0.1 m) / 2`` of a bag at rest."""
+    r = _rest_ratios(m, prefix)
+    return math.nan if r is None else 0.5 * (r[0] + r[1])
 
 
 def rest_goal_score(m: Metrics, prefix: str = '') -> float:
     """``max(v_rms / 0.05 m/s, drift / 0.1 m)`` of a bag at rest (1 = both goals just met)."""
-    v, d = m.get(prefix + REST_VELOCITY), m.get(prefix + REST_DRIFT)
-    if not (_finite(v) and _finite(d)):
-        return math.nan
-    return max(v / REST_VELOCITY_REF_MPS, d / REST_DRIFT_REF_M)
+    r = _rest_ratios(m, prefix)
+    return math.nan if r is None else max(r)
 
 
 @dataclass(frozen=True)
@@ -130,15 +134,11 @@ class Objective:
 
 def goal_score(m: Metrics, at_rest: bool, prefix: str = '') -> float:
     """A bag's score against issue 12's per-bag goals, whatever the objective (<= 1: met)."""
-    return _goal(m, at_rest, prefix)
-
-
-def _goal(m: Metrics, at_rest: bool, prefix: str) -> float:
     return rest_goal_score(m, prefix) if at_rest else moving_goal_score(m, prefix)
 
 
 def _combined(m: Metrics, at_rest: bool, prefix: str) -> float:
-    return rest_score(m, prefix) if at_rest else dr_ratio(m, (5.0, 10.0), prefix)
+    return rest_score(m, prefix) if at_rest else dr_ratio(m, DR_HORIZONS_S, prefix)
 
 
 def _metric(name: str) -> Callable[[Metrics, bool, str], float]:
@@ -161,7 +161,7 @@ OBJECTIVES: dict[str, Objective] = {o.name: o for o in (
     Objective('worst', 'per bag against issue 12\'s goals (1 = goal just met): a moving bag '
               'max over 5 s and 10 s of (DR position error / naive\'s) / 1.05, a bag at rest '
               'max(velocity RMS / 0.05 m/s, position drift / 0.1 m); J = the largest bag '
-              'score, ties broken by combined', _PER_BAG_GOAL, (False, True), _goal,
+              'score, ties broken by combined', _PER_BAG_GOAL, (False, True), goal_score,
               worst=True, tie_break='combined'),
     Objective('combined', 'moving bags: mean over 5 s and 10 s of the median dead-reckoning '
               'position error / naive\'s; bags at rest: (velocity RMS / 0.05 m/s + position '
@@ -169,7 +169,7 @@ OBJECTIVES: dict[str, Objective] = {o.name: o for o in (
               (False, True), _combined, balanced=True),
     Objective('moving', 'moving bags only: DR position error at 5 s and 10 s relative to '
               'naive (mean of the two ratios, mean over bags)', _PER_BAG_MEAN, (False,),
-              lambda m, r, p: dr_ratio(m, (5.0, 10.0), p)),
+              lambda m, r, p: dr_ratio(m, DR_HORIZONS_S, p)),
     Objective('dr5', 'moving bags only: DR position error at 5 s / naive\'s',
               _PER_BAG_MOVING, (False,), lambda m, r, p: dr_ratio(m, (5.0,), p)),
     Objective('dr10', 'moving bags only: DR position error at 10 s / naive\'s',
