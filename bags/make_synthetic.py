@@ -13,7 +13,7 @@ ground truth 50 Hz) writes a rosbag2 MCAP directory with the package's own write
   identity orientation, so twist body == world): position ``(a01(t), 0, 0)`` and
   velocity ``(a02(t), 0, 0)`` with ``a01 = 0.1 sin(3.14 t)``, ``a02 = 0.314 cos(3.14 t)``
   - the zero-mean integrals of the noise-free reference
-  (:func:`double_integrator_ros.core.signals.paper_scenario`).
+  (:func:`double_integrator_ros.core.analysis.signals.paper_scenario`).
 
 Stamps: the fixed placeholder epoch 2023-06-01T12:00:00Z (as the real bags) + t.
 """
@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from double_integrator_ros.bag import GroundTruth, write_imu_bag
+from double_integrator_ros.core.analysis.signals import paper_scenario
 from double_integrator_ros.core.frames import specific_force_at_rest
-from double_integrator_ros.core.signals import paper_scenario
 from double_integrator_ros.msgcodec import ODOMETRY_TYPE, ImuBatch
 
 EPOCH_NS = 1_685_620_800_000_000_000  # 2023-06-01T12:00:00Z, placeholder as in the real bags

@@ -19,7 +19,7 @@ from collections.abc import Callable
 import imufusion
 import numpy as np
 
-from double_integrator_ros.core.attitude import AttitudeEstimator
+from double_integrator_ros.core.estimation.attitude import AttitudeEstimator
 
 DEG = 180.0 / math.pi
 

@@ -33,8 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
-from double_integrator_ros.core.consistency import NORMAL_INSIDE_2SIGMA, Consistency
-from double_integrator_ros.core.evaluation import NODE_ROW
+from double_integrator_ros.core.evaluation.compare import NODE_ROW
+from double_integrator_ros.core.evaluation.consistency import (
+    NORMAL_INSIDE_2SIGMA,
+    Consistency,
+)
 from double_integrator_ros.replay.evaluation import (
     node_consistency,
     node_rotation,

@@ -78,7 +78,7 @@ def score_positions(t_s: np.ndarray, position_m: np.ndarray, truth: Any,
                     source: str) -> FootScore:
     """Score a trajectory (stamps from the first IMU sample, s) exactly as the replay does."""
     from double_integrator_ros.core.errors import InputError
-    from double_integrator_ros.core.timeseries import interp3
+    from double_integrator_ros.core.evaluation.timeseries import interp3
     from double_integrator_ros.replay.trajectory import path_length, trajectory_row
 
     # 1 us of slack: TUM's absolute float stamps carry ~0.2 us of rounding at 1.7e9 s

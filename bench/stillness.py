@@ -35,9 +35,9 @@ import numba as nb
 import numpy as np
 
 from double_integrator_ros.bag.reader import read_ground_truth, read_imu
-from double_integrator_ros.core import stillness as S
-from double_integrator_ros.core.config import PipelineConfig
-from double_integrator_ros.core.pipeline import ImuPipeline
+from double_integrator_ros.core.estimation import stillness as S
+from double_integrator_ros.core.estimation.config import PipelineConfig
+from double_integrator_ros.core.estimation.pipeline import ImuPipeline
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/, also when imported
 from _shared import shared_bags  # noqa: E402

@@ -28,9 +28,10 @@ import time
 import numba as nb
 import numpy as np
 
-from double_integrator_ros.core import IntegratorParams, analytic, kernels, vecpow
+from double_integrator_ros.core import IntegratorParams, kernels, vecpow
+from double_integrator_ros.core.analysis import analytic
+from double_integrator_ros.core.analysis.sweep import SIGNALS, parse_freq_grid, run_sweep, wrap_deg
 from double_integrator_ros.core.params import MIN_MAX_STEP_S, params_table
-from double_integrator_ros.core.sweep import SIGNALS, parse_freq_grid, run_sweep, wrap_deg
 
 
 @nb.njit(inline='always', cache=True)

@@ -28,8 +28,8 @@ import time
 import warnings
 from pathlib import Path
 
+from double_integrator_ros.core.analysis.sweep_plan import SweepPlan, offline_sweep
 from double_integrator_ros.core.params import IntegratorParams
-from double_integrator_ros.core.sweep_plan import SweepPlan, offline_sweep
 from double_integrator_ros.csvio import write_sweep_csv
 
 BIN = Path(sys.executable).parent

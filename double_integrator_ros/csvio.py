@@ -1,7 +1,7 @@
 """CSV files of result rows (sweep results, per-frequency statistics): floats stored exactly.
 
 Used by the front ends (``cli``) and the sweep node (``ros``); the core only produces the
-rows (:meth:`~double_integrator_ros.core.sweep.SweepResult.to_rows`).
+rows (:meth:`~double_integrator_ros.core.analysis.sweep.SweepResult.to_rows`).
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import os
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
+from .core.analysis.sweep import CSV_COLUMNS, SweepResult
 from .core.errors import InputError
-from .core.sweep import CSV_COLUMNS, SweepResult
 
 
 def write_rows(path: str | os.PathLike[str], columns: Sequence[str],

@@ -89,7 +89,7 @@ def _run_blocked(modules: list[str]) -> dict:
 def test_core_modules_are_found() -> None:
     modules = _core_modules()
     for name in ('core', 'core.errors', 'core.params', 'core.kernels', 'core.integrator',
-                 'core.config', 'settings', 'settings.table', 'settings.yamlio'):
+                 'core.estimation.config', 'settings', 'settings.table', 'settings.yamlio'):
         assert f'{PKG}.{name}' in modules
 
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from double_integrator_ros.core import InputError, IntegratorParams
-from double_integrator_ros.core.analytic import SIGNALS
-from double_integrator_ros.core.sweep import CSV_COLUMNS, run_sweep
+from double_integrator_ros.core.analysis.analytic import SIGNALS
+from double_integrator_ros.core.analysis.sweep import CSV_COLUMNS, run_sweep
 from double_integrator_ros.csvio import write_rows, write_sweep_csv
 
 

@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 
 from double_integrator_ros import settings
-from double_integrator_ros.core.config import PipelineConfig
 from double_integrator_ros.core.errors import ConfigError
+from double_integrator_ros.core.estimation.config import PipelineConfig
 from double_integrator_ros.core.params import IntegratorParams
 from double_integrator_ros.settings import (
     INTEGRATOR_PARAMS,

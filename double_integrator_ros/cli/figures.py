@@ -14,8 +14,8 @@ Fig. 2 (alpha3 = 0.3, R = 3, A_m in {5, 1, 0.5}), Figs. 3-6 (Section IV, 20 s an
 alpha3 = 0.3 and 1).  ``summary.md`` (and ``summary.json``) give the numbers of the run
 and where and why the two columns differ.  ``--quick`` runs a coarse grid (for tests).
 
-The analysis is :mod:`double_integrator_ros.core.reproduction`; this module maps the flags,
-calls it and the plots, and writes the files.
+The analysis is :mod:`double_integrator_ros.core.analysis.reproduction`; this module maps the
+flags, calls it and the plots, and writes the files.
 """
 
 from __future__ import annotations
@@ -27,8 +27,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..core.errors import ConfigError, IntegratorError
-from ..core.reproduction import (
+from ..core.analysis.reproduction import (
     CONVERGED_COLUMNS,
     FIG2_AMPS,
     TIME_FIGURES,
@@ -42,6 +41,7 @@ from ..core.reproduction import (
     freq_plan,
     render_summary,
 )
+from ..core.errors import ConfigError, IntegratorError
 from ..csvio import write_rows, write_sweep_csv
 
 #: Length (s) of the long Section IV runs (Figs. 4 and 6), full and quick.

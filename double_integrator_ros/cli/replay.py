@@ -1,7 +1,7 @@
 """``replay BAG --out DIR``: run the live node's pipeline offline on a bag and evaluate it.
 
 Reads a rosbag2 directory (MCAP or sqlite3), a bare ``.mcap`` file or a ROS 1 ``.bag``
-(:mod:`double_integrator_ros.bag`), runs :class:`~double_integrator_ros.core.pipeline.
+(:mod:`double_integrator_ros.bag`), runs :class:`~double_integrator_ros.core.estimation.pipeline.
 ImuPipeline` - the very code the node runs, with the node's parameters by the same names -
 and writes into DIR:
 
@@ -11,7 +11,7 @@ and writes into DIR:
 * ``estimates.csv``: per IMU sample status, position, velocity, tracked and input
   acceleration (world frame);
 * ``metrics.json``: with ground truth, every metric of every baseline/integrator row and of
-  the parameter grid (:func:`double_integrator_ros.core.evaluation.evaluate`);
+  the parameter grid (:func:`double_integrator_ros.core.evaluation.compare.evaluate`);
 * PNG plots (trajectory, position and velocity vs truth, errors over time);
 * with ground truth, ``estimate.tum``, ``naive.tum`` and ``truth.tum`` (TUM trajectories,
   the truth at the estimate's stamps) for ``evo_ape tum truth.tum estimate.tum --align``;
@@ -37,10 +37,10 @@ from pathlib import Path
 from typing import Any
 
 from ..bag import DEFAULT_GT_TOPIC
-from ..core.baselines import DEFAULT_HIGHPASS_HZ
 from ..core.errors import ConfigError, IntegratorError
-from ..core.evaluation import default_tune_metric
-from ..core.metrics import DEFAULT_BAND_HZ, DEFAULT_HORIZONS_S, DEFAULT_WINDOW_STEP_S
+from ..core.evaluation.baselines import DEFAULT_HIGHPASS_HZ
+from ..core.evaluation.compare import default_tune_metric
+from ..core.evaluation.metrics import DEFAULT_BAND_HZ, DEFAULT_HORIZONS_S, DEFAULT_WINDOW_STEP_S
 from ..replay import (
     DEFAULT_GRID_ALPHA3,
     DEFAULT_GRID_EPSILON,

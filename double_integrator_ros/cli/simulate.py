@@ -6,7 +6,7 @@ h = 0.001 s) with the converged ``implicit`` discretisation.  Writes
 
 * ``<prefix>.csv``: ``t, a, x1, x2, x3, true_x1, true_x2, true_x3`` (SI units; the truths are
   the zero-mean integrals of the noise-free reference, see
-  :mod:`double_integrator_ros.core.signals`);
+  :mod:`double_integrator_ros.core.analysis.signals`);
 * ``<prefix>.png``: the four panels of the paper's Figs. 3-6;
 * ``<prefix>_rms.json``: RMS errors of x1, x2, x3 over the chosen windows (also printed).
 """
@@ -22,9 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import ConfigError, IntegratorError
-from ..core.params import METHODS, IntegratorParams
-from ..core.signals import (
+from ..core.analysis.signals import (
     PAPER_X0,
     Scenario,
     ScenarioRun,
@@ -34,6 +32,8 @@ from ..core.signals import (
     paper_reference,
     run_scenario,
 )
+from ..core.errors import ConfigError, IntegratorError
+from ..core.params import METHODS, IntegratorParams
 
 CSV_COLUMNS = ('t', 'a', 'x1', 'x2', 'x3', 'true_x1', 'true_x2', 'true_x3')
 

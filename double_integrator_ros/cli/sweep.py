@@ -2,11 +2,11 @@
 
 Every combination of the listed alpha3, epsilon (or R), k1, k2, k3 is one parameter set;
 with the amplitudes and the frequency grid they form the lanes of one batched simulation
-(:func:`double_integrator_ros.core.sweep.run_sweep`).  Lists take commas or spaces:
+(:func:`double_integrator_ros.core.analysis.sweep.run_sweep`).  Lists take commas or spaces:
 ``--alpha3 0.3,0.5,1 --R 3 4 5 --freqs 0.1:0.5:100``.
 
 Writes to ``--out DIR``: ``sweep.csv`` (one row per parameter set, amplitude, frequency
-and signal; see :data:`~double_integrator_ros.core.sweep.CSV_COLUMNS`), ``bode.png``
+and signal; see :data:`~double_integrator_ros.core.analysis.sweep.CSV_COLUMNS`), ``bode.png``
 (absolute gain/phase with the ideal operators), ``bode_relative.png`` (relative to
 1, 1/s, 1/s^2), ``quality.png`` (THD, R^2, residual transient) and, with several
 amplitudes, ``describing_map.png`` (relative response against ``f A^(1 - alpha3)``: the
@@ -22,9 +22,9 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..core.analysis.sweep import ESTIMATORS, STARTS, SweepOptions, parse_freq_grid, run_sweep
 from ..core.errors import IntegratorError
 from ..core.params import METHODS, IntegratorParams
-from ..core.sweep import ESTIMATORS, STARTS, SweepOptions, parse_freq_grid, run_sweep
 from ..csvio import write_sweep_csv
 
 PROGRESS_WORK = 2e7   # lane-samples above which the progress bar is on by default

@@ -9,7 +9,7 @@ Prints the choice and its predicted in-band errors of x2 (vs 1/s) and x1 (vs 1/s
 the noise rejection; writes ``tune.json``, ``tune_candidates.csv`` and ``tune_bode.png``
 (relative Bode plot of the choice and, when it is nonlinear, of the best feasible linear
 candidate).  Exit status 1 when no candidate meets the tolerances (the least infeasible
-one is reported).  See :mod:`double_integrator_ros.core.tuning` for the method.
+one is reported).  See :mod:`double_integrator_ros.core.analysis.tuning` for the method.
 """
 
 from __future__ import annotations
@@ -24,9 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import ConfigError, IntegratorError
-from ..core.params import METHODS, IntegratorParams
-from ..core.tuning import (
+from ..core.analysis.tuning import (
     DEFAULT_ALPHA3_GRID,
     DEFAULT_R_GRID,
     TuneResult,
@@ -34,6 +32,8 @@ from ..core.tuning import (
     relative_curves,
     tune,
 )
+from ..core.errors import ConfigError, IntegratorError
+from ..core.params import METHODS, IntegratorParams
 
 
 def _floats(text: str) -> tuple[float, ...]:

@@ -111,9 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> object:
     """The typed :class:`~double_integrator_ros.fleet.TuneOptions` of the parsed flags."""
-    from ..cli.replay import node_parameters
     from ..fleet import TuneOptions
     from ..fleet.space import parse_grid_axis, parse_range
+    from .replay import node_parameters
 
     grid: dict[str, tuple[object, ...]] = {}
     for item in args.grid:

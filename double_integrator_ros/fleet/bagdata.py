@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from ..core.baselines import DEFAULT_HIGHPASS_HZ
 from ..core.errors import InputError
-from ..core.evaluation import Estimator, dead_reckoning_rows, estimate_metrics, evaluate
-from ..core.metrics import (
+from ..core.evaluation.baselines import DEFAULT_HIGHPASS_HZ
+from ..core.evaluation.compare import Estimator, dead_reckoning_rows, estimate_metrics, evaluate
+from ..core.evaluation.metrics import (
     DEFAULT_HORIZONS_S,
     DEFAULT_WINDOW_STEP_S,
     Band,

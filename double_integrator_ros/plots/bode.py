@@ -1,4 +1,4 @@
-"""Bode plots (matplotlib, Agg) of a :class:`~double_integrator_ros.core.sweep.SweepResult`.
+"""Bode plots (matplotlib, Agg) of a :class:`~core.analysis.sweep.SweepResult`.
 
 One figure: gain (top row) and phase (bottom row) of x3 (tracking), x2 (onefold integral)
 and x1 (double integral), one curve per (parameter set, amplitude).  Where the analytic
@@ -19,7 +19,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..core.sweep import SIGNALS, SweepResult, wrap_deg  # noqa: E402
+from ..core.analysis.sweep import SIGNALS, SweepResult, wrap_deg  # noqa: E402
 
 _TITLES = {'x3': 'x3: tracking of a', 'x2': 'x2: onefold integral', 'x1': 'x1: double integral'}
 _ORDER = ('x3', 'x2', 'x1')
@@ -166,7 +166,7 @@ def plot_describing_map(res: SweepResult, path: str | os.PathLike[str]) -> Path:
     the true frequency ``f h``, so at one value of ``f A^(1 - alpha3)`` the smaller amplitude
     (higher f) has more phase lead.  Sweep with a small ``max_step`` to see the law itself.
     """
-    from ..core.sweep import homogeneous_frequency
+    from ..core.analysis.sweep import homogeneous_frequency
 
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
-from ..core.reproduction import VISIBLE_DB, VISIBLE_DEG, FigureComparison  # noqa: E402
+from ..core.analysis.reproduction import VISIBLE_DB, VISIBLE_DEG, FigureComparison  # noqa: E402
 from ._common import save_figure
 
 FloatArray = npt.NDArray[np.float64]

@@ -1,6 +1,6 @@
 """Plots of a replay evaluation (matplotlib, Agg): trajectory, estimates vs truth, errors.
 
-Takes the :class:`~double_integrator_ros.core.evaluation.Evaluation` result and the truth;
+Takes the :class:`~double_integrator_ros.core.evaluation.compare.Evaluation` result and the truth;
 writes PNG files and returns their paths.
 """
 
@@ -15,8 +15,8 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..core.evaluation import Evaluation, RowResult  # noqa: E402
-from ..core.metrics import TruthArrays  # noqa: E402
+from ..core.evaluation.compare import Evaluation, RowResult  # noqa: E402
+from ..core.evaluation.metrics import TruthArrays  # noqa: E402
 
 _AXES = ('x', 'y', 'z')
 

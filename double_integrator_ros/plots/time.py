@@ -1,4 +1,4 @@
-"""Time-domain plots (matplotlib, Agg) of :class:`~double_integrator_ros.core.signals.ScenarioRun`.
+"""Time-domain plots (matplotlib, Agg) of :class:`~core.analysis.signals.ScenarioRun`.
 
 The four panels follow the paper's Figs. 3-6: (a) input with noise, (b) tracking of the
 reference by x3, (c) onefold integral x2, (d) double integral x1, each against its truth.
@@ -14,8 +14,8 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 
-from ..core.reproduction import TimeComparison  # noqa: E402
-from ..core.signals import ScenarioRun  # noqa: E402
+from ..core.analysis.reproduction import TimeComparison  # noqa: E402
+from ..core.analysis.signals import ScenarioRun  # noqa: E402
 from ._common import save_figure
 
 _PANELS = (

@@ -4,7 +4,7 @@
 ``replay`` command maps its flags onto it).  One module per job:
 
 * :mod:`.inputs` - the IMU topic and ground truth of the bag;
-* :mod:`.run` - every sample through :class:`~double_integrator_ros.core.pipeline.ImuPipeline`;
+* :mod:`.run` - every sample through :class:`~core.estimation.pipeline.ImuPipeline`;
 * :mod:`.outputs` - the node's four output topics (as it publishes them) and ``estimates.csv``;
 * :mod:`.evaluation` - samples to evaluate, baselines, grid, metrics, the printed table;
 * :mod:`.trajectory` - alignment to the truth frame, ATE / RPE, the TUM files;

@@ -1,7 +1,7 @@
 """The replay's evaluation: the pipeline's output against the bag's ground truth.
 
 Every baseline and integrator row runs on the pipeline's own world acceleration
-(:func:`double_integrator_ros.core.evaluation.evaluate`).  The metrics need one time
+(:func:`double_integrator_ros.core.evaluation.compare.evaluate`).  The metrics need one time
 series with increasing times; the pipeline's estimates are that between restarts.  A stamp
 that jumps back (the pipeline restarts there, as the live node does) makes restart
 segments out of time order: the evaluation then takes the largest set of whole segments
@@ -17,13 +17,13 @@ import numpy as np
 import numpy.typing as npt
 
 from ..bag import GroundTruth
-from ..core.baselines import DEFAULT_HIGHPASS_HZ
-from ..core.consistency import NORMAL_INSIDE_2SIGMA, Consistency, covariance_consistency
 from ..core.errors import ConfigError, InputError
-from ..core.evaluation import NODE_ROW, Estimator, Evaluation, evaluate
-from ..core.metrics import DEFAULT_HORIZONS_S, DEFAULT_WINDOW_STEP_S, Band, TruthArrays
+from ..core.estimation.pipeline import SampleStatus
+from ..core.evaluation.baselines import DEFAULT_HIGHPASS_HZ
+from ..core.evaluation.compare import NODE_ROW, Estimator, Evaluation, evaluate
+from ..core.evaluation.consistency import NORMAL_INSIDE_2SIGMA, Consistency, covariance_consistency
+from ..core.evaluation.metrics import DEFAULT_HORIZONS_S, DEFAULT_WINDOW_STEP_S, Band, TruthArrays
 from ..core.params import IntegratorParams
-from ..core.pipeline import SampleStatus
 from .run import ReplayRun
 from .trajectory import (
     TrajectoryEvaluation,

@@ -11,8 +11,8 @@ import numpy.typing as npt
 
 from .. import msgcodec as mc
 from ..bag import MessageRows, TopicData
-from ..core.noise_model import orientation_covariance
-from ..core.pipeline import SampleStatus
+from ..core.estimation.noise_model import orientation_covariance
+from ..core.estimation.pipeline import SampleStatus
 from ..msgcodec import ImuBatch
 from .run import ReplayRun
 

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.pipeline import OUTPUT_FIELDS, ImuPipeline, PipelineOutput
+from ..core.estimation.pipeline import OUTPUT_FIELDS, ImuPipeline, PipelineOutput
 from ..msgcodec import ImuBatch
 from .progress import progress_bar
 

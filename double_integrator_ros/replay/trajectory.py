@@ -3,7 +3,7 @@
 The existing metrics compare the estimate with a truth in the estimate's own world frame.
 When the truth is in another frame (a motion-capture lab: z up, not north-referenced),
 each estimated trajectory is first aligned to it with
-:func:`double_integrator_ros.core.trajectory.align`:
+:func:`double_integrator_ros.core.evaluation.trajectory.align`:
 
 * ``'yaw'``: rotation about z + 3-D translation (gravity fixes roll and pitch);
 * ``'se3'``: Umeyama rotation + translation, as ``evo_ape --align``;
@@ -28,9 +28,9 @@ import numpy as np
 import numpy.typing as npt
 
 from ..core.errors import ConfigError, InputError
-from ..core.metrics import TruthArrays
-from ..core.timeseries import interp3
-from ..core.trajectory import (
+from ..core.evaluation.metrics import TruthArrays
+from ..core.evaluation.timeseries import interp3
+from ..core.evaluation.trajectory import (
     AbsoluteError,
     Alignment,
     RelativeError,

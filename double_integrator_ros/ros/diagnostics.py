@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from ..core.pipeline import SampleStatus
+from ..core.estimation.pipeline import SampleStatus
 
 #: Short names of the rejection classes in the diagnostics text.
 LABELS = {

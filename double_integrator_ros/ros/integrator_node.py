@@ -13,7 +13,7 @@ Interfaces (relative names, remappable)
   ``diagnostics_period``;
 * serves ``integrator/reset`` (``std_srvs/Trigger``; queues of depth ``reset_queue_depth``).
 
-Each callback does message -> :class:`~double_integrator_ros.core.pipeline.ImuPipeline`
+Each callback does message -> :class:`~double_integrator_ros.core.estimation.pipeline.ImuPipeline`
 call -> messages; the replay tool calls the same pipeline with the same parameter table,
 so both give the same numbers for the same messages.
 
@@ -60,8 +60,8 @@ from std_srvs.srv import Trigger
 
 from .. import msgcodec
 from ..core.errors import ConfigError, InputError
-from ..core.noise_model import orientation_covariance
-from ..core.pipeline import (
+from ..core.estimation.noise_model import orientation_covariance
+from ..core.estimation.pipeline import (
     ESTIMATE_STATUSES,
     REJECT_STATUSES,
     RESTART_STATUSES,

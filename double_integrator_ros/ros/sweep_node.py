@@ -6,8 +6,8 @@ orientation (``orientation_covariance[0] = 0``: present), specific force = sine 
 reaction in the node's ``world_frame`` (read from the node) - records the node's
 ``integrator/position``, ``integrator/velocity`` and ``integrator/acceleration`` for every
 sample, and fits gain and phase with the estimators of the offline sweep
-(:mod:`double_integrator_ros.core.sweep`).  The schedule, the bookkeeping and the fits are
-ROS-free (:mod:`double_integrator_ros.core.sweep_plan`); this module is the rclpy adapter.
+(:mod:`double_integrator_ros.core.analysis.sweep`).  The schedule, the bookkeeping and the fits are
+ROS-free (:mod:`double_integrator_ros.core.analysis.sweep_plan`); this module is the rclpy adapter.
 
 Pacing
 ------
@@ -57,10 +57,10 @@ from rclpy.task import Future
 from std_srvs.srv import Trigger
 
 from .. import msgcodec
+from ..core.analysis.sweep import fit_records
+from ..core.analysis.sweep_plan import SampleTracker, SweepPlan
 from ..core.errors import ConfigError, IntegratorError
 from ..core.params import IntegratorParams, check_max_step, check_method
-from ..core.sweep import fit_records
-from ..core.sweep_plan import SampleTracker, SweepPlan
 from ..settings import SWEEP_PARAMS, validate_sweep
 from .parameters import declare_table
 from .spin import spin

@@ -3,7 +3,7 @@
 * :mod:`.table`: :class:`ParamSpec` and :class:`ParamTable`, the one table machinery
   (defaults, coercion, frame ids, ``--help`` text, commented YAML);
 * :mod:`.integrator`: the table of ``integrator_node`` and :func:`validate`, which builds
-  the core's :class:`~double_integrator_ros.core.config.PipelineConfig` and the node-only
+  the core's :class:`~core.estimation.config.PipelineConfig` and the node-only
   settings (:class:`IntegratorSettings`);
 * :mod:`.sweep`: the table of ``sweep_node`` and :func:`validate_sweep`;
 * :mod:`.yamlio`: ROS 2 parameter files and command-line values as YAML 1.2.

@@ -10,7 +10,7 @@ One table serves three users, so they can never disagree:
   double_integrator_ros.settings``; a test checks the shipped file against it).
 
 :func:`validate` returns an :class:`IntegratorSettings`: the core's
-:class:`~double_integrator_ros.core.config.PipelineConfig` (what the pipeline needs) plus the
+:class:`~core.estimation.config.PipelineConfig` (what the pipeline needs) plus the
 node-only settings (output frames, publishing, queue depth, diagnostics, logs, fast path).
 """
 
@@ -21,13 +21,13 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-from ..core.attitude import ATTITUDE_RANGES
-from ..core.bias import BIAS_RANGES, BiasParams
-from ..core.config import ORIENTATION_SOURCES, ZUPT_CORRECTIONS, PipelineConfig
+from ..core.estimation.attitude import ATTITUDE_RANGES
+from ..core.estimation.bias import BIAS_RANGES, BiasParams
+from ..core.estimation.config import ORIENTATION_SOURCES, ZUPT_CORRECTIONS, PipelineConfig
+from ..core.estimation.noise_model import NOISE_RANGES, NoiseModelParams
+from ..core.estimation.stillness import STILLNESS_RANGES, StillnessParams
 from ..core.frames import WORLD_FRAMES
-from ..core.noise_model import NOISE_RANGES, NoiseModelParams
 from ..core.params import METHODS, MIN_MAX_STEP_S, IntegratorParams
-from ..core.stillness import STILLNESS_RANGES, StillnessParams
 from .table import ParamSpec, ParamTable
 
 NODE_NAME = 'integrator_node'
@@ -263,7 +263,7 @@ INTEGRATOR_PARAMS = ParamTable(NODE_NAME, _SPECS, header=_HEADER, group_titles=_
 class IntegratorSettings:
     """A complete, validated parameter set of integrator_node (what :func:`validate` returns).
 
-    ``pipeline`` is what :class:`~double_integrator_ros.core.pipeline.ImuPipeline` runs
+    ``pipeline`` is what :class:`~double_integrator_ros.core.estimation.pipeline.ImuPipeline` runs
     with; the other fields are used by the node and the replay tool only. ``values`` holds
     every parameter of the table by name in its canonical type (for reports and changes).
     """

@@ -10,9 +10,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from ..core.analysis.sweep import ESTIMATORS, parse_freq_grid
+from ..core.analysis.sweep_plan import AXES, BETWEEN
 from ..core.errors import ConfigError
-from ..core.sweep import ESTIMATORS, parse_freq_grid
-from ..core.sweep_plan import AXES, BETWEEN
 from .table import ParamSpec, ParamTable
 
 SWEEP_NODE_NAME = 'sweep_node'

@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from double_integrator_ros.cli import figures as cli
-from double_integrator_ros.core import IntegratorParams, analytic
-from double_integrator_ros.core.signals import chatter_prediction
-from double_integrator_ros.core.sweep import CSV_COLUMNS
+from double_integrator_ros.core import IntegratorParams
+from double_integrator_ros.core.analysis import analytic
+from double_integrator_ros.core.analysis.signals import chatter_prediction
+from double_integrator_ros.core.analysis.sweep import CSV_COLUMNS
 
 EXPECTED = ['fig1.png', 'fig1_paper.csv', 'fig1_converged.csv', 'fig1_convergence.png',
             'fig2.png', 'fig2_paper.csv', 'fig2_converged.csv', 'fig2_convergence.png',

@@ -17,8 +17,8 @@ from double_integrator_ros.bag import (
     write_imu_bag,
 )
 from double_integrator_ros.cli import replay as R
-from double_integrator_ros.core.consistency import covariance_consistency
-from double_integrator_ros.core.pipeline import ImuPipeline
+from double_integrator_ros.core.estimation.pipeline import ImuPipeline
+from double_integrator_ros.core.evaluation.consistency import covariance_consistency
 from double_integrator_ros.msgcodec import (
     ODOMETRY_TYPE,
     ImuBatch,

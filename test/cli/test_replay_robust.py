@@ -18,7 +18,7 @@ import pytest
 
 from double_integrator_ros.bag import encode_ground_truth, encode_imu_batch, read_raw, write_bag
 from double_integrator_ros.cli import replay as R
-from double_integrator_ros.core.pipeline import ImuPipeline
+from double_integrator_ros.core.estimation.pipeline import ImuPipeline
 from double_integrator_ros.msgcodec import IMU_TYPE, ImuBatch, decode_point_stamped_many
 from double_integrator_ros.replay import TOPIC_POSITION
 from double_integrator_ros.settings import validate

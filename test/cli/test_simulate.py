@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from double_integrator_ros.cli import simulate as cli
-from double_integrator_ros.core.signals import paper_noise
+from double_integrator_ros.core.analysis.signals import paper_noise
 
 
 def _load(path):

@@ -13,7 +13,7 @@ import pytest
 
 from double_integrator_ros.cli.sweep import build_parser, main
 from double_integrator_ros.core import IntegratorParams
-from double_integrator_ros.core.sweep import CSV_COLUMNS, run_sweep
+from double_integrator_ros.core.analysis.sweep import CSV_COLUMNS, run_sweep
 
 
 def test_sweep_writes_csv_and_plots(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -7,7 +7,7 @@ import pytest
 import scipy.linalg
 
 from double_integrator_ros.core import ConfigError, InputError, IntegratorParams, kernels
-from double_integrator_ros.core import analytic as an
+from double_integrator_ros.core.analysis import analytic as an
 from double_integrator_ros.core.params import METHOD_CODES, params_table
 
 LIN = IntegratorParams.from_R(5, k1=0.1, k2=0.1, k3=1.0, alpha3=1.0)

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from double_integrator_ros.core.attitude import AttitudeEstimator
 from double_integrator_ros.core.errors import ConfigError, InputError
+from double_integrator_ros.core.estimation.attitude import AttitudeEstimator
 from double_integrator_ros.core.frames import (
     quat_from_axis_angle,
     rotate,

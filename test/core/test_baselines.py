@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.integrate import cumulative_trapezoid
 
-from double_integrator_ros.core import baselines as B
 from double_integrator_ros.core.errors import ConfigError, InputError
+from double_integrator_ros.core.evaluation import baselines as B
 
 
 @pytest.mark.parametrize('kind', ['zero', 'constant', 'ramp'])

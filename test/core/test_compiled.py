@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from double_integrator_ros.core import kernels, pipeline
+from double_integrator_ros.core import kernels
 from double_integrator_ros.core.compiled import field_names, int_codes, layout, rows
+from double_integrator_ros.core.estimation import pipeline
+from double_integrator_ros.core.estimation.pipeline import SampleStatus
 from double_integrator_ros.core.params import PARAM_ROW
-from double_integrator_ros.core.pipeline import SampleStatus
 
 
 def test_layout_packs_fields_in_order() -> None:

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from double_integrator_ros.core.config import PipelineConfig
 from double_integrator_ros.core.errors import ConfigError
+from double_integrator_ros.core.estimation.config import PipelineConfig
 from double_integrator_ros.core.params import IntegratorParams
 
 

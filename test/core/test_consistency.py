@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from double_integrator_ros.core.consistency import (
+from double_integrator_ros.core.errors import InputError
+from double_integrator_ros.core.evaluation.consistency import (
     NORMAL_INSIDE_2SIGMA,
     covariance_consistency,
     normalised_errors,
 )
-from double_integrator_ros.core.errors import InputError
-from double_integrator_ros.core.metrics import TruthArrays
+from double_integrator_ros.core.evaluation.metrics import TruthArrays
 
 
 def _truth(t: np.ndarray) -> TruthArrays:

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from double_integrator_ros.core import baselines as B
-from double_integrator_ros.core import metrics as M
 from double_integrator_ros.core.errors import ConfigError, InputError
+from double_integrator_ros.core.evaluation import baselines as B
+from double_integrator_ros.core.evaluation import metrics as M
 
 
 def _truth_sine(t: np.ndarray, f_hz: float = 0.5, amp: float = 1.0) -> M.TruthArrays:

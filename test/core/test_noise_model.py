@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from double_integrator_ros.core.errors import ConfigError
-from double_integrator_ros.core.noise_model import (
+from double_integrator_ros.core.estimation.noise_model import (
     NoiseModelParams,
     orientation_covariance,
     position_variance,

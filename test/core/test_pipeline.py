@@ -7,12 +7,16 @@ import numpy as np
 import pytest
 
 from double_integrator_ros.core import frames, kernels
-from double_integrator_ros.core.bias import BiasParams
-from double_integrator_ros.core.config import PipelineConfig
 from double_integrator_ros.core.errors import InputError
+from double_integrator_ros.core.estimation.bias import BiasParams
+from double_integrator_ros.core.estimation.config import PipelineConfig
+from double_integrator_ros.core.estimation.pipeline import (
+    ImuPipeline,
+    PipelineOutput,
+    SampleStatus,
+)
+from double_integrator_ros.core.estimation.stillness import StillnessParams
 from double_integrator_ros.core.params import IntegratorParams
-from double_integrator_ros.core.pipeline import ImuPipeline, PipelineOutput, SampleStatus
-from double_integrator_ros.core.stillness import StillnessParams
 
 S = SampleStatus
 #: The integrator-only pipeline of these tests: the message's orientation, no stillness.

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from double_integrator_ros.core import analytic
-from double_integrator_ros.core.params import IntegratorParams
-from double_integrator_ros.core.reproduction import (
+from double_integrator_ros.core.analysis import analytic
+from double_integrator_ros.core.analysis.reproduction import (
     PAPER_H_S,
     FiguresRun,
     compare_time,
@@ -15,7 +14,8 @@ from double_integrator_ros.core.reproduction import (
     freq_plan,
     render_summary,
 )
-from double_integrator_ros.core.signals import paper_noise
+from double_integrator_ros.core.analysis.signals import paper_noise
+from double_integrator_ros.core.params import IntegratorParams
 
 
 @pytest.fixture(scope='module')

@@ -8,7 +8,7 @@ from scipy.integrate import cumulative_trapezoid
 from scipy.linalg import expm
 
 from double_integrator_ros.core import ConfigError, InputError, IntegratorParams
-from double_integrator_ros.core.signals import (
+from double_integrator_ros.core.analysis.signals import (
     PAPER_X0,
     Scenario,
     Sine,

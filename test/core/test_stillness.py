@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from double_integrator_ros.core import bias as B
-from double_integrator_ros.core import stillness as S
 from double_integrator_ros.core.errors import ConfigError, InputError
+from double_integrator_ros.core.estimation import bias as B
+from double_integrator_ros.core.estimation import stillness as S
 from double_integrator_ros.core.frames import quat_from_axis_angle, rotate
 
 G = 9.80665

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from double_integrator_ros.core import DoubleIntegrator, IntegratorParams, kernels, simulate
-from double_integrator_ros.core.config import PipelineConfig
 from double_integrator_ros.core.errors import ConfigError, InputError
+from double_integrator_ros.core.estimation.config import PipelineConfig
+from double_integrator_ros.core.estimation.pipeline import ImuPipeline, SampleStatus
 from double_integrator_ros.core.params import MAX_SUBSTEPS, MIN_MAX_STEP_S, check_max_step
-from double_integrator_ros.core.pipeline import ImuPipeline, SampleStatus
 
 PAPER = IntegratorParams()
 T0 = 1_685_620_800_000_000_000

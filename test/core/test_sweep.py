@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from double_integrator_ros.core import ConfigError, InputError, IntegratorParams, kernels
-from double_integrator_ros.core import analytic as an
-from double_integrator_ros.core.sweep import (
+from double_integrator_ros.core.analysis import analytic as an
+from double_integrator_ros.core.analysis.sweep import (
     CSV_COLUMNS,
     LanePlan,
     SweepOptions,

@@ -8,18 +8,18 @@ import warnings
 import numpy as np
 import pytest
 
-from double_integrator_ros.core.config import PipelineConfig
-from double_integrator_ros.core.errors import ConfigError
-from double_integrator_ros.core.integrator import simulate
-from double_integrator_ros.core.params import IntegratorParams
-from double_integrator_ros.core.pipeline import ImuPipeline
-from double_integrator_ros.core.sweep import SweepOptions, fit_records
-from double_integrator_ros.core.sweep_plan import (
+from double_integrator_ros.core.analysis.sweep import SweepOptions, fit_records
+from double_integrator_ros.core.analysis.sweep_plan import (
     SampleTracker,
     SweepPlan,
     offline_records,
     offline_sweep,
 )
+from double_integrator_ros.core.errors import ConfigError
+from double_integrator_ros.core.estimation.config import PipelineConfig
+from double_integrator_ros.core.estimation.pipeline import ImuPipeline
+from double_integrator_ros.core.integrator import simulate
+from double_integrator_ros.core.params import IntegratorParams
 
 NONLIN = IntegratorParams(epsilon=0.2, k1=0.1, k2=0.1, k3=1.0, alpha3=0.3)
 LIN = IntegratorParams(epsilon=0.2, k1=0.1, k2=0.1, k3=1.0, alpha3=1.0)

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from double_integrator_ros.core import trajectory as T
 from double_integrator_ros.core.errors import ConfigError, InputError
+from double_integrator_ros.core.evaluation import trajectory as T
 from double_integrator_ros.core.frames import quat_from_axis_angle, rotate
 
 

@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from double_integrator_ros.core import ConfigError, IntegratorParams, analytic, simulate
-from double_integrator_ros.core.sweep import wrap_deg
-from double_integrator_ros.core.tuning import TuneSpec, evaluate, lowest_tracked_hz, tune
+from double_integrator_ros.core import ConfigError, IntegratorParams, simulate
+from double_integrator_ros.core.analysis import analytic
+from double_integrator_ros.core.analysis.sweep import wrap_deg
+from double_integrator_ros.core.analysis.tuning import TuneSpec, evaluate, lowest_tracked_hz, tune
 
 
 def _rel_linear(p, f, fs, method='implicit'):

@@ -189,7 +189,7 @@ def test_batched_scores_equal_one_at_a_time(fleet_bags: dict[str, Path]) -> None
 def test_scores_equal_replay_metrics(fleet_bags: dict[str, Path], tmp_path: Path,
                                      horizons: tuple[float, ...]) -> None:
     """A setting's tune-bags metrics are the bits replay reports for it (node, baselines)."""
-    from double_integrator_ros.core.baselines import DEFAULT_HIGHPASS_HZ
+    from double_integrator_ros.core.evaluation.baselines import DEFAULT_HIGHPASS_HZ
     from double_integrator_ros.fleet.bagdata import load_bag, score_many
     from double_integrator_ros.replay import EvaluationOptions, ReplayOptions, replay_bag
 

@@ -8,7 +8,7 @@ pytest.importorskip('rclpy')
 
 from diagnostic_msgs.msg import DiagnosticStatus as DS  # noqa: E402
 
-from double_integrator_ros.core.pipeline import ImuPipeline  # noqa: E402
+from double_integrator_ros.core.estimation.pipeline import ImuPipeline  # noqa: E402
 from double_integrator_ros.ros.diagnostics import Window, level_and_text  # noqa: E402
 
 ZERO = dict.fromkeys(ImuPipeline().counters(), 0)

@@ -24,8 +24,8 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from double_integrator_ros import msgcodec  # noqa: E402
 from double_integrator_ros.core import frames  # noqa: E402
-from double_integrator_ros.core.noise_model import orientation_covariance  # noqa: E402
-from double_integrator_ros.core.pipeline import ImuPipeline, SampleStatus  # noqa: E402
+from double_integrator_ros.core.estimation.noise_model import orientation_covariance  # noqa: E402
+from double_integrator_ros.core.estimation.pipeline import ImuPipeline, SampleStatus  # noqa: E402
 from double_integrator_ros.settings import validate  # noqa: E402
 
 S = SampleStatus

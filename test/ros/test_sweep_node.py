@@ -20,9 +20,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from double_integrator_ros.core.analysis.sweep import fit_records
+from double_integrator_ros.core.analysis.sweep_plan import (
+    SweepPlan,
+    offline_records,
+    offline_sweep,
+)
 from double_integrator_ros.core.params import IntegratorParams
-from double_integrator_ros.core.sweep import fit_records
-from double_integrator_ros.core.sweep_plan import SweepPlan, offline_records, offline_sweep
 from double_integrator_ros.csvio import write_sweep_csv
 
 pytest.importorskip('rclpy')

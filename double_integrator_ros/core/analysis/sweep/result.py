@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ...errors import ConfigError
+from ...params import IntegratorParams
 from ..analytic import SIGNALS
-from ..errors import ConfigError
-from ..params import IntegratorParams
 
 FloatArray = npt.NDArray[np.float64]
 

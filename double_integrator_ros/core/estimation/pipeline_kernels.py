@@ -20,7 +20,10 @@ from enum import IntEnum
 import numba as nb
 import numpy as np
 
-from . import kernels
+from .. import kernels
+from ..compiled import JIT, int_codes, layout, rows
+from ..frames import rotate_scalar
+from ..params import MC
 from .bias import (
     B_BIAS,
     B_COUNT,
@@ -31,10 +34,7 @@ from .bias import (
     BIAS_REFUSED_NOISY,
     bias_update,
 )
-from .compiled import JIT, int_codes, layout, rows
-from .frames import rotate_scalar
 from .noise_model import position_variance, velocity_variance
-from .params import MC
 from .stillness import detector_reset, detector_update
 
 

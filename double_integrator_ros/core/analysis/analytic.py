@@ -44,9 +44,9 @@ import numpy as np
 import numpy.typing as npt
 import scipy.signal
 
-from . import kernels
-from .errors import ConfigError, InputError
-from .params import IntegratorParams, check_max_step, check_method
+from .. import kernels
+from ..errors import ConfigError, InputError
+from ..params import IntegratorParams, check_max_step, check_method
 
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]

@@ -3,8 +3,8 @@
 ``parse_freq_grid`` reads a grid spec; :class:`SweepOptions` holds (and checks) the settings
 of a sweep; :class:`LanePlan` lays out its lanes - one per (parameter set, amplitude,
 frequency) - with their start states and the samples discarded before the fit.  The
-offline sweep (:func:`~double_integrator_ros.core.sweep.run.run_sweep`) and the sweep node
-(:mod:`double_integrator_ros.core.sweep_plan`) both build their lanes here, so the start
+offline sweep (:func:`~double_integrator_ros.core.analysis.sweep.run.run_sweep`) and the sweep node
+(:mod:`double_integrator_ros.core.analysis.sweep_plan`) both build their lanes here, so the start
 choice, the start states and the settle default exist once.
 """
 
@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from ...errors import ConfigError
+from ...params import IntegratorParams, check_max_step, check_method, params_table
 from .. import analytic
-from ..errors import ConfigError
-from ..params import IntegratorParams, check_max_step, check_method, params_table
 from .fit import check_estimator, check_harmonics
 
 FloatArray = npt.NDArray[np.float64]
@@ -105,7 +105,7 @@ class SweepOptions:
     method, max_step
         Discretisation and longest substep (s) of the kernels.
     estimator, harmonics, trend
-        See :func:`~double_integrator_ros.core.sweep.fit.fit_sine`.
+        See :func:`~double_integrator_ros.core.analysis.sweep.fit.fit_sine`.
     start
         ``'zero'``, ``'periodic'`` (exact periodic steady state of the discretisation,
         linear sets only) or ``'ideal'`` (zero-mean ideal integrals ``(0, -A/w, 0)``).

@@ -39,7 +39,7 @@ import numba as nb
 import numpy as np
 import numpy.typing as npt
 
-from .params import Range, check_fields
+from ..params import Range, check_fields
 
 _JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 

@@ -13,13 +13,13 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from ..errors import ConfigError
+from ..frames import WORLD_FRAMES
+from ..integrator import DEFAULT_MAX_STEP_S
+from ..params import IntegratorParams, check_max_step, check_method
 from .attitude import AttitudeEstimator
 from .bias import BiasParams
-from .errors import ConfigError
-from .frames import WORLD_FRAMES
-from .integrator import DEFAULT_MAX_STEP_S
 from .noise_model import NoiseModelParams
-from .params import IntegratorParams, check_max_step, check_method
 from .stillness import StillnessParams
 
 #: Where the orientation comes from (``orientation_source``): the message only (a message
@@ -35,7 +35,7 @@ Vector3 = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """A validated configuration of :class:`~double_integrator_ros.core.pipeline.ImuPipeline`.
+    """A validated configuration of :class:`~core.estimation.pipeline.ImuPipeline`.
 
     Attributes
     ----------

@@ -31,10 +31,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import ConfigError, InputError
+from ..integrator import simulate
+from ..params import IntegratorParams, finite_float
 from . import analytic
-from .errors import ConfigError, InputError
-from .integrator import simulate
-from .params import IntegratorParams, finite_float
 
 FloatArray = npt.NDArray[np.float64]
 

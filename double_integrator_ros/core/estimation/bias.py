@@ -30,9 +30,9 @@ import numba as nb
 import numpy as np
 import numpy.typing as npt
 
-from .arrays import as_vectors
-from .errors import InputError
-from .params import Range, check_fields, finite_float
+from ..arrays import as_vectors
+from ..errors import InputError
+from ..params import Range, check_fields, finite_float
 from .stillness import TIME_TOL_S, field_offsets
 
 FloatArray = npt.NDArray[np.float64]

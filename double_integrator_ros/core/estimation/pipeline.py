@@ -65,7 +65,10 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from . import kernels
+from .. import kernels
+from ..errors import InputError
+from ..frames import QUAT_NORM_TOL, gravity_sign
+from ..params import MAX_SUBSTEPS, MC, METHOD_CODES
 from . import pipeline_kernels as pk
 from .bias import (
     B_BIAS,
@@ -78,9 +81,6 @@ from .bias import (
     new_bias_state,
 )
 from .config import PipelineConfig
-from .errors import InputError
-from .frames import QUAT_NORM_TOL, gravity_sign
-from .params import MAX_SUBSTEPS, MC, METHOD_CODES
 from .pipeline_kernels import (
     ESTIMATE_STATUSES,
     MODES,
@@ -200,7 +200,7 @@ class ImuPipeline:
     Parameters
     ----------
     config
-        The validated configuration (:class:`~double_integrator_ros.core.config.
+        The validated configuration (:class:`~double_integrator_ros.core.estimation.config.
         PipelineConfig`); None: its defaults.
     """
 

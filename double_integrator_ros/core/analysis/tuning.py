@@ -38,10 +38,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import ConfigError
+from ..integrator import DEFAULT_MAX_STEP_S
+from ..params import METHODS, IntegratorParams, finite_float
 from . import analytic
-from .errors import ConfigError
-from .integrator import DEFAULT_MAX_STEP_S
-from .params import METHODS, IntegratorParams, finite_float
 from .sweep import run_sweep, wrap_deg
 
 FloatArray = npt.NDArray[np.float64]

@@ -17,9 +17,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .. import analytic, kernels
-from ..errors import ConfigError
-from ..params import IntegratorParams
+from ... import kernels
+from ...errors import ConfigError
+from ...params import IntegratorParams
+from .. import analytic
 from .fit import fit_lanes, fit_window
 from .grid import LanePlan, SweepOptions
 from .result import SweepResult

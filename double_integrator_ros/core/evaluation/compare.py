@@ -15,9 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import ConfigError
+from ..integrator import simulate
+from ..params import IntegratorParams
 from .baselines import DEFAULT_HIGHPASS_HZ, highpass_integration, naive_integration
-from .errors import ConfigError
-from .integrator import simulate
 from .metrics import (
     DEFAULT_BAND_HZ,
     DEFAULT_HORIZONS_S,
@@ -31,7 +32,6 @@ from .metrics import (
     dead_reckoning_errors,
     full_run_errors,
 )
-from .params import IntegratorParams
 from .timeseries import FloatArray, check_series
 
 #: The name of the row of the pipeline's own estimate.

@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import signal
 
-from .errors import ConfigError, InputError
+from ..errors import ConfigError, InputError
 from .timeseries import FloatArray, check_series, interp3
 
 #: Estimator for dead-reckoning windows: ``f(t_s (n,), accel (n, 3), p0 (3,), v0 (3,))``

@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ...integrator import simulate
+from ...params import IntegratorParams
 from .. import analytic
-from ..integrator import simulate
-from ..params import IntegratorParams
 from ..signals import chatter_amplitude, chatter_prediction
 from ..sweep import SweepResult, run_sweep, wrap_deg
 

@@ -26,9 +26,9 @@ from collections.abc import Sequence
 import imufusion
 import numpy as np
 
-from .errors import ConfigError, InputError
-from .frames import WORLD_FRAMES
-from .params import Range, check_range
+from ..errors import ConfigError, InputError
+from ..frames import WORLD_FRAMES
+from ..params import Range, check_range
 
 _DEG = 180.0 / math.pi
 _H = math.sqrt(0.5)  # cos and sin of 45 deg: Rz(+-90 deg) as a quaternion

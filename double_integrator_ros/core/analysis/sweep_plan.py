@@ -9,15 +9,15 @@ and so that the offline reference uses the very same numbers:
     The schedule: stamps ``stamp_k = start_ns(i) + k dt_ns`` (integer nanoseconds), the
     input ``a_k = A sin(2 pi f t_k)`` on ``t_k = k dt_s`` with ``dt_s = dt_ns * 1e-9`` -
     the same float the node computes from two stamps, and the same expression
-    :func:`~double_integrator_ros.core.sweep.run_sweep` evaluates - and the specific force
+    :func:`~double_integrator_ros.core.analysis.sweep.run_sweep` evaluates - and the specific force
     an IMU with identity orientation reports for it (REP-145: gravity reaction added).
 ``SampleTracker``
     Lockstep / realtime bookkeeping of one frequency: what was sent, which output arrived
     on which topic, the window in flight, lost, late, duplicate and stray messages.
 ``SweepPlan.lanes``
-    The lanes of the schedule (:class:`~double_integrator_ros.core.sweep.LanePlan`): start
+    The lanes of the schedule (:class:`~double_integrator_ros.core.analysis.sweep.LanePlan`): start
     choice, start states and settling exactly as ``run_sweep`` sets them up; the node fits
-    its records of them with :func:`~double_integrator_ros.core.sweep.fit_records`, the
+    its records of them with :func:`~double_integrator_ros.core.analysis.sweep.fit_records`, the
     fits of ``run_sweep`` (same estimators, same windows, same transient columns, same CSV).
 ``offline_records`` / ``offline_sweep``
     The offline computation of the very same samples: one batched
@@ -58,10 +58,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from . import kernels
-from .errors import ConfigError
-from .frames import WORLD_FRAMES, gravity_vector
-from .params import IntegratorParams, check_max_step, check_method, params_table
+from .. import kernels
+from ..errors import ConfigError
+from ..frames import WORLD_FRAMES, gravity_vector
+from ..params import IntegratorParams, check_max_step, check_method, params_table
 from .sweep import LanePlan, SweepOptions, SweepResult, parse_freq_grid, run_sweep
 
 FloatArray = npt.NDArray[np.float64]

@@ -13,7 +13,7 @@ import math
 import numba as nb
 import numpy as np
 
-from ..compiled import JIT
+from ...compiled import JIT
 
 
 @nb.njit(inline='always', **JIT)

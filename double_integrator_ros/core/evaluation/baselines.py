@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.integrate import cumulative_trapezoid
 
-from .errors import ConfigError
+from ..errors import ConfigError
 from .timeseries import FloatArray, check_series
 
 DEFAULT_HIGHPASS_HZ = 0.1

@@ -40,7 +40,7 @@ import warnings
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import ConfigError, InputError
+from ...errors import ConfigError, InputError
 from . import lsq
 from .result import FitResult, wrap_deg
 

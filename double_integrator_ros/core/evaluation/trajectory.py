@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from .arrays import as_vectors
-from .errors import ConfigError, InputError
+from ..arrays import as_vectors
+from ..errors import ConfigError, InputError
 
 FloatArray = npt.NDArray[np.float64]
 ALIGNMENTS: tuple[str, ...] = ('yaw_translation', 'se3')

@@ -45,10 +45,10 @@ import numba as nb
 import numpy as np
 import numpy.typing as npt
 
-from .arrays import as_vectors
-from .errors import ConfigError, InputError
-from .frames import gravity_sign, rotate_scalar
-from .params import Range, check_fields
+from ..arrays import as_vectors
+from ..errors import ConfigError, InputError
+from ..frames import gravity_sign, rotate_scalar
+from ..params import Range, check_fields
 
 FloatArray = npt.NDArray[np.float64]
 

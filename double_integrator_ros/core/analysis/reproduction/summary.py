@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ...params import IntegratorParams
 from .. import analytic
-from ..params import IntegratorParams
 from .frequency import (
     CHATTER_FREQ_HZ,
     KEY_FREQS_HZ,
