@@ -134,3 +134,11 @@ def quat_from_axis_angle(axis: npt.ArrayLike, angle_rad: float) -> FloatArray:
         raise InputError(msg)
     s = math.sin(0.5 * angle_rad) / n
     return np.array([ax[0] * s, ax[1] * s, ax[2] * s, math.cos(0.5 * angle_rad)])
+
+
+def rotation_matrix(qx: float, qy: float, qz: float, qw: float) -> FloatArray:
+    """The 3x3 rotation of the unit quaternion (x, y, z, w): body -> world, as :func:`rotate`."""
+    return np.array([
+        [1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qz * qw), 2.0 * (qx * qz + qy * qw)],
+        [2.0 * (qx * qy + qz * qw), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qx * qw)],
+        [2.0 * (qx * qz - qy * qw), 2.0 * (qy * qz + qx * qw), 1.0 - 2.0 * (qx * qx + qy * qy)]])

@@ -274,6 +274,15 @@ class ImuPipeline:
         if count:
             self._counts[COUNT.EXTERNAL] += 1
 
+    def veto_stillness_until(self, stamp_ns: int) -> None:
+        """No sample stamped at or before ``stamp_ns`` is taken as still (aiding: moving).
+
+        An aiding source (GNSS speed, odometry velocity) that says the platform moves calls
+        this; the detector keeps running, but no zero-velocity update or bias estimate
+        comes from those samples (counted as ``still_vetoed``).
+        """
+        self._ist[I.MOVING_UNTIL] = max(int(self._ist[I.MOVING_UNTIL]), int(stamp_ns))
+
     # --- processing ----------------------------------------------------------------
     def frame_ok(self, frame_ids: Sequence[str]) -> npt.NDArray[np.bool_]:
         """Per-sample frame check against ``imu_frame`` (all True when it is empty)."""
@@ -504,7 +513,8 @@ class ImuPipeline:
                    bias_accepted=int(c[COUNT.BIAS_ACCEPTED]),
                    bias_refused=int(c[COUNT.BIAS_REFUSED]),
                    bias_refused_large=int(c[COUNT.BIAS_REFUSED_LARGE]),
-                   bias_refused_noisy=int(c[COUNT.BIAS_REFUSED_NOISY]))
+                   bias_refused_noisy=int(c[COUNT.BIAS_REFUSED_NOISY]),
+                   still_vetoed=int(c[COUNT.STILL_VETOED]))
         out['accepted'] = sum(out[s.name.lower()] for s in SampleStatus if not s.is_reject)
         out['rejected'] = sum(out[s.name.lower()] for s in SampleStatus if s.is_reject)
         return out

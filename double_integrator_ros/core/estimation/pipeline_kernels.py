@@ -132,7 +132,8 @@ COUNT = layout('PipelineCounts', ('STATUS', max(SampleStatus) + 1),
                ('BIAS_ACCEPTED', 1),  # still runs whose bias estimate was accepted
                ('BIAS_REFUSED', 1),   # still runs whose bias estimate was refused
                ('BIAS_REFUSED_LARGE', 1),  # of which: |mean residual| > max_bias
-               ('BIAS_REFUSED_NOISY', 1))  # of which: residual std > max_std (not still)
+               ('BIAS_REFUSED_NOISY', 1),  # of which: residual std > max_std (not still)
+               ('STILL_VETOED', 1))  # detected still while an aiding source said moving
 #: float state
 F = layout('PipelineFloats',
            ('X', 9),                  # integrator (3, 3): axes x [x1 since anchor, x2, x3]
@@ -152,7 +153,7 @@ F = layout('PipelineFloats',
            ('VVAR', 1))               # velocity variance per axis, (m/s)^2
 #: int state
 I = rows('PipelineInts', 'HAS_TIME', 'LAST', 'MODE', 'INTEG', 'RESTARTED',  # noqa: E741
-         'STILL', 'T_REF', 'BIAS_STATUS')
+         'STILL', 'T_REF', 'BIAS_STATUS', 'MOVING_UNTIL')
 #: float configuration
 CFG = layout('PipelineConfigRow', ('METHOD', 1), ('MAXSTEP', 1), ('GZ', 1), ('SOURCE', 1),
              ('STILLNESS', 1), ('PCORR', 1), ('MAXACC', 1), ('QTOL', 1), ('N', 1),
@@ -328,6 +329,9 @@ def sample(stamp: int, ax: float, ay: float, az: float, qx: float, qy: float, qz
     if cfg[CFG.STILLNESS] != 0.0:
         # on the raw specific force, with the orientation of this sample (world test)
         still = detector_update(det, dt, ax, ay, az, wx, wy, wz, q[0], q[1], q[2], q[3])
+        if still and stamp <= ist[I.MOVING_UNTIL]:   # an aiding source says it moves
+            still = False
+            counts[COUNT.STILL_VETOED] += 1
         old = ist[I.BIAS_STATUS]
         bs = bias_update(bst, still, dt, q[0], q[1], q[2], q[3], ax, ay, az)
         if bs != old:
