@@ -19,6 +19,7 @@ import numba as nb
 import numpy as np
 
 from ..compiled import JIT, int_codes, layout, rows
+from .measurements import SourceId
 
 
 class FuseStatus(IntEnum):
@@ -33,18 +34,22 @@ class FuseStatus(IntEnum):
 
 
 FS = int_codes(FuseStatus)
+N_SOURCES = len(SourceId)
+ZUPT = int(SourceId.ZUPT)
 
 #: float state
 X = layout('AidedFloats',
            ('P', 3), ('V', 3), ('A3', 3), ('B', 3),
-           ('EP', 3), ('EV', 3),            # held innovations (estimate - reference)
-           ('SP', 3), ('SV', 3),            # their sigmas (scales of the power law)
+           # held innovations (estimate - reference) per source and axis, [source * 3 + axis]
+           ('EP', 3 * N_SOURCES), ('EV', 3 * N_SOURCES),
+           ('SP', 3 * N_SOURCES), ('SV', 3 * N_SOURCES),   # their sigmas (weights, scales)
            ('COV', 27),                     # per axis 3x3 (p, v, b), row-major
            ('COSPSI', 1), ('SINPSI', 1))    # heading alignment of the input
 #: int state (ns stamps)
-XI = rows('AidedInts', 'LAST', 'HAS_TIME', 'TP0', 'TP1', 'TP2', 'TV0', 'TV1', 'TV2',
-          'INITP', 'INITV', 'HEAD', 'COUNT', 'LAST_ZUPT', 'REJ0', 'REJ1', 'REJ2', 'REJ3',
-          'REJ4', 'REJ5')
+XI = layout('AidedInts', ('LAST', 1), ('HAS_TIME', 1),
+            ('TP', 3 * N_SOURCES), ('TV', 3 * N_SOURCES),   # time of the held innovations
+            ('INITP', 1), ('INITV', 1), ('HEAD', 1), ('COUNT', 1), ('LAST_ZUPT', 1),
+            ('REJ', N_SOURCES))     # start of a run of rejected rows per source
 #: float configuration: per axis [l1, c1, c2, c0, c2v, c0v], then scalars
 C = layout('AidedConfig', ('G', 18), ('TAU3', 1), ('ALPHA1', 1), ('ALPHA2', 1), ('QA', 1),
            ('QB', 1), ('MAXB', 1), ('GATE1', 1), ('GATE2', 1), ('GATE3', 1),
@@ -74,9 +79,10 @@ def init_state(x: np.ndarray, xi: np.ndarray, cfg: np.ndarray) -> None:
     for i in range(XI.SIZE):
         xi[i] = 0
     x[X.COSPSI] = 1.0
+    for j in range(3 * N_SOURCES):
+        x[X.SP + j] = 1.0
+        x[X.SV + j] = 1.0
     for i in range(3):
-        x[X.SP + i] = 1.0
-        x[X.SV + i] = 1.0
         o = X.COV + 9 * i
         x[o + 8] = cfg[C.SIGB0] * cfg[C.SIGB0]
 
@@ -84,6 +90,35 @@ def init_state(x: np.ndarray, xi: np.ndarray, cfg: np.ndarray) -> None:
 @nb.njit(**JIT)
 def _active(t: int, stamp: int, timeout: int) -> bool:
     return t > 0 and stamp - t <= timeout
+
+
+@nb.njit(**JIT)
+def _still(xi: np.ndarray, axis: int, stamp: int, cfg: np.ndarray) -> bool:
+    """A zero-velocity row on ``axis`` within the last two ZPERIODs."""
+    t = xi[XI.TV + 3 * ZUPT + axis]
+    return t > 0 and stamp - t <= 2.0 * cfg[C.ZPERIOD] * 1e9
+
+
+@nb.njit(**JIT)
+def _combined(x: np.ndarray, xi: np.ndarray, oe: int, os_: int, ot: int, axis: int,
+              stamp: int, timeout: int, alpha: float) -> tuple[float, float]:
+    """Inverse-variance mean of the active sources' held innovations on ``axis``.
+
+    Each source's innovation goes through the power law first; returns (mean, total
+    weight), (0, 0) when no source is active.
+    """
+    num = 0.0
+    wsum = 0.0
+    for src in range(N_SOURCES):
+        j = 3 * src + axis
+        if _active(xi[ot + j], stamp, timeout):
+            sg = x[os_ + j]
+            w = 1.0 / (sg * sg)
+            num += w * power(x[oe + j], sg, alpha)
+            wsum += w
+    if wsum == 0.0:
+        return 0.0, 0.0
+    return num / wsum, wsum
 
 
 @nb.njit(**JIT)
@@ -122,14 +157,22 @@ def step(stamp: int, ax: float, ay: float, az: float, x: np.ndarray, xi: np.ndar
     qa, qb = cfg[C.QA], cfg[C.QB]
     for i in range(3):
         g = C.G + 6 * i
-        act_p = _active(xi[XI.TP0 + i], stamp, icfg[CI.TIMEOUT])
-        act_v = _active(xi[XI.TV0 + i], stamp, icfg[CI.TIMEOUT])
-        ep = power(x[X.EP + i], x[X.SP + i], cfg[C.ALPHA1]) if act_p else 0.0
-        ev = power(x[X.EV + i], x[X.SV + i], cfg[C.ALPHA2]) if act_v else 0.0
+        ep, wp = _combined(x, xi, X.EP, X.SP, XI.TP, i, stamp, icfg[CI.TIMEOUT],
+                           cfg[C.ALPHA1])
+        ev, wv = _combined(x, xi, X.EV, X.SV, XI.TV, i, stamp, icfg[CI.TIMEOUT],
+                           cfg[C.ALPHA2])
+        act_p = wp > 0.0
+        act_v = wv > 0.0
         leak = 0.0
         inj = 0.0
         db = 0.0
-        if act_p and act_v:
+        if _still(xi, i, stamp, cfg):
+            # zero-velocity rows: the velocity and the bias come from them alone, a position
+            # reference moves x1 only (its noise must not pump the velocity)
+            leak = cfg[g + 4] * ev
+            db = cfg[g + 5] * ev
+            inj = cfg[g] * ep
+        elif act_p and act_v:
             leak = cfg[g + 1] * ep + cfg[g + 2] * ev
             db = cfg[g + 3] * ep
         elif act_p:
@@ -246,12 +289,12 @@ def fuse(t: int, src: int, kind: int, z0: float, z1: float, z2: float, s0: float
     if fresh:
         status = FS.INITIALISED
     elif d2 > gate:
-        if xi[XI.REJ0 + src] == 0:
-            xi[XI.REJ0 + src] = t
-        if t - xi[XI.REJ0 + src] < icfg[CI.RESET_AFTER]:
+        if xi[XI.REJ + src] == 0:
+            xi[XI.REJ + src] = t
+        if t - xi[XI.REJ + src] < icfg[CI.RESET_AFTER]:
             return FS.REJECTED
         status = FS.RESET
-    xi[XI.REJ0 + src] = 0
+    xi[XI.REJ + src] = 0
     tau = (now - t) * 1e-9
     for i in range(3):
         if not np.isfinite(e[i]):
@@ -268,51 +311,69 @@ def fuse(t: int, src: int, kind: int, z0: float, z1: float, z2: float, s0: float
                 x[o] = sg[i] * sg[i]
                 x[o + 4] = p11
                 x[o + 8] = p22
-                x[X.EP + i] = 0.0
-                xi[XI.TP0 + i] = t
+                for src2 in range(N_SOURCES):
+                    x[X.EP + 3 * src2 + i] = 0.0
+                xi[XI.TP + 3 * src + i] = t
+                x[X.SP + 3 * src + i] = sg[i]
                 xi[XI.INITP] |= 1 << i
             else:
                 x[X.V + i] -= e[i]
                 x[o + 4] = sg[i] * sg[i]
                 x[o + 1] = x[o + 3] = x[o + 5] = x[o + 7] = 0.0
-                x[X.EV + i] = 0.0
-                xi[XI.TV0 + i] = t
+                for src2 in range(N_SOURCES):
+                    x[X.EV + 3 * src2 + i] = 0.0
+                xi[XI.TV + 3 * src + i] = t
+                x[X.SV + 3 * src + i] = sg[i]
                 xi[XI.INITV] |= 1 << i
             _shift_history(t, i, kind, -e[i], xi, ht, hx)
             continue
-        act_p = _active(xi[XI.TP0 + i], now, icfg[CI.TIMEOUT])
-        act_v = _active(xi[XI.TV0 + i], now, icfg[CI.TIMEOUT])
+        j = 3 * src + i
         if kind == 0:
-            old = power(x[X.EP + i], x[X.SP + i], cfg[C.ALPHA1]) if act_p else 0.0
-            x[X.EP + i] = e[i]
-            x[X.SP + i] = sg[i]
-            xi[XI.TP0 + i] = t
-            d = power(e[i], sg[i], cfg[C.ALPHA1]) - old
-            with_v = act_v
+            ep_old, wp_old = _combined(x, xi, X.EP, X.SP, XI.TP, i, now, icfg[CI.TIMEOUT],
+                                       cfg[C.ALPHA1])
+            x[X.EP + j] = e[i]
+            x[X.SP + j] = sg[i]
+            xi[XI.TP + j] = t
+            ep_new, wp_new = _combined(x, xi, X.EP, X.SP, XI.TP, i, now, icfg[CI.TIMEOUT],
+                                       cfg[C.ALPHA1])
+            d = ep_new - ep_old
+            with_v = _combined(x, xi, X.EV, X.SV, XI.TV, i, now, icfg[CI.TIMEOUT],
+                               cfg[C.ALPHA2])[1] > 0.0
             c1 = cfg[g + 1]
             inj = 0.0 if with_v else cfg[g]
+            if _still(xi, i, now, cfg):
+                c1 = 0.0
+                inj = cfg[g]
             dv = -c1 * d
             dp = -inj * d
-            db = cfg[g + 3] * d
-            # equivalent discrete gain of the held innovation over the source's interval
-            k0 = inj * period_s + 0.5 * c1 * period_s * period_s
-            k1 = c1 * period_s
-            k2 = -cfg[g + 3] * period_s
+            db = cfg[g + 3] * d if c1 != 0.0 else 0.0
+            # equivalent discrete gain of the held innovation over the source's interval,
+            # this source's share of the weight
+            share = (1.0 / (sg[i] * sg[i])) / wp_new
+            k0 = share * (inj * period_s + 0.5 * c1 * period_s * period_s)
+            k1 = share * c1 * period_s
+            k2 = -share * cfg[g + 3] * period_s if c1 != 0.0 else 0.0
             hrow = 0
         else:
-            old = power(x[X.EV + i], x[X.SV + i], cfg[C.ALPHA2]) if act_v else 0.0
-            x[X.EV + i] = e[i]
-            x[X.SV + i] = sg[i]
-            xi[XI.TV0 + i] = t
-            d = power(e[i], sg[i], cfg[C.ALPHA2]) - old
-            with_p = act_p
+            ev_old, wv_old = _combined(x, xi, X.EV, X.SV, XI.TV, i, now, icfg[CI.TIMEOUT],
+                                       cfg[C.ALPHA2])
+            x[X.EV + j] = e[i]
+            x[X.SV + j] = sg[i]
+            xi[XI.TV + j] = t
+            ev_new, wv_new = _combined(x, xi, X.EV, X.SV, XI.TV, i, now, icfg[CI.TIMEOUT],
+                                       cfg[C.ALPHA2])
+            d = ev_new - ev_old
+            with_p = _combined(x, xi, X.EP, X.SP, XI.TP, i, now, icfg[CI.TIMEOUT],
+                               cfg[C.ALPHA1])[1] > 0.0
+            with_p = with_p and not _still(xi, i, now, cfg)
             c2 = cfg[g + 2] if with_p else cfg[g + 4]
             dv = -c2 * d
             dp = 0.0
             db = 0.0 if with_p else cfg[g + 5] * d
-            k0 = 0.5 * c2 * period_s * period_s
-            k1 = c2 * period_s
-            k2 = 0.0 if with_p else -cfg[g + 5] * period_s
+            share = (1.0 / (sg[i] * sg[i])) / wv_new
+            k0 = share * 0.5 * c2 * period_s * period_s
+            k1 = share * c2 * period_s
+            k2 = 0.0 if with_p else -share * cfg[g + 5] * period_s
             hrow = 1
         # the correction this row would have applied since t (closed-form re-propagation)
         x[X.B + i] += db * tau

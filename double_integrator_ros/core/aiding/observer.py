@@ -144,7 +144,8 @@ class AidedObserver:
         for i in range(2):
             x[K.X.V + i] = velocity_xy[i]
             x[K.X.B + i] = 0.0
-            x[K.X.EV + i] = 0.0
+            for s in range(K.N_SOURCES):
+                x[K.X.EV + 3 * s + i] = 0.0
             o = K.X.COV + 9 * i
             x[o + 4] = sigma * sigma
             x[o + 1] = x[o + 3] = x[o + 5] = x[o + 7] = 0.0
@@ -169,8 +170,9 @@ class AidedObserver:
         to = self._ic[K.CI.TIMEOUT]
         out = []
         for i in range(3):
-            tp, tv = self._xi[K.XI.TP0 + i], self._xi[K.XI.TV0 + i]
-            out.append(bool((tp > 0 and now - tp <= to) or (tv > 0 and now - tv <= to)))
+            ts = [self._xi[o + 3 * s + i] for o in (K.XI.TP, K.XI.TV) for s in range(
+                K.N_SOURCES)]
+            out.append(any(t > 0 and now - t <= to for t in ts))
         return tuple(out)  # type: ignore[return-value]
 
     @property

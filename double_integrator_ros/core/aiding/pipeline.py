@@ -178,16 +178,31 @@ class AidedPipeline:
                 elif self.heading.aligned:
                     obs.set_heading(self.heading.psi)
             obs.fuse(row, self._rotation())
-            if kind != Kind.POSITION:
-                v = row.value[0]
-                speed = float(np.sqrt(np.nansum(v * v)))
-            else:
-                o = obs.outputs
-                speed = math.sqrt(float(np.sum(o[K.OUT.V:K.OUT.V + 3] ** 2))) \
-                    if obs.valid() else 0.0
-            if speed >= self.config.moving_speed_mps:
+            if self._says_moving(row):
                 hold = int(round(self.config.moving_hold_s * 1e9))
                 self.pipeline.veto_stillness_until(stamp + hold)
+
+    def _says_moving(self, row: Measurements) -> bool:
+        """Whether this row says the platform moves.
+
+        A velocity row (or, for a position row, the valid aided velocity) faster than
+        ``moving_speed_mps`` and than 3 sigma of itself.
+        """
+        if int(row.kind[0]) != Kind.POSITION:
+            v, s = row.value[0], row.sigma[0]
+        else:
+            obs = self.observer
+            if not obs.valid():
+                return False
+            o = obs.outputs
+            v = o[K.OUT.V:K.OUT.V + 3]
+            s = np.sqrt(o[K.OUT.VVAR:K.OUT.VVAR + 3])
+        m = np.isfinite(v) & np.isfinite(s)
+        if not m.any():
+            return False
+        speed = float(np.sqrt(np.sum(v[m] ** 2)))
+        sigma = float(np.sqrt(np.sum(s[m] ** 2)))
+        return speed >= self.config.moving_speed_mps and speed > 3.0 * sigma
 
     def _flags(self) -> tuple[bool, bool, float]:
         """(valid, aligned, heading offset) now."""
