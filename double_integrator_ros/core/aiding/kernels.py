@@ -295,7 +295,10 @@ def fuse(t: int, src: int, kind: int, z0: float, z1: float, z2: float, s0: float
             return FS.REJECTED
         status = FS.RESET
     xi[XI.REJ + src] = 0
-    tau = (now - t) * 1e-9
+    # the later rows measured since t, not yet due, will replace this one: re-propagate
+    # its correction over one source interval at most (a held innovation applied over the
+    # whole delay would over-correct)
+    tau = min((now - t) * 1e-9, period_s)
     for i in range(3):
         if not np.isfinite(e[i]):
             continue
