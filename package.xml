@@ -34,6 +34,10 @@
        The core's attitude estimator for IMUs without orientation (core/attitude.py) imports
        imufusion (x-io Technologies' AHRS, C with Python bindings), also pip-only:
          pip install imufusion
+       The aided evaluation's loosely coupled Kalman-filter baseline
+       (core/evaluation/kalman_baseline.py) imports filterpy (KalmanFilter, pure Python on
+       numpy and scipy), also pip-only:
+         pip install filterpy
        tune-bags (double_integrator_ros/fleet/executors.py) imports distributed (Dask's
        cluster client, with dask) for its optional Dask scheduler:
          pip install "dask[distributed]"
