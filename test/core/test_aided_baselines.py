@@ -257,3 +257,40 @@ def test_gate_threshold_and_config() -> None:
         KalmanBaselineConfig(accel_noise_density=-1.0)
     with pytest.raises(InputError, match='accel_mps2 must have shape'):
         kalman_baseline(np.arange(3), np.zeros((2, 3)), Measurements.empty())
+
+
+def test_the_outage_protocol_end_to_end() -> None:
+    """Simulated GNSS, outages, the baselines and their scores, as the replay wires them."""
+    from double_integrator_ros.core.evaluation.outages import score_outages
+    from double_integrator_ros.core.evaluation.simulated_gnss import GnssSimSpec, simulate_gnss
+    t, ts = _imu(120.0)
+    w_ = np.array([0.5, 0.3, 0.2])
+    amp = np.array([4.0, 3.0, 1.0])
+    p_true = amp * np.sin(np.outer(ts, w_))
+    v_true = amp * w_ * np.cos(np.outer(ts, w_))
+    a_true = -amp * w_ ** 2 * np.sin(np.outer(ts, w_))
+    rng = np.random.default_rng(4)
+    density = 0.02                             # m/s^2/sqrt(Hz): 0.2 m/s^2 per 100 Hz sample
+    a = a_true + 0.05 + density * 10.0 * rng.standard_normal(a_true.shape)
+    gnss = simulate_gnss(t, p_true, GnssSimSpec(5.0, 0.5, 1.0, 0.2, seed=1, markov_share=0.0))
+    gnss = dataclasses.replace(gnss, delay_ns=gnss.delay_ns + 200 * MS)   # the configured delay
+    windows = OutageSpec.parse('10:30').windows(int(t[0]), int(t[-1]))
+    kept, dropped = drop_in_windows(gnss, windows)
+    assert dropped == 3 * 50 and windows.complete.tolist() == [True, True, True]  # 30, 60, 90 s
+    cfg = KalmanBaselineConfig(accel_noise_density=density, bias_random_walk=1e-4)
+    kb = kalman_baseline(t, a, kept, cfg)
+    rows = {'kalman': score_outages(t, *kb.track, p_true, v_true, windows,
+                                    position_variance_m2=kb.position_variance_m2),
+            'naive from kalman': score_outages(t, *naive_from_aided(t, a, *kb.track, windows),
+                                               p_true, v_true, windows),
+            'gnss held': score_outages(t, *gnss_held(t, kept), p_true, v_true, windows)}
+    assert all(r.count == 3 for r in rows.values())
+    kf, naive, held = rows['kalman'], rows['naive from kalman'], rows['gnss held']
+    assert kf.end_drift_h_median_m < naive.end_drift_h_median_m   # the bias it learned
+    assert kf.end_drift_h_median_m < held.end_drift_h_median_m
+    assert kf.aided_position_h_rms_m < 0.5                       # below the fixes' noise
+    assert math.isnan(held.aided_velocity_h_rms_mps)            # no velocity rows to hold
+    overall = kf.position_2sigma_fraction_outages_overall
+    assert overall is not None and 0.85 < overall <= 1.0         # a consistent filter
+    assert [{'name': k, 'metrics': r.to_json()} for k, r in rows.items()][0]['metrics'][
+        'count'] == 3
