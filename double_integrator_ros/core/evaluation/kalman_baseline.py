@@ -1,7 +1,7 @@
 """The standard loosely coupled linear Kalman filter, as the baseline of aided navigation.
 
 The filter an INS/GNSS user reaches for first (the loosely coupled position/velocity
-filter of Groves' *Principles of GNSS, Inertial, and Multisensor Integrated Navigation*,
+filter of Groves' *Principles of GNSS, Inertial, and Multisensor Integrated Navigation Systems*,
 ch. 14, reduced to a given attitude), run with filterpy's :class:`KalmanFilter`. Per world
 axis the state is ``[p, v, b]`` (position m, velocity m/s, accelerometer bias m/s^2); the
 gravity-removed world acceleration ``a`` is the input:
