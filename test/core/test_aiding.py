@@ -45,10 +45,14 @@ def _run(bias, n_s=120.0, every=10, delay_ns=0, glitch=None, outage=None, cfg=No
 
 
 def test_gains_triple_pole_and_paper_k() -> None:
-    g = channel_gains(2.5)
+    g = channel_gains(2.5)      # ArduPilot's triple pole
     assert np.allclose(np.roots([1.0, g.c2, g.c1, g.c0]), -0.4, atol=1e-4)
     assert np.allclose(np.roots([1.0, g.l1, g.c1, g.c0]), -0.4, atol=1e-4)
     assert np.allclose(np.roots([1.0, g.c2v, g.c0v]), -0.4, atol=1e-6)
+    g = channel_gains(1.0, 20.0)
+    assert np.allclose(sorted(np.roots([1.0, g.c2, g.c1, g.c0]).real), [-1, -1, -0.05],
+                       atol=1e-4)
+    assert np.allclose(sorted(np.roots([1.0, g.c2v, g.c0v]).real), [-1, -0.05])
     k1, k2 = paper_k(g, P)
     assert k1 * P.epsilon / P.k3 == pytest.approx(g.c1)
     assert k2 * P.epsilon ** 2 / P.k3 == pytest.approx(g.c2)
@@ -60,7 +64,7 @@ def test_gains_triple_pole_and_paper_k() -> None:
 
 @pytest.mark.parametrize('alpha', [1.0, 0.5])
 def test_constant_bias_leaves_no_steady_error(alpha: float) -> None:
-    ob, pos = _run((0.1, -0.1, 0.1), cfg=AidingConfig(alpha=alpha))
+    ob, pos = _run((0.1, -0.1, 0.1), cfg=AidingConfig(alpha=alpha, bias_time_constant_s=5.0))
     if alpha == 1.0:
         assert np.abs(pos[-1000:]).max() < 0.01          # < 1 cm
     else:   # the power law's strong pull on small innovations: a ~1 cm limit cycle
@@ -122,7 +126,8 @@ def test_glitches_are_gated_and_a_persistent_jump_resets() -> None:
 
 
 def test_outage_continues_on_the_imu_with_the_learned_bias() -> None:
-    ob, pos = _run((0.2, 0.0, 0.0), outage=(90.0, 100.0))
+    ob, pos = _run((0.2, 0.0, 0.0), outage=(90.0, 100.0),
+                   cfg=AidingConfig(bias_time_constant_s=5.0))
     k = int(99.9 * 100)
     assert abs(pos[k, 0]) < 0.5      # bias learned: no 0.5 * 0.2 * 10^2 = 10 m drift
     assert ob.counters()['gnss_late'] == 0

@@ -19,7 +19,8 @@ __all__ = ['AidingConfig']
 #: (lo, hi) of every real field; lo is excluded except for the fields where 0 means off.
 _RANGES = {
     'time_constant_h_s': (0.05, 1000.0), 'time_constant_v_s': (0.05, 1000.0),
-    'gate_sigma': (1.0, 1e6), 'reset_after_s': (0.0, 1e6), 'timeout_s': (0.01, 1e6),
+    'bias_time_constant_s': (0.05, 1e5), 'gate_sigma': (1.0, 1e6),
+    'reset_after_s': (0.0, 1e6), 'timeout_s': (0.01, 1e6),
     'valid_position_sigma_m': (1e-3, 1e9), 'moving_speed_mps': (0.0, 1e3),
     'moving_hold_s': (0.0, 1e3), 'zupt_sigma_mps': (1e-6, 10.0),
     'zupt_period_s': (1e-3, 10.0), 'accel_noise_density': (0.0, 10.0),
@@ -37,6 +38,9 @@ class AidingConfig:
     time_constant_h_s, time_constant_v_s
         Crossover time constant T of the horizontal (x, y) and vertical (z) channels, s:
         below ~1/(2 pi T) Hz the estimate follows the reference, above it the IMU.
+    bias_time_constant_s
+        Time constant of the accelerometer-bias state, s (slower than the crossover: the
+        bias must not absorb short unmodelled accelerations an outage would integrate).
     alpha
         Exponent of the innovation power law (eq. 3 with alpha3 = ``alpha``: the position
         term uses alpha1 = alpha/(3 - 2 alpha), the velocity term alpha2 = alpha/(2 -
@@ -80,6 +84,7 @@ class AidingConfig:
 
     time_constant_h_s: float = 2.5
     time_constant_v_s: float = 5.0
+    bias_time_constant_s: float = 30.0
     alpha: float = 1.0
     gate_sigma: float = 5.0
     reset_after_s: float = 3.0

@@ -15,8 +15,9 @@ and ``c2 = k2 eps^2 / k3``. With the reference exact, the errors then obey
 * position only:          ``s^3 + l1 s^2 + c1 s + c0``,
 * velocity only:          ``s^2 + c2v s + c0v`` (the position is not observed),
 
-and a triple (double) pole at -1/T, as ArduPilot's third-order complementary filter had
-(k = 3/T, 3/T^2, 1/T^3), gives every gain from the one time constant T.
+and a double pole at -1/T with the bias pole at -1/Tb gives every gain from two time
+constants; Tb = T is ArduPilot's third-order complementary filter (k = 3/T, 3/T^2, 1/T^3,
+a triple pole).
 """
 
 from __future__ import annotations
@@ -48,15 +49,24 @@ class ChannelGains:
         return np.array([self.l1, self.c1, self.c2, self.c0, self.c2v, self.c0v])
 
 
-def channel_gains(time_constant_s: float) -> ChannelGains:
-    """Gains for a triple pole at -1/T (double pole on velocity-only axes)."""
+def channel_gains(time_constant_s: float, bias_time_constant_s: float | None = None
+                  ) -> ChannelGains:
+    """Gains for a double pole at -1/T and the bias pole at -1/Tb (Tb = T: a triple pole).
+
+    ``(s + w)^2 (s + wb) = s^3 + (2w + wb) s^2 + (w^2 + 2 w wb) s + w^2 wb``; on a
+    velocity-only axis ``(s + w)(s + wb)``. A bias pole slower than the position loop keeps
+    the bias from absorbing short unmodelled accelerations (tilt, vibration) that an outage
+    would then integrate twice.
+    """
     t = float(time_constant_s)
-    if not t > 0.0:
-        msg = f'aiding time constant must be > 0 s, got {time_constant_s!r}'
+    tb = t if bias_time_constant_s is None else float(bias_time_constant_s)
+    if not (t > 0.0 and tb > 0.0):
+        msg = (f'aiding time constants must be > 0 s, got {time_constant_s!r} and '
+               f'{bias_time_constant_s!r}')
         raise ConfigError(msg)
-    w = 1.0 / t
-    return ChannelGains(t, l1=3.0 * w, c1=3.0 * w * w, c2=3.0 * w, c0=w ** 3,
-                        c2v=2.0 * w, c0v=w * w)
+    w, wb = 1.0 / t, 1.0 / tb
+    return ChannelGains(t, l1=2.0 * w + wb, c1=w * w + 2.0 * w * wb, c2=2.0 * w + wb,
+                        c0=w * w * wb, c2v=w + wb, c0v=w * wb)
 
 
 def paper_k(gains: ChannelGains, params: IntegratorParams) -> tuple[float, float]:

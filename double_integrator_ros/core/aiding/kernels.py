@@ -48,6 +48,7 @@ X = layout('AidedFloats',
 #: int state (ns stamps)
 XI = layout('AidedInts', ('LAST', 1), ('HAS_TIME', 1),
             ('TP', 3 * N_SOURCES), ('TV', 3 * N_SOURCES),   # time of the held innovations
+            ('HP', 3 * N_SOURCES), ('HV', 3 * N_SOURCES),   # how long they are held, ns
             ('INITP', 1), ('INITV', 1), ('HEAD', 1), ('COUNT', 1), ('LAST_ZUPT', 1),
             ('REJ', N_SOURCES))     # start of a run of rejected rows per source
 #: float configuration: per axis [l1, c1, c2, c0, c2v, c0v], then scalars
@@ -101,7 +102,7 @@ def _still(xi: np.ndarray, axis: int, stamp: int, cfg: np.ndarray) -> bool:
 
 @nb.njit(**JIT)
 def _combined(x: np.ndarray, xi: np.ndarray, oe: int, os_: int, ot: int, axis: int,
-              stamp: int, timeout: int, alpha: float) -> tuple[float, float]:
+              stamp: int, alpha: float) -> tuple[float, float]:
     """Inverse-variance mean of the active sources' held innovations on ``axis``.
 
     Each source's innovation goes through the power law first; returns (mean, total
@@ -111,7 +112,9 @@ def _combined(x: np.ndarray, xi: np.ndarray, oe: int, os_: int, ot: int, axis: i
     wsum = 0.0
     for src in range(N_SOURCES):
         j = 3 * src + axis
-        if _active(xi[ot + j], stamp, timeout):
+        # held for two of the source's intervals (within the timeout): a stale innovation
+        # must not keep pulling once the rows stop (an outage)
+        if _active(xi[ot + j], stamp, xi[ot + 6 * N_SOURCES + j]):
             sg = x[os_ + j]
             w = 1.0 / (sg * sg)
             num += w * power(x[oe + j], sg, alpha)
@@ -157,9 +160,9 @@ def step(stamp: int, ax: float, ay: float, az: float, x: np.ndarray, xi: np.ndar
     qa, qb = cfg[C.QA], cfg[C.QB]
     for i in range(3):
         g = C.G + 6 * i
-        ep, wp = _combined(x, xi, X.EP, X.SP, XI.TP, i, stamp, icfg[CI.TIMEOUT],
+        ep, wp = _combined(x, xi, X.EP, X.SP, XI.TP, i, stamp,
                            cfg[C.ALPHA1])
-        ev, wv = _combined(x, xi, X.EV, X.SV, XI.TV, i, stamp, icfg[CI.TIMEOUT],
+        ev, wv = _combined(x, xi, X.EV, X.SV, XI.TV, i, stamp,
                            cfg[C.ALPHA2])
         act_p = wp > 0.0
         act_v = wv > 0.0
@@ -295,6 +298,7 @@ def fuse(t: int, src: int, kind: int, z0: float, z1: float, z2: float, s0: float
             return FS.REJECTED
         status = FS.RESET
     xi[XI.REJ + src] = 0
+    hold = min(icfg[CI.TIMEOUT], int(2.0 * period_s * 1e9) + (now - t))
     # the later rows measured since t, not yet due, will replace this one: re-propagate
     # its correction over one source interval at most (a held innovation applied over the
     # whole delay would over-correct)
@@ -317,6 +321,7 @@ def fuse(t: int, src: int, kind: int, z0: float, z1: float, z2: float, s0: float
                 for src2 in range(N_SOURCES):
                     x[X.EP + 3 * src2 + i] = 0.0
                 xi[XI.TP + 3 * src + i] = t
+                xi[XI.HP + 3 * src + i] = hold
                 x[X.SP + 3 * src + i] = sg[i]
                 xi[XI.INITP] |= 1 << i
             else:
@@ -326,21 +331,23 @@ def fuse(t: int, src: int, kind: int, z0: float, z1: float, z2: float, s0: float
                 for src2 in range(N_SOURCES):
                     x[X.EV + 3 * src2 + i] = 0.0
                 xi[XI.TV + 3 * src + i] = t
+                xi[XI.HV + 3 * src + i] = hold
                 x[X.SV + 3 * src + i] = sg[i]
                 xi[XI.INITV] |= 1 << i
             _shift_history(t, i, kind, -e[i], xi, ht, hx)
             continue
         j = 3 * src + i
         if kind == 0:
-            ep_old, wp_old = _combined(x, xi, X.EP, X.SP, XI.TP, i, now, icfg[CI.TIMEOUT],
+            ep_old, wp_old = _combined(x, xi, X.EP, X.SP, XI.TP, i, now,
                                        cfg[C.ALPHA1])
             x[X.EP + j] = e[i]
             x[X.SP + j] = sg[i]
             xi[XI.TP + j] = t
-            ep_new, wp_new = _combined(x, xi, X.EP, X.SP, XI.TP, i, now, icfg[CI.TIMEOUT],
+            xi[XI.HP + j] = hold
+            ep_new, wp_new = _combined(x, xi, X.EP, X.SP, XI.TP, i, now,
                                        cfg[C.ALPHA1])
             d = ep_new - ep_old
-            with_v = _combined(x, xi, X.EV, X.SV, XI.TV, i, now, icfg[CI.TIMEOUT],
+            with_v = _combined(x, xi, X.EV, X.SV, XI.TV, i, now,
                                cfg[C.ALPHA2])[1] > 0.0
             c1 = cfg[g + 1]
             inj = 0.0 if with_v else cfg[g]
@@ -358,15 +365,16 @@ def fuse(t: int, src: int, kind: int, z0: float, z1: float, z2: float, s0: float
             k2 = -share * cfg[g + 3] * period_s if c1 != 0.0 else 0.0
             hrow = 0
         else:
-            ev_old, wv_old = _combined(x, xi, X.EV, X.SV, XI.TV, i, now, icfg[CI.TIMEOUT],
+            ev_old, wv_old = _combined(x, xi, X.EV, X.SV, XI.TV, i, now,
                                        cfg[C.ALPHA2])
             x[X.EV + j] = e[i]
             x[X.SV + j] = sg[i]
             xi[XI.TV + j] = t
-            ev_new, wv_new = _combined(x, xi, X.EV, X.SV, XI.TV, i, now, icfg[CI.TIMEOUT],
+            xi[XI.HV + j] = hold
+            ev_new, wv_new = _combined(x, xi, X.EV, X.SV, XI.TV, i, now,
                                        cfg[C.ALPHA2])
             d = ev_new - ev_old
-            with_p = _combined(x, xi, X.EP, X.SP, XI.TP, i, now, icfg[CI.TIMEOUT],
+            with_p = _combined(x, xi, X.EP, X.SP, XI.TP, i, now,
                                cfg[C.ALPHA1])[1] > 0.0
             with_p = with_p and not _still(xi, i, now, cfg)
             c2 = cfg[g + 2] if with_p else cfg[g + 4]

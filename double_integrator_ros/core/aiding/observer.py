@@ -51,8 +51,9 @@ class AidedObserver:
         self.config = AidingConfig() if config is None else config
         self.params = IntegratorParams() if params is None else params
         cfg = self.config
-        self.gains_h: ChannelGains = channel_gains(cfg.time_constant_h_s)
-        self.gains_v: ChannelGains = channel_gains(cfg.time_constant_v_s)
+        tb = cfg.bias_time_constant_s
+        self.gains_h: ChannelGains = channel_gains(cfg.time_constant_h_s, tb)
+        self.gains_v: ChannelGains = channel_gains(cfg.time_constant_v_s, tb)
         c = np.zeros(K.C.SIZE)
         for i, g in enumerate((self.gains_h, self.gains_h, self.gains_v)):
             c[K.C.G + 6 * i:K.C.G + 6 * i + 6] = g.as_row()

@@ -325,8 +325,9 @@ def score_outages(t_ns: npt.ArrayLike, position_m: npt.ArrayLike, velocity_mps: 
                     else np.zeros(n, dtype=np.bool_))
         in_scored = inside & complete & ok_p
         in_scored &= np.all(np.isfinite(var), axis=1)
-        c = normalised_errors(ep[in_scored], var[in_scored])
-        frac, nees = c.inside_2sigma, c.nees_per_dof
+        if in_scored.any():
+            c = normalised_errors(ep[in_scored], var[in_scored])
+            frac, nees = c.inside_2sigma, c.nees_per_dof
     return OutageScore(
         end_drift_h_median_m=_pct(dh, 50.0), end_drift_h_p95_m=_pct(dh, 95.0),
         end_drift_v_median_m=_pct(dv, 50.0), end_drift_v_p95_m=_pct(dv, 95.0),
