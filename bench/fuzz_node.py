@@ -80,6 +80,8 @@ EXTREME: tuple[tuple[str, Any], ...] = (
 )
 
 
+#: Cases per window of the RSS growth report (:meth:`Report.rss_growth_per`).
+RSS_WINDOW = 10_000
 #: The attack categories (``good``: clean messages in between).
 KINDS = frozenset({'good', 'typed', 'stamp', 'raw', 'param'})
 
@@ -96,6 +98,8 @@ class Report:
     wrongly_accepted: list[str] = field(default_factory=list)
     wrongly_refused: list[str] = field(default_factory=list)
     param_timeouts: int = 0
+    #: the parameter requests that got no answer: ``case index: name=value``
+    unanswered: list[str] = field(default_factory=list)
     crashed: bool = False
     hangs: list[str] = field(default_factory=list)
     tracebacks: int = 0
@@ -105,6 +109,8 @@ class Report:
     rss_end_mb: float = math.nan
     rss_peak_mb: float = math.nan
     rss_trace_mb: list[float] = field(default_factory=list)
+    #: (cases sent, RSS in MB) at every check, the first after start-up (0 cases)
+    rss_at: list[tuple[int, float]] = field(default_factory=list)
     get_param_s: float | None = None
     reset_s: float | None = None
     burst_sent: int = 0
@@ -121,6 +127,20 @@ class Report:
         """RSS at the end minus RSS after start-up (MB)."""
         return self.rss_end_mb - self.rss_start_mb
 
+    def rss_growth_per(self, every: int = RSS_WINDOW) -> list[tuple[int, float]]:
+        """``(cases at the window's end, RSS growth in MB)`` of each ``every`` cases.
+
+        The growth of the first window is measured from the RSS after start-up; a flattening
+        memory shows as shrinking values.
+        """
+        out = []
+        last_n, last_mb = (self.rss_at[0] if self.rss_at else (0, math.nan))
+        for n, mb in self.rss_at[1:]:
+            if n - last_n >= every:
+                out.append((n, mb - last_mb))
+                last_n, last_mb = n, mb
+        return out
+
     def lines(self) -> list[str]:
         """The report as text lines."""
         d = self.diag
@@ -133,8 +153,8 @@ class Report:
                f'{self.tracebacks}, internal-error log lines {self.internal_error_lines}, '
                f'send errors {self.send_errors}',
                f'  params: {self.params_refused} refused, {self.params_accepted} accepted, '
-               f'{self.param_timeouts} unanswered; wrongly accepted: {self.wrongly_accepted}, '
-               f'wrongly refused: {self.wrongly_refused}',
+               f'{self.param_timeouts} unanswered {self.unanswered}; wrongly accepted: '
+               f'{self.wrongly_accepted}, wrongly refused: {self.wrongly_refused}',
                f'  node counted: received {d.get("messages received")}, undecodable '
                f'{d.get("undecodable messages")}, lost {d.get("messages lost (middleware)")}, '
                f'published {d.get("messages published")}, internal errors '
@@ -143,6 +163,9 @@ class Report:
                f'  RSS start {self.rss_start_mb:.1f} MB, end {self.rss_end_mb:.1f} MB '
                f'(growth {self.rss_growth_mb:+.1f} MB), peak {self.rss_peak_mb:.1f} MB; at the '
                f'checks: {_trace(self.rss_trace_mb)}',
+               f'  RSS growth per {RSS_WINDOW} cases: ' + (', '.join(
+                   f'{mb:+.1f} MB (to case {n})' for n, mb in self.rss_growth_per())
+                   or f'(fewer than {RSS_WINDOW} cases)'),
                f'  after the attack: get_parameters {_s(self.get_param_s)}, reset '
                f'{_s(self.reset_s)}, clean burst {self.burst_answered}/{self.burst_sent} '
                f'answered, all finite {self.burst_finite}; SIGTERM exit {self.sigterm_exit} '
@@ -466,6 +489,7 @@ def _attack(client: _Client, proc: subprocess.Popen, report: Report,
     client.wait(lambda: False, 1.5)                  # let discovery settle on both sides
     value, _ = client.get_param('epsilon', 30.0)
     report.rss_start_mb = _rss_mb(proc.pid)
+    report.rss_at.append((0, report.rss_start_mb))
     if value is None:
         report.hangs.append('no parameter answer after start-up (30 s)')
     period = 1.0 / rate_hz
@@ -477,6 +501,7 @@ def _attack(client: _Client, proc: subprocess.Popen, report: Report,
             res = client.set_param(name, val, bound_s)
             if res is None:
                 report.param_timeouts += 1
+                report.unanswered.append(f'{i}: {name}={_short(val)}')
             elif res.successful:
                 report.params_accepted += 1
                 if refuse:
@@ -501,6 +526,7 @@ def _attack(client: _Client, proc: subprocess.Popen, report: Report,
             if client.get_param('epsilon', bound_s)[0] is None:
                 report.hangs.append(f'no parameter answer within {bound_s} s after case {i}')
             report.rss_trace_mb.append(_rss_mb(proc.pid))
+            report.rss_at.append((i + 1, report.rss_trace_mb[-1]))
             next_send += time.monotonic() - t
 
 

@@ -199,6 +199,28 @@ def test_load_params_yaml_errors(tmp_path, text, match):
         load_params_yaml(p)
 
 
+def test_huge_params_file_is_refused_before_parsing(tmp_path, capsys):
+    """A parameter file is parsed whole (pure-Python YAML, ~1 s per MB): bounded first."""
+    from double_integrator_ros.cli import replay
+    from double_integrator_ros.settings.yamlio import MAX_PARAMS_FILE_BYTES
+
+    p = tmp_path / 'p.yaml'
+    body = b'integrator_node:\n  ros__parameters:\n    k1: 0.2\n'
+    for size in (MAX_PARAMS_FILE_BYTES, MAX_PARAMS_FILE_BYTES + 1):
+        p.write_bytes(body + b'#' + b'x' * (size - len(body) - 2) + b'\n')
+        assert p.stat().st_size == size
+        if size == MAX_PARAMS_FILE_BYTES:
+            assert load_params_yaml(p) == {'k1': 0.2}
+    with pytest.raises(ConfigError, match=rf"parameter file {str(p)!r} is {size} bytes, more "
+                                          rf"than the {MAX_PARAMS_FILE_BYTES}"):
+        load_params_yaml(p)
+    # the replay CLI: one line, exit 2, before the bag is read
+    assert replay.main([str(tmp_path / 'no-bag'), '--out', str(tmp_path / 'out'),
+                        '--params-file', str(p)]) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and f'is {size} bytes' in err, err
+
+
 def test_load_params_yaml_missing_file(tmp_path):
     with pytest.raises(ConfigError, match=r'cannot read parameter file'):
         load_params_yaml(tmp_path / 'nope.yaml')

@@ -4,6 +4,7 @@ Reading decodes whole topics in bulk (:func:`read_imu`, :func:`read_ground_truth
 :func:`iter_raw` streams undecoded CDR messages; :func:`write_bag` writes atomically.
 """
 
+from ._bounds import MAX_TEXT_BYTES
 from .reader import (
     DEFAULT_GT_TOPIC,
     GT_TYPES,
@@ -26,7 +27,7 @@ from .writer import (
     write_imu_bag,
 )
 
-__all__ = ['DEFAULT_GT_TOPIC', 'GT_TYPES', 'STORAGES', 'BagInfo', 'GroundTruth', 'MessageRows',
-           'TopicData',
-           'bag_info', 'encode_ground_truth', 'encode_imu_batch', 'iter_raw', 'list_topics',
-           'read_ground_truth', 'read_imu', 'read_raw', 'write_bag', 'write_imu_bag']
+__all__ = ['DEFAULT_GT_TOPIC', 'GT_TYPES', 'MAX_TEXT_BYTES', 'STORAGES', 'BagInfo',
+           'GroundTruth', 'MessageRows', 'TopicData', 'bag_info', 'encode_ground_truth',
+           'encode_imu_batch', 'iter_raw', 'list_topics', 'read_ground_truth', 'read_imu',
+           'read_raw', 'write_bag', 'write_imu_bag']

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import BagError
+from ._bounds import MAX_TEXT_BYTES, too_long
 from ._mcap import (
     _MSG_HDR,
     _OP_CHANNEL,
@@ -47,6 +48,9 @@ COMPRESSIONS = ('', 'zstd', 'lz4')
 #: Largest uncompressed chunk accepted (ros2 bag and rosbags write 1 MiB chunks; a length
 #: field beyond this is taken as corruption rather than allocated).
 MAX_CHUNK_BYTES = 1 << 30
+#: Records whose text rosbags parses whole (a schema's message definition, the QoS YAML in
+#: a channel's metadata): at most MAX_TEXT_BYTES long.
+_TEXT_RECORDS = {_OP_SCHEMA: 'schema record', _OP_CHANNEL: 'channel record'}
 _FOOTER_LEN = 9 + 20                     # opcode, length, summary start/offset start, CRC
 _MIN_FILE = 2 * len(MAGIC) + 9 + _FOOTER_LEN
 
@@ -187,6 +191,7 @@ def _summary(path: Path, data: memoryview) -> Summary:
                                   f'[{summary_start}, {foot}]')
     data_end = summary_start or foot
     for pos, op, ln in _records(path, data, 8, data_end, 'data section'):
+        _check_text(path, pos, op, ln)
         if op == _OP_CHUNK:
             _chunk_fields(_Cursor(path, data, pos, pos + 9, pos + 9 + ln, 'chunk record'))
         elif op == _OP_MESSAGE and ln < 22:
@@ -195,8 +200,10 @@ def _summary(path: Path, data: memoryview) -> Summary:
     schemas: dict[int, str] = {}
     chunks: list[ChunkInfo] = []
     if not summary_start:
+        _check_chunk_texts(path, data, data_end)
         return Summary(size, data_end, False, channels, schemas, chunks)
     for pos, op, ln in _records(path, data, summary_start, foot, 'summary section'):
+        _check_text(path, pos, op, ln)
         if op == _OP_SCHEMA:
             c = _Cursor(path, data, pos, pos + 9, pos + 9 + ln, 'schema record')
             sid = c.u16('id')
@@ -211,7 +218,35 @@ def _summary(path: Path, data: memoryview) -> Summary:
             c.blob('metadata')
         elif op == _OP_CHUNK_INDEX:
             chunks.append(_chunk_index(path, data, pos, ln, data_end))
+    if not schemas or not channels:     # a reader finds them in the chunks
+        _check_chunk_texts(path, data, data_end)
     return Summary(size, data_end, True, channels, schemas, chunks)
+
+
+def _check_text(path: Path, pos: int, op: int, ln: int, where: str = '') -> None:
+    """Refuse a schema or channel record over MAX_TEXT_BYTES (before anything parses it)."""
+    if op in _TEXT_RECORDS and ln > MAX_TEXT_BYTES:
+        raise too_long(path, f'offset {pos}: {where}{_TEXT_RECORDS[op]}', ln)
+
+
+def _check_chunk_texts(path: Path, data: memoryview, data_end: int) -> None:
+    """:func:`_check_text` of the records inside every chunk (the reader scans them).
+
+    Only for files whose summary does not list the schemas and channels: rosbags then
+    scans the records of every chunk, and so does this check.  The framing inside a chunk
+    is the reader's to report; the walk stops at a length that overruns the chunk.
+    """
+    for pos, op, _ in _records(path, data, 8, data_end, 'data section'):
+        if op != _OP_CHUNK:
+            continue
+        body = chunk_body(path, data, pos)
+        at, end = 0, len(body)
+        while end - at >= 9:
+            (ln,) = _U64.unpack_from(body, at + 1)
+            if ln > end - at - 9:
+                break
+            _check_text(path, pos, body[at], ln, "a chunk's ")
+            at += 9 + ln
 
 
 def _chunk_index(path: Path, data: memoryview, pos: int, ln: int, data_end: int
@@ -340,6 +375,10 @@ def _index_entries(data: memoryview, off: int, cid: int) -> np.ndarray:
 def _read_topic(path: Path, data: memoryview, summary: Summary, topic: str
                 ) -> ChannelMessages:
     cids = {cid for cid, (t, _) in summary.channels.items() if t == topic}
+    if not cids:
+        # the summary does not list the topic's channel (written without repeated
+        # channels): only a scan of the chunks finds its messages
+        raise FastPathUnavailable(f'no channel of topic {topic!r} in the summary')
     times: list[np.ndarray] = []
     parts: list[np.ndarray | list[bytes]] = []   # per chunk: (m, size) array or bytes
     for ch in summary.chunks:

@@ -32,6 +32,7 @@ from ..msgcodec import (
     decode_point_stamped_many,
     decode_pose_stamped_many,
 )
+from ._bounds import check_db3, check_metadata
 from ._mcap_read import FastPathUnavailable, check_file, read_topic
 
 if TYPE_CHECKING:
@@ -97,6 +98,7 @@ def _kind(path: Path) -> str:
             msg = (f'not a rosbag2 directory (no metadata.yaml): {str(path)!r}, '
                    f'contains {inside!r}')
             raise BagError(msg)
+        check_metadata(path)            # parsed whole on every open: bounded first
         return 'ros2'
     suffix = path.suffix.lower()
     if suffix in ('.mcap', '.db3'):
@@ -121,6 +123,9 @@ def _open(path: str | os.PathLike[str]) -> Iterator[tuple[object, str, Path]]:
         # exabytes): check the framing of every MCAP file against its size first
         for f in _mcap_files(p) or ():
             check_file(f)
+        # rosbags parses the QoS YAML of every topic of a sqlite3 file whole
+        for f in [p] if p.suffix.lower() == '.db3' else sorted(p.glob('*.db3')):
+            check_db3(f)
         if kind == 'ros1':
             from rosbags.rosbag1 import Reader as Reader1
             reader: object = Reader1(p)

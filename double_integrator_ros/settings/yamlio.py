@@ -9,12 +9,17 @@ live node does not need it.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from ..core.errors import ConfigError
 from .integrator import NODE_NAME
+
+#: Longest parameter file read (bytes). It is parsed whole by a pure-Python YAML loader
+#: (about 1 s per MB); a node's parameters are a few kilobytes.
+MAX_PARAMS_FILE_BYTES = 1 << 20
 
 
 def _load(text: str) -> Any:
@@ -71,11 +76,21 @@ def load_params_yaml(path: str | Path, node_name: str = NODE_NAME) -> dict[str, 
     Raises
     ------
     ConfigError
-        The file is missing, is not YAML, or has no ``ros__parameters`` for the node.
+        The file is missing, is over :data:`MAX_PARAMS_FILE_BYTES`, is not YAML, or has no
+        ``ros__parameters`` for the node.
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding='utf-8')
+        with p.open('rb') as f:
+            # one byte more than the bound tells a file over it without reading it all
+            raw = f.read(MAX_PARAMS_FILE_BYTES + 1)
+            if len(raw) > MAX_PARAMS_FILE_BYTES:
+                size = max(os.fstat(f.fileno()).st_size, len(raw))   # a pipe: 0
+                msg = (f'parameter file {str(p)!r} is {size} bytes, more than the '
+                       f'{MAX_PARAMS_FILE_BYTES} bytes read (a node\'s parameters are '
+                       'kilobytes)')
+                raise ConfigError(msg)
+        text = raw.decode('utf-8')
     except (OSError, UnicodeDecodeError) as err:
         msg = f'cannot read parameter file {str(p)!r}: {err}'
         raise ConfigError(msg) from err

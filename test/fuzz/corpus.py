@@ -217,6 +217,8 @@ _YAML_EDITS: list[tuple[str, Callable[[str], str]]] = [
     ('qos garbage', lambda y: y.replace('offered_qos_profiles: []',
                                         "offered_qos_profiles: '- {depth: x}'")),
     ('binary', lambda y: y[:200] + '\x00\x01\x02\xff' + y[200:]),
+    # valid YAML, but parsed whole: refused above bag.MAX_TEXT_BYTES, never a long stall
+    ('huge comment', lambda y: y + '#' + 'x' * (2 << 20) + '\n'),
 ]
 
 
