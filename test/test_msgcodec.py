@@ -403,3 +403,28 @@ def test_no_ros_import() -> None:
             'b = mc.encode_vector3_stamped(1, "x", (1.0, 2.0, 3.0))\n'
             'assert mc.decode_vector3_stamped_many([b]).xyz.tolist() == [[1.0, 2.0, 3.0]]\n')
     subprocess.run([sys.executable, '-c', code], check=True)
+
+
+@pytest.mark.parametrize(('frame', 'imu_frame', 'accepted'), [
+    ('imu', '', True), ('f' * 256, '', True), ('f' * 257, '', False),
+    ('\u00e9' * 128, '', True),             # 256 UTF-8 bytes (128 characters)
+    ('\u00e9' * 129, '', False),            # 258 bytes, though only 129 characters
+    (None, '', False),                      # not decoded (over the limit) by decode_imu
+    ('imu', 'imu', True), ('imu2', 'imu', False), ('', 'imu', False), ('', '', True),
+])
+def test_frame_accepted_is_the_one_frame_rule(frame: str | None, imu_frame: str,
+                                              accepted: bool) -> None:
+    assert mc.frame_accepted(frame, imu_frame) is accepted
+
+
+def test_imu_batch_frame_ok_applies_the_rule_per_message() -> None:
+    frames = ['imu', 'f' * 257, 'imu', 'other', '\u00e9' * 129, 'imu']
+    b = mc.decode_imu_many([_imu_bytes(k + 1, f) for k, f in enumerate(frames)])
+    assert b.frame_ids == ('imu', 'f' * 257, 'other', '\u00e9' * 129)
+    for want in ('', 'imu', 'other', 'nothing'):
+        assert b.frame_ok(want).tolist() == [mc.frame_accepted(f, want) for f in frames]
+    assert b.frame_ok('').tolist() == [True, False, True, True, False, True]
+    # messages of several sizes (grouped by the decoder) keep their rows
+    sized = ['a', 'bb' * 200, 'a', 'ccc', 'bb' * 200]
+    b = mc.decode_imu_many([_imu_bytes(k + 1, f) for k, f in enumerate(sized)])
+    assert [b.frame_ids[i] for i in b.frame_index.tolist()] == sized

@@ -56,7 +56,14 @@ from .encoders import (
     encode_vector3_stamped,
     encode_vector3_stamped_many,
 )
-from .imu import ImuBatch, ImuMsg, decode_imu, decode_imu_many, has_orientation
+from .imu import (
+    ImuBatch,
+    ImuMsg,
+    decode_imu,
+    decode_imu_many,
+    frame_accepted,
+    has_orientation,
+)
 from .truth import (
     PoseBatch,
     Vector3Batch,
@@ -73,7 +80,8 @@ __all__ = [
     'PointStampedEncoder', 'PoseBatch', 'PoseStampedEncoder', 'Vector3Batch',
     'Vector3StampedEncoder', 'decode_imu', 'decode_imu_many', 'decode_odometry_many',
     'decode_point_stamped_many', 'decode_pose_stamped_many', 'decode_vector3_stamped_many',
-    'encode_imu', 'encode_imu_many', 'encode_odometry', 'encode_odometry_many', 'has_orientation',
+    'encode_imu', 'encode_imu_many', 'encode_odometry', 'encode_odometry_many', 'frame_accepted',
+    'has_orientation',
     'encode_point_stamped', 'encode_point_stamped_many', 'encode_pose_stamped_many',
     'encode_vector3_stamped', 'encode_vector3_stamped_many', 'split_stamp',
 ]

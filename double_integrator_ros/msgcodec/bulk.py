@@ -28,6 +28,12 @@ class Bulk(NamedTuple):
     child_frame_ids: tuple[str, ...]
     first_frame: str
     first_child: str
+    #: (N,) int32: each message's ``frame_id`` as an index into ``frame_ids``
+    frame_index: np.ndarray
+
+
+#: Distinct strings of a group of messages and the output rows holding each.
+Strings = list[tuple[str, np.ndarray]]
 
 
 def _take(col: np.ndarray, loc: np.ndarray | None) -> np.ndarray:
@@ -44,18 +50,20 @@ def _rec(joined: bytes | memoryview, size: int, spec: dict[str, tuple[str, int]]
 
 
 def _strings(rec: np.ndarray, loc: np.ndarray | None, dst: np.ndarray, length: int,
-             name: str, key: str) -> dict[int, str]:
-    """Distinct strings (CDR length ``length``) -> {first output index: text}."""
+             name: str, key: str) -> Strings:
+    """Distinct strings (CDR length ``length``) and the output rows ``dst`` holding each."""
     if length <= 1:
-        return {int(dst[0]): ''}
+        return [('', dst)]
     if _take(rec[key + '_nul'], loc).any():
         msg = f'{name} string is not NUL-terminated (CDR length {length})'
         raise InputError(msg)
     col = _take(rec[key], loc)
     if (col == col[0]).all():
-        return {int(dst[0]): decode_text(col[0], name)}
-    uniq, first = np.unique(col, return_index=True)
-    return {int(dst[f]): decode_text(u, name) for u, f in zip(uniq, first, strict=True)}
+        return [(decode_text(col[0], name), dst)]
+    uniq, inv = np.unique(col, return_inverse=True)
+    order = np.argsort(inv, kind='stable')
+    rows = np.split(dst[order], np.flatnonzero(np.diff(inv[order])) + 1)
+    return [(decode_text(u, name), r) for u, r in zip(uniq, rows, strict=True)]
 
 
 def bulk_decode(bufs: Messages, type_name: str,
@@ -70,10 +78,10 @@ def bulk_decode(bufs: Messages, type_name: str,
     n = len(bufs)
     stamp = np.empty(n, np.int64)
     values = {k: np.empty((n, c) if c > 1 else n, np.float64) for k, (_, c) in fields.items()}
-    frames: dict[int, str] = {}
-    childs: dict[int, str] = {}
+    frames: Strings = []
+    childs: Strings = []
     if n == 0:
-        return Bulk(stamp, values, (), (), '', '')
+        return Bulk(stamp, values, (), (), '', '', np.empty(0, np.int32))
     if isinstance(bufs, np.ndarray):
         if bufs.ndim != 2 or bufs.dtype != np.uint8:
             msg = (f'{type_name}: an array of messages must be 2-D uint8 (N, size), got '
@@ -103,18 +111,32 @@ def bulk_decode(bufs: Messages, type_name: str,
     return _finish(stamp, values, frames, childs)
 
 
-def _finish(stamp: np.ndarray, values: dict[str, np.ndarray], frames: dict[int, str],
-            childs: dict[int, str]) -> Bulk:
-    f_sorted = tuple(frames[i] for i in sorted(frames))
-    c_sorted = tuple(childs[i] for i in sorted(childs))
-    return Bulk(stamp, values, tuple(dict.fromkeys(f_sorted)), tuple(dict.fromkeys(c_sorted)),
-                 frames[min(frames)], childs[min(childs)] if childs else '')
+def _distinct(strings: Strings) -> tuple[tuple[str, ...], dict[str, int]]:
+    """The distinct strings in order of their first row, and each one's index."""
+    first: dict[str, int] = {}
+    for text, rows in strings:
+        at = int(rows.min())
+        if first.get(text, at) >= at:
+            first[text] = at
+    ordered = tuple(sorted(first, key=first.__getitem__))
+    return ordered, {t: i for i, t in enumerate(ordered)}
+
+
+def _finish(stamp: np.ndarray, values: dict[str, np.ndarray], frames: Strings,
+            childs: Strings) -> Bulk:
+    frame_ids, code = _distinct(frames)
+    index = np.empty(stamp.shape[0], np.int32)
+    for text, rows in frames:
+        index[rows] = code[text]
+    child_ids, _ = _distinct(childs)
+    return Bulk(stamp, values, frame_ids, child_ids, frame_ids[0],
+                child_ids[0] if child_ids else '', index)
 
 
 def _bulk_group(joined: bytes | memoryview, size: int, grp: np.ndarray, type_name: str,
                 n_doubles: int, fields: dict[str, tuple[int, int]], two_strings: bool,
-                stamp: np.ndarray, values: dict[str, np.ndarray], frames: dict[int, str],
-                childs: dict[int, str]) -> None:
+                stamp: np.ndarray, values: dict[str, np.ndarray], frames: Strings,
+                childs: Strings) -> None:
     """Decode one group of equal-size messages; ``grp`` are their output indices."""
     enc = _rec(joined, size, {'e0': ('u1', 0), 'e1': ('u1', 1)})
     e0, e1 = enc['e0'], enc['e1']
@@ -170,8 +192,8 @@ def _bulk_group(joined: bytes | memoryview, size: int, grp: np.ndarray, type_nam
                 spec['c'] = (f'S{cl - 1}', lay.child_len_off + 4)
                 spec['c_nul'] = ('u1', lay.child_len_off + 4 + cl - 1)
             rec = _rec(joined, size, spec)
-            frames.update(_strings(rec, loc, dst, fl, 'frame_id', 'f'))
+            frames.extend(_strings(rec, loc, dst, fl, 'frame_id', 'f'))
             if two_strings:
-                childs.update(_strings(rec, loc, dst, cl, 'child_frame_id', 'c'))
+                childs.extend(_strings(rec, loc, dst, cl, 'child_frame_id', 'c'))
             for name in fields:
                 values[name][dst] = _take(rec[name], loc)

@@ -82,6 +82,21 @@ def decode_imu(buf: bytes | bytearray | memoryview) -> ImuMsg:
                   v[28:37])
 
 
+def frame_accepted(frame_id: str | None, imu_frame: str) -> bool:
+    """The frame rule of one IMU message: the live node's fast and plain paths and the replay.
+
+    A ``header.frame_id`` longer than :data:`~.cdr.MAX_FRAME_ID_BYTES` UTF-8 bytes (None:
+    :func:`decode_imu` did not decode it) is refused whatever ``imu_frame`` is; otherwise
+    an empty ``imu_frame`` accepts every frame and a set one only itself.  (TF frame names
+    are short; the limit keeps absurd ones out of caches and logs on every path alike.)
+    """
+    if frame_id is None or len(frame_id) > MAX_FRAME_ID_BYTES or (
+            not frame_id.isascii()
+            and len(frame_id.encode('utf-8', 'surrogatepass')) > MAX_FRAME_ID_BYTES):
+        return False
+    return not imu_frame or frame_id == imu_frame
+
+
 def has_orientation(cov0: float, qx: float, qy: float, qz: float, qw: float) -> bool:
     """One message carries an orientation (the rule of :attr:`ImuBatch.has_orientation`).
 
@@ -96,7 +111,8 @@ class ImuBatch:
     """Many IMU samples as arrays (index = message order), SI units.
 
     ``frame_id`` is the first message's frame; ``frame_ids`` lists every distinct frame in
-    order of first appearance (more than one entry means the input mixes frames).
+    order of first appearance (more than one entry means the input mixes frames) and
+    ``frame_index`` (the decoder fills it) each message's as an index into ``frame_ids``.
     """
 
     stamp_ns: np.ndarray                  # (N,) int64, ns
@@ -109,6 +125,9 @@ class ImuBatch:
     #: (N, 9) the whole row-major orientation_covariance (the decoder fills it; None: only
     #: ``orientation_cov0`` is known, the rest counts as 0)
     orientation_covariance: np.ndarray | None = None
+    #: (N,) int: each message's frame as an index into ``frame_ids`` (None: every message
+    #: has ``frame_id``; allowed only with at most one distinct frame)
+    frame_index: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
@@ -129,6 +148,18 @@ class ImuBatch:
         c = np.zeros((len(self), 9))
         c[:, 0] = self.orientation_cov0
         return c
+
+    def frame_ok(self, imu_frame: str) -> np.ndarray:
+        """(N,) bool: :func:`frame_accepted` of each message's frame (the node's rule)."""
+        frames = self.frame_ids or (self.frame_id,)
+        ok = np.array([frame_accepted(f, imu_frame) for f in frames], dtype=np.bool_)
+        if self.frame_index is not None:
+            return ok[self.frame_index]
+        if len(frames) > 1:
+            msg = (f'ImuBatch of {len(frames)} distinct frames without frame_index: the frame '
+                   'of each message is unknown')
+            raise InputError(msg)
+        return np.full(len(self), ok[0])
 
     @property
     def mixed_frames(self) -> bool:
@@ -155,4 +186,4 @@ def decode_imu_many(bufs: Messages) -> ImuBatch:
     b = bulk_decode(bufs, IMU_TYPE, IMU_DOUBLES, fields)
     oc = b.values['oc'].reshape(-1, 9)
     return ImuBatch(b.stamp_ns, b.first_frame, b.values['q'], np.ascontiguousarray(oc[:, 0]),
-                    b.values['w'], b.values['a'], b.frame_ids, oc)
+                    b.values['w'], b.values['a'], b.frame_ids, oc, b.frame_index)

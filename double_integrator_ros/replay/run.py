@@ -36,20 +36,14 @@ def run_pipeline(imu: ImuBatch, config: IntegratorSettings,
     pc = config.pipeline
     pipe = ImuPipeline(pc)
     n = len(imu)
-    fok = None
-    if pc.imu_frame:
-        if imu.mixed_frames:
-            msg = (f'imu_frame={pc.imu_frame!r} is set but the IMU messages mix frames '
-                   f'{list(imu.frame_ids)!r}; the replay checks one frame per topic only')
-            raise InputError(msg)
-        fok = np.full(n, imu.frame_id == pc.imu_frame)
+    fok = imu.frame_ok(pc.imu_frame)     # the node's frame rule, message by message
     parts = []
     bar = progress_bar(n, 'integrate', progress)
     for s in range(0, n, CHUNK):
         e = min(n, s + CHUNK)
         parts.append(pipe.process(imu.stamp_ns[s:e], imu.linear_acceleration_mps2[s:e],
                                   imu.orientation_xyzw[s:e], imu.has_orientation[s:e],
-                                  None if fok is None else fok[s:e],
+                                  fok[s:e],
                                   imu.angular_velocity_rad_s[s:e]))
         bar.update(e - s)
     bar.close()

@@ -74,6 +74,7 @@ from .parameters import current_values, declare_table
 from .spin import spin
 
 _has_q = msgcodec.has_orientation   # one rule for both paths and the replay's batches
+_frame_ok = msgcodec.frame_accepted  # the same for the frame id
 
 #: Odometry covariance convention: the position / velocity variances of the pipeline's
 #: covariance model on the x, y, z diagonal; the orientation block from
@@ -92,7 +93,8 @@ _NS = 1_000_000_000
 _REASONS = {
     SampleStatus.REJECT_STAMP: 'zero or missing header stamp',
     SampleStatus.REJECT_NONFINITE: 'NaN or Inf in linear_acceleration or orientation',
-    SampleStatus.REJECT_FRAME: 'header.frame_id differs from imu_frame',
+    SampleStatus.REJECT_FRAME: (f'header.frame_id differs from imu_frame or is longer than '
+                                f'{msgcodec.MAX_FRAME_ID_BYTES} bytes'),
     SampleStatus.REJECT_ABSURD: '|linear_acceleration| above max_accel',
     SampleStatus.REJECT_BAD_ORIENTATION: 'orientation quaternion not unit length',
     SampleStatus.REJECT_NO_ORIENTATION: (
@@ -322,11 +324,11 @@ class IntegratorNode(Node):
             if gap > self._period_max_gap_ns:
                 self._period_max_gap_ns = gap
         self._last_rx_stamp = stamp_ns
-        want = self._cfg.pipeline.imu_frame
-        # frame_id None: longer than msgcodec.MAX_FRAME_ID_BYTES (refused, even if imu_frame='')
+        # the one frame rule of both paths and the replay (a frame id over
+        # msgcodec.MAX_FRAME_ID_BYTES is refused even with imu_frame='')
         status = self._pipeline.process_one(
             stamp_ns, ax, ay, az, qx, qy, qz, qw, has_q,
-            frame_id is not None and (not want or frame_id == want), wx, wy, wz)
+            _frame_ok(frame_id, self._cfg.pipeline.imu_frame), wx, wy, wz)
         # set membership of the int code: SampleStatus.is_estimate etc. without building
         # an enum member per message
         if status in ESTIMATE_STATUSES:

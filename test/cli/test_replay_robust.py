@@ -104,6 +104,27 @@ def test_clean_bag_has_no_samples_block(tmp_path: Path) -> None:
     assert 'samples' not in m['evaluation'] and m['notes'] == []
 
 
+
+@pytest.mark.parametrize('imu_frame', ['', 'imu_link'])
+def test_long_and_other_frame_ids_are_refused_per_message(imu_frame: str, tmp_path: Path
+                                                         ) -> None:
+    """The node's frame rule per message: over 256 UTF-8 bytes refused even with an empty
+    imu_frame (the replay used to accept it), another frame refused when imu_frame is set
+    (the replay used to refuse a bag mixing frames as a whole)."""
+    imu, _ = _samples()
+    bufs = encode_imu_batch(imu, 'imu_link')
+    odd = {100: 'f' * 257, 200: '\u00e9' * 129, 300: 'other', 400: 'f' * 256}
+    for k, frame in odd.items():
+        bufs[k] = encode_imu_batch(imu, frame)[k]
+    bag = tmp_path / 'bag'
+    write_bag(bag, [('/imu/data', IMU_TYPE, imu.stamp_ns, bufs)])
+    out = tmp_path / 'o'
+    args = ['--param', f'imu_frame={imu_frame}'] if imu_frame else []
+    assert R.main([str(bag), '--out', str(out), '--no-plots', '--no-progress', *args]) == 0
+    c = json.loads((out / 'metrics.json').read_text())['pipeline_counters']
+    assert c['reject_frame'] == (4 if imu_frame else 2), c
+
+
 # --------------------------------------------------------------------------- partial outputs
 
 _HOLD = r'''

@@ -7,6 +7,7 @@
   give exit status 0 (clean shutdown is part of every test).
 * ``ros`` - a :class:`RosClient`: an rclpy node in its own context on the same domain with
   helpers to publish, collect, wait (bounded), call services and set parameters.
+* ``inproc`` - a factory of in-process ``IntegratorNode``s (callbacks fed directly).
 """
 
 from __future__ import annotations
@@ -203,3 +204,31 @@ def ros(ros_env: dict[str, str]) -> Iterator[RosClient]:
     client = RosClient(int(ros_env['ROS_DOMAIN_ID']))
     yield client
     client.close()
+
+
+@pytest.fixture
+def inproc(ros_env):
+    """A factory of in-process nodes (callbacks fed directly, no DDS round trips)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from double_integrator_ros.ros.integrator_node import IntegratorNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    nodes = []
+
+    def make(**params):
+        params = {'log_throttle': 60.0, 'fast_path': True,
+                  'orientation_source': 'message'} | params
+        node = IntegratorNode(context=ctx, parameter_overrides=[
+            Parameter(k, value=v) for k, v in params.items()])
+        nodes.append(node)
+        return node
+
+    try:
+        yield make
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

@@ -478,34 +478,6 @@ def test_sigterm_is_a_clean_external_shutdown(ros_env, tmp_path, fast):
     assert 'Traceback' not in p.output()
 
 
-@pytest.fixture
-def inproc(ros_env):
-    """A factory of in-process nodes (callbacks fed directly, no DDS round trips)."""
-    import rclpy
-    from rclpy.parameter import Parameter
-
-    from double_integrator_ros.ros.integrator_node import IntegratorNode
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
-    nodes = []
-
-    def make(**params):
-        params = {'log_throttle': 60.0, 'fast_path': True,
-                  'orientation_source': 'message'} | params
-        node = IntegratorNode(context=ctx, parameter_overrides=[
-            Parameter(k, value=v) for k, v in params.items()])
-        nodes.append(node)
-        return node
-
-    try:
-        yield make
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-
-
 @pytest.mark.parametrize('imu_frame', ['', 'imu_link'])
 def test_too_long_frame_id_is_rejected_on_the_fast_path(ros_env, imu_frame):
     """Issue 14: an absurd frame id is refused like a wrong frame, and nothing keeps it."""
