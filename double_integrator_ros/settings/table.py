@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..core.errors import ConfigError
+from ..msgcodec.cdr import MAX_FRAME_ID_BYTES
 
 #: ROS parameter type names used in the tables (``double[]`` has a fixed length of 3).
 TYPES = ('double', 'int', 'bool', 'string', 'double[]')
@@ -31,8 +32,10 @@ TYPES = ('double', 'int', 'bool', 'string', 'double[]')
 #: Parameters every ROS node has; accepted in YAML files and ignored by validation.
 ROS_STANDARD_PARAMS = frozenset({'use_sim_time', 'start_type_description_service'})
 
-#: Longest accepted TF frame id (characters).
-FRAME_ID_MAX_LEN = 256
+#: Longest accepted TF frame id (characters): the IMU messages' limit
+#: (:func:`~double_integrator_ros.msgcodec.frame_accepted`); the characters are ASCII, so
+#: characters are bytes.
+FRAME_ID_MAX_LEN = MAX_FRAME_ID_BYTES
 #: The characters of a TF frame id; tf2 also refuses a leading '/' (``validateFrameId``).
 FRAME_ID_CHARS = re.compile(r'[A-Za-z0-9_./-]*')
 FRAME_ID_RULE = (f'TF frame id: A-Z a-z 0-9 _ . / -, at most {FRAME_ID_MAX_LEN} characters, '
