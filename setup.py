@@ -33,7 +33,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'integrator_node = double_integrator_ros.ros.integrator_node:main',
+            'integrator_node = double_integrator_ros.ros.entry:integrator_node',
             'sweep_node = double_integrator_ros.ros.sweep_node:main',
             'replay = double_integrator_ros.cli.replay:main',
             'sweep = double_integrator_ros.cli.sweep:main',

@@ -55,6 +55,7 @@ from rclpy.qos import (
     qos_profile_services_default,
 )
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
@@ -71,6 +72,7 @@ from ..core.pipeline import (
 from ..settings import INTEGRATOR_PARAMS, NODE_NAME, IntegratorSettings, validate
 from .diagnostics import Window, level_and_text
 from .parameters import current_values, declare_table
+from .signals import StopRequested, StopSignals
 from .spin import spin
 
 _has_q = msgcodec.has_orientation   # one rule for both paths and the replay's batches
@@ -539,20 +541,28 @@ def usage() -> str:
         '(std_srvs/Trigger).', '', 'parameters:'])
 
 
-def main(args: list[str] | None = None) -> int:
-    """Run the node (Jazzy idiom; Ctrl-C and external shutdown exit cleanly)."""
-    argv = sys.argv if args is None else args
-    user = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
-    if '-h' in user or '--help' in user:
-        print(usage())
-        return 0
-    rclpy.init(args=args)
+def main(args: list[str] | None = None, stop: StopSignals | None = None) -> int:
+    """Run the node (Jazzy idiom); SIGINT or SIGTERM at any moment ends it with status 0.
+
+    ``stop``: the handler the console entry point (:mod:`.entry`) installed before the
+    imports; without one it is installed here, first.  rclpy installs none of its own.
+    """
+    stop = StopSignals.install() if stop is None else stop
     node: IntegratorNode | None = None
     code = 0
     try:
-        node = IntegratorNode()
-        spin(node, events=node.fast_path)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        try:
+            argv = sys.argv if args is None else args
+            user = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+            if '-h' in user or '--help' in user:
+                print(usage())
+                return 0
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+            node = IntegratorNode()
+            spin(node, events=node.fast_path, stop=stop)
+        finally:
+            stop.disarm()       # the cleanup is not interrupted: a signal is remembered
+    except (StopRequested, KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as err:
         print(f'integrator_node: invalid parameters: {err}', file=sys.stderr)
