@@ -55,6 +55,7 @@ from rclpy.qos import (
     qos_profile_services_default,
 )
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
@@ -71,9 +72,11 @@ from ..core.estimation.pipeline import (
 from ..settings import INTEGRATOR_PARAMS, NODE_NAME, IntegratorSettings, validate
 from .diagnostics import Window, level_and_text
 from .parameters import current_values, declare_table
+from .signals import StopRequested, StopSignals
 from .spin import spin
 
 _has_q = msgcodec.has_orientation   # one rule for both paths and the replay's batches
+_frame_ok = msgcodec.frame_accepted  # the same for the frame id
 
 #: Odometry covariance convention: the position / velocity variances of the pipeline's
 #: covariance model on the x, y, z diagonal; the orientation block from
@@ -92,7 +95,8 @@ _NS = 1_000_000_000
 _REASONS = {
     SampleStatus.REJECT_STAMP: 'zero or missing header stamp',
     SampleStatus.REJECT_NONFINITE: 'NaN or Inf in linear_acceleration or orientation',
-    SampleStatus.REJECT_FRAME: 'header.frame_id differs from imu_frame',
+    SampleStatus.REJECT_FRAME: (f'header.frame_id differs from imu_frame or is longer than '
+                                f'{msgcodec.MAX_FRAME_ID_BYTES} bytes'),
     SampleStatus.REJECT_ABSURD: '|linear_acceleration| above max_accel',
     SampleStatus.REJECT_BAD_ORIENTATION: 'orientation quaternion not unit length',
     SampleStatus.REJECT_NO_ORIENTATION: (
@@ -322,11 +326,11 @@ class IntegratorNode(Node):
             if gap > self._period_max_gap_ns:
                 self._period_max_gap_ns = gap
         self._last_rx_stamp = stamp_ns
-        want = self._cfg.pipeline.imu_frame
-        # frame_id None: longer than msgcodec.MAX_FRAME_ID_BYTES (refused, even if imu_frame='')
+        # the one frame rule of both paths and the replay (a frame id over
+        # msgcodec.MAX_FRAME_ID_BYTES is refused even with imu_frame='')
         status = self._pipeline.process_one(
             stamp_ns, ax, ay, az, qx, qy, qz, qw, has_q,
-            frame_id is not None and (not want or frame_id == want), wx, wy, wz)
+            _frame_ok(frame_id, self._cfg.pipeline.imu_frame), wx, wy, wz)
         # set membership of the int code: SampleStatus.is_estimate etc. without building
         # an enum member per message
         if status in ESTIMATE_STATUSES:
@@ -537,20 +541,28 @@ def usage() -> str:
         '(std_srvs/Trigger).', '', 'parameters:'])
 
 
-def main(args: list[str] | None = None) -> int:
-    """Run the node (Jazzy idiom; Ctrl-C and external shutdown exit cleanly)."""
-    argv = sys.argv if args is None else args
-    user = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
-    if '-h' in user or '--help' in user:
-        print(usage())
-        return 0
-    rclpy.init(args=args)
+def main(args: list[str] | None = None, stop: StopSignals | None = None) -> int:
+    """Run the node (Jazzy idiom); SIGINT or SIGTERM at any moment ends it with status 0.
+
+    ``stop``: the handler the console entry point (:mod:`.entry`) installed before the
+    imports; without one it is installed here, first.  rclpy installs none of its own.
+    """
+    stop = StopSignals.install() if stop is None else stop
     node: IntegratorNode | None = None
     code = 0
     try:
-        node = IntegratorNode()
-        spin(node, events=node.fast_path)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        try:
+            argv = sys.argv if args is None else args
+            user = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+            if '-h' in user or '--help' in user:
+                print(usage())
+                return 0
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+            node = IntegratorNode()
+            spin(node, events=node.fast_path, stop=stop)
+        finally:
+            stop.disarm()       # the cleanup is not interrupted: a signal is remembered
+    except (StopRequested, KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as err:
         print(f'integrator_node: invalid parameters: {err}', file=sys.stderr)
