@@ -34,6 +34,10 @@
        The core's attitude estimator for IMUs without orientation (core/attitude.py) imports
        imufusion (x-io Technologies' AHRS, C with Python bindings), also pip-only:
          pip install imufusion
+       The aided navigation's GNSS conversion (core/aiding/geodesy.py: WGS-84 geodetic ->
+       local ENU/NED) imports pymap3d (pure Python; rosdep has no python3-pymap3d key,
+       only the pip key pymap3d-pip), also pip-only:
+         pip install pymap3d
        tune-bags (double_integrator_ros/fleet/executors.py) imports distributed (Dask's
        cluster client, with dask) for its optional Dask scheduler:
          pip install "dask[distributed]"

@@ -22,8 +22,9 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 PKG = 'double_integrator_ros'
 #: Third-party packages the core may import (llvmlite: numba's code generator, vecpow.py;
-#: imufusion: x-io's Fusion AHRS, ROS-free C, core.attitude).
-CORE_THIRD_PARTY = frozenset({'numpy', 'scipy', 'numba', 'llvmlite', 'imufusion'})
+#: imufusion: x-io's Fusion AHRS, ROS-free C, core.attitude; pymap3d: pure-Python geodesy,
+#: core.aiding.geodesy).
+CORE_THIRD_PARTY = frozenset({'numpy', 'scipy', 'numba', 'llvmlite', 'imufusion', 'pymap3d'})
 #: Known exceptions, (module, imported top-level package) -> why; each one is a debt.
 CORE_EXCEPTIONS: dict[tuple[str, str], str] = {}
 

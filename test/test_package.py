@@ -57,7 +57,7 @@ ROSDEP_KEYS = {
 # ones the package imports must be named in a package.xml comment and pinned)
 PIP_ONLY = {'rosbags': 'rosbags', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support',
             'apsw': 'apsw', 'ruamel': 'ruamel.yaml', 'lz4': 'lz4', 'zstandard': 'zstandard',
-            'imufusion': 'imufusion', 'distributed': 'distributed'}
+            'imufusion': 'imufusion', 'pymap3d': 'pymap3d', 'distributed': 'distributed'}
 # import name -> distribution pinned in requirements.txt (the venv path)
 PIP_NAMES = {
     'rclpy': 'ros-jazzy-rclpy',

@@ -25,16 +25,31 @@ so the replay tool runs on machines without ROS.
 
 Modules: :mod:`.cdr` (stamps, alignment, strings and the bounded frame-id cache, argument
 checks), :mod:`.bulk` (the vectorised decoder of many messages), :mod:`.imu` (Imu decoding,
-one and many), :mod:`.truth` (Odometry / PoseStamped / PointStamped / Vector3Stamped bulk
-decoders), :mod:`.encoders` (template encoders of every type, one and many).
+one and many), :mod:`.truth` (Odometry with covariances / PoseWithCovarianceStamped /
+PoseStamped / PointStamped / Vector3Stamped bulk decoders), :mod:`.aiding` (NavSatFix /
+TwistWithCovarianceStamped / FluidPressure bulk decoders), :mod:`.single` (one aiding
+message at a time: the node's raw fast path), :mod:`.encoders` (template encoders of every
+type, one and many).
 """
 
+from .aiding import (
+    FluidPressureBatch,
+    NavSatFixBatch,
+    TwistBatch,
+    decode_fluid_pressure_many,
+    decode_navsatfix_many,
+    decode_twist_cov_stamped_many,
+)
 from .cdr import (
+    FLUID_PRESSURE_TYPE,
     IMU_TYPE,
     MAX_FRAME_ID_BYTES,
+    NAVSATFIX_TYPE,
     ODOMETRY_TYPE,
     POINT_STAMPED_TYPE,
+    POSE_COV_STAMPED_TYPE,
     POSE_STAMPED_TYPE,
+    TWIST_COV_STAMPED_TYPE,
     VECTOR3_STAMPED_TYPE,
     split_stamp,
 )
@@ -57,11 +72,24 @@ from .encoders import (
     encode_vector3_stamped_many,
 )
 from .imu import ImuBatch, ImuMsg, decode_imu, decode_imu_many, has_orientation
+from .single import (
+    FluidPressureMsg,
+    NavSatFixMsg,
+    OdometryMsg,
+    PoseCovMsg,
+    TwistCovMsg,
+    decode_fluid_pressure,
+    decode_navsatfix,
+    decode_odometry,
+    decode_pose_cov_stamped,
+    decode_twist_cov_stamped,
+)
 from .truth import (
     PoseBatch,
     Vector3Batch,
     decode_odometry_many,
     decode_point_stamped_many,
+    decode_pose_cov_stamped_many,
     decode_pose_stamped_many,
     decode_vector3_stamped_many,
 )
@@ -76,4 +104,11 @@ __all__ = [
     'encode_imu', 'encode_imu_many', 'encode_odometry', 'encode_odometry_many', 'has_orientation',
     'encode_point_stamped', 'encode_point_stamped_many', 'encode_pose_stamped_many',
     'encode_vector3_stamped', 'encode_vector3_stamped_many', 'split_stamp',
+    # aiding inputs
+    'FLUID_PRESSURE_TYPE', 'NAVSATFIX_TYPE', 'POSE_COV_STAMPED_TYPE', 'TWIST_COV_STAMPED_TYPE',
+    'FluidPressureBatch', 'FluidPressureMsg', 'NavSatFixBatch', 'NavSatFixMsg', 'OdometryMsg',
+    'PoseCovMsg', 'TwistBatch', 'TwistCovMsg', 'decode_fluid_pressure',
+    'decode_fluid_pressure_many', 'decode_navsatfix', 'decode_navsatfix_many',
+    'decode_odometry', 'decode_pose_cov_stamped', 'decode_pose_cov_stamped_many',
+    'decode_twist_cov_stamped', 'decode_twist_cov_stamped_many',
 ]

@@ -7,7 +7,7 @@ beyond the call except in the bounded :func:`~.cdr.decode_text` cache).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -17,6 +17,8 @@ from .cdr import NS, decode_text, layout
 
 #: Messages for the bulk decoders: bytes-likes, or an (N, size) uint8 array of N messages.
 Messages = Sequence[bytes | bytearray | memoryview] | np.ndarray
+#: Small scalar fields before and after the doubles: ``({name: numpy code}, {...})``.
+Small = tuple[Mapping[str, str], Mapping[str, str]]
 
 
 class Bulk(NamedTuple):
@@ -59,17 +61,22 @@ def _strings(rec: np.ndarray, loc: np.ndarray | None, dst: np.ndarray, length: i
 
 
 def bulk_decode(bufs: Messages, type_name: str,
-                 n_doubles: int, fields: dict[str, tuple[int, int]], two_strings: bool = False
-                 ) -> Bulk:
-    """Vectorised decoder of "Header, [string], float64 * n" messages.
+                 n_doubles: int, fields: dict[str, tuple[int, int]], two_strings: bool = False,
+                 small: Small | None = None) -> Bulk:
+    """Vectorised decoder of "Header, [string], [head], float64 * n, [tail]" messages.
 
     Messages are grouped by total size and then by their string lengths (which fix every
     offset); each size group is one ``b''.join`` viewed through structured dtypes at the
-    group's offsets, so the bytes are copied once into the output arrays.
+    group's offsets, so the bytes are copied once into the output arrays.  ``small`` gives
+    the scalar fields before and after the doubles as ``({name: numpy code}, {...})``
+    (NavSatFix's status, service and covariance type), decoded into arrays of their type.
     """
+    small = small or ({}, {})
     n = len(bufs)
     stamp = np.empty(n, np.int64)
     values = {k: np.empty((n, c) if c > 1 else n, np.float64) for k, (_, c) in fields.items()}
+    values.update({k: np.empty(n, np.dtype(code)) for part in small for k, code in
+                   part.items()})
     frames: dict[int, str] = {}
     childs: dict[int, str] = {}
     if n == 0:
@@ -84,7 +91,7 @@ def bulk_decode(bufs: Messages, type_name: str,
             raise InputError(msg)
         flat = memoryview(np.ascontiguousarray(bufs)).cast('B')
         _bulk_group(flat, bufs.shape[1], np.arange(n), type_name, n_doubles, fields,
-                    two_strings, stamp, values, frames, childs)
+                    two_strings, stamp, values, frames, childs, small)
         return _finish(stamp, values, frames, childs)
     sizes = np.fromiter(map(len, bufs), dtype=np.int64, count=n)
     if sizes.min() == sizes.max():
@@ -99,7 +106,7 @@ def bulk_decode(bufs: Messages, type_name: str,
             raise InputError(msg)
         joined = b''.join(bufs) if len(grp) == n else b''.join([bufs[i] for i in grp])
         _bulk_group(joined, size, grp, type_name, n_doubles, fields, two_strings, stamp,
-                    values, frames, childs)
+                    values, frames, childs, small)
     return _finish(stamp, values, frames, childs)
 
 
@@ -114,8 +121,9 @@ def _finish(stamp: np.ndarray, values: dict[str, np.ndarray], frames: dict[int, 
 def _bulk_group(joined: bytes | memoryview, size: int, grp: np.ndarray, type_name: str,
                 n_doubles: int, fields: dict[str, tuple[int, int]], two_strings: bool,
                 stamp: np.ndarray, values: dict[str, np.ndarray], frames: dict[int, str],
-                childs: dict[int, str]) -> None:
+                childs: dict[int, str], small: Small) -> None:
     """Decode one group of equal-size messages; ``grp`` are their output indices."""
+    small_sizes = tuple(tuple(np.dtype(c).itemsize for c in part.values()) for part in small)
     enc = _rec(joined, size, {'e0': ('u1', 0), 'e1': ('u1', 1)})
     e0, e1 = enc['e0'], enc['e1']
     le = (e0 == 0) & (e1 == 1)
@@ -154,7 +162,7 @@ def _bulk_group(joined: bytes | memoryview, size: int, grp: np.ndarray, type_nam
             loc = rows if sub is None else (sub if rows is None else rows[sub])
             dst = dst_rows if sub is None else dst_rows[sub]
             fl, cl = (kv >> 32, kv & 0xFFFFFFFF) if two_strings else (kv, -1)
-            lay = layout(fl, n_doubles, cl)
+            lay = layout(fl, n_doubles, cl, *small_sizes)
             if lay.size > size:
                 lens = f'{fl}' if cl < 0 else f'{fl} and {cl}'
                 msg = (f'{type_name} CDR buffer truncated: {size} bytes, string lengths {lens} '
@@ -163,6 +171,9 @@ def _bulk_group(joined: bytes | memoryview, size: int, grp: np.ndarray, type_nam
             spec: dict[str, tuple[str, int]] = {
                 name: (f'{end}f8' if c == 1 else f'({c},){end}f8', lay.data_off + 8 * s)
                 for name, (s, c) in fields.items()}
+            for part, offs in zip(small, (lay.head_off, lay.tail_off), strict=True):
+                spec.update({name: (end + code, off) for (name, code), off in
+                             zip(part.items(), offs, strict=True)})
             if fl > 1:
                 spec['f'] = (f'S{fl - 1}', 16)
                 spec['f_nul'] = ('u1', 16 + fl - 1)
@@ -173,5 +184,5 @@ def _bulk_group(joined: bytes | memoryview, size: int, grp: np.ndarray, type_nam
             frames.update(_strings(rec, loc, dst, fl, 'frame_id', 'f'))
             if two_strings:
                 childs.update(_strings(rec, loc, dst, cl, 'child_frame_id', 'c'))
-            for name in fields:
+            for name in values:
                 values[name][dst] = _take(rec[name], loc)

@@ -22,14 +22,29 @@ ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
 POSE_STAMPED_TYPE = 'geometry_msgs/msg/PoseStamped'
 POINT_STAMPED_TYPE = 'geometry_msgs/msg/PointStamped'
 VECTOR3_STAMPED_TYPE = 'geometry_msgs/msg/Vector3Stamped'
+NAVSATFIX_TYPE = 'sensor_msgs/msg/NavSatFix'
+TWIST_COV_STAMPED_TYPE = 'geometry_msgs/msg/TwistWithCovarianceStamped'
+FLUID_PRESSURE_TYPE = 'sensor_msgs/msg/FluidPressure'
+POSE_COV_STAMPED_TYPE = 'geometry_msgs/msg/PoseWithCovarianceStamped'
 
 NS = 1_000_000_000
 ENCAP_LE = b'\x00\x01\x00\x00'
 INT32_MIN = -(2 ** 31)
 INT32_MAX = 2 ** 31 - 1
-#: float64 values after the header: Imu 4+9+3+9+3+9, Odometry 3+4+36+3+3+36.
+#: float64 values after the header: Imu 4+9+3+9+3+9, Odometry 3+4+36+3+3+36,
+#: NavSatFix 3+9 (between its status and its covariance type), TwistWithCovarianceStamped
+#: 3+3+36, FluidPressure 1+1, PoseWithCovarianceStamped 3+4+36.
 IMU_DOUBLES = 37
 ODOM_DOUBLES = 85
+NAVSATFIX_DOUBLES = 12
+TWIST_COV_DOUBLES = 42
+FLUID_PRESSURE_DOUBLES = 2
+POSE_COV_DOUBLES = 43
+#: NavSatFix's small fields: ``status.status`` int8 and ``status.service`` uint16 before the
+#: doubles, ``position_covariance_type`` uint8 after them (numpy codes, each aligned to its
+#: own size).
+NAVSATFIX_HEAD = {'status': 'i1', 'service': 'u2'}
+NAVSATFIX_TAIL = {'position_covariance_type': 'u1'}
 #: Longest ``header.frame_id`` (UTF-8 bytes, without the NUL) that :func:`decode_imu`
 #: decodes; a longer one is reported as ``frame_id=None`` (the node refuses the message as
 #: a wrong frame).  TF frame names are short; 256 bytes leaves room for any real one.
@@ -104,17 +119,36 @@ class Layout(NamedTuple):
     child_len: int            # its CDR length field, or -1
     data_off: int             # offset of the first float64 after the strings
     size: int                 # total message size in bytes
+    head_off: tuple[int, ...] = ()   # offsets of the small fields before the doubles
+    tail_off: tuple[int, ...] = ()   # offsets of the small fields after the doubles
 
 
-def layout(frame_len: int, n_doubles: int, child_len: int = -1) -> Layout:
-    """Layout of "Header, [string], float64 * n_doubles" for the given CDR string lengths."""
+def layout(frame_len: int, n_doubles: int, child_len: int = -1, head: tuple[int, ...] = (),
+           tail: tuple[int, ...] = ()) -> Layout:
+    """Layout of "Header, [string], [head], float64 * n_doubles, [tail]".
+
+    ``head`` and ``tail`` are the byte sizes of small scalar fields (NavSatFix's status,
+    service and covariance type), each aligned to its own size.
+    """
     pos = 16 + frame_len
     child_off = -1
     if child_len >= 0:
         child_off = align(pos, 4)
         pos = child_off + 4 + child_len
+    head_off = []
+    for size in head:
+        pos = align(pos, size)
+        head_off.append(pos)
+        pos += size
     data_off = align(pos, 8)
-    return Layout(frame_len, child_off, child_len, data_off, data_off + 8 * n_doubles)
+    pos = data_off + 8 * n_doubles
+    tail_off = []
+    for size in tail:
+        pos = align(pos, size)
+        tail_off.append(pos)
+        pos += size
+    return Layout(frame_len, child_off, child_len, data_off, pos, tuple(head_off),
+                  tuple(tail_off))
 
 
 def prefix(frame_id: str, n_doubles: int, child_frame_id: str | None = None

@@ -1,6 +1,7 @@
 """Bulk decoders of the ground-truth-like messages a bag may carry next to the IMU.
 
-``nav_msgs/msg/Odometry``, ``geometry_msgs/msg/PoseStamped``, ``PointStamped`` (as
+``nav_msgs/msg/Odometry`` (with its pose and twist covariances),
+``geometry_msgs/msg/PoseWithCovarianceStamped``, ``PoseStamped``, ``PointStamped`` (as
 :class:`PoseBatch`) and ``Vector3Stamped`` (as :class:`Vector3Batch`).
 """
 
@@ -15,6 +16,8 @@ from .cdr import (
     ODOM_DOUBLES,
     ODOMETRY_TYPE,
     POINT_STAMPED_TYPE,
+    POSE_COV_DOUBLES,
+    POSE_COV_STAMPED_TYPE,
     POSE_STAMPED_TYPE,
     VECTOR3_STAMPED_TYPE,
 )
@@ -22,11 +25,13 @@ from .cdr import (
 
 @dataclass(frozen=True, eq=False)
 class PoseBatch:
-    """Ground-truth-like samples decoded from Odometry, PoseStamped or PointStamped.
+    """Ground-truth-like samples: Odometry, PoseWithCovarianceStamped, PoseStamped, PointStamped.
 
     ``orientation_xyzw`` is None for PointStamped; the twist fields are None unless the
     messages are Odometry, where they are in ``child_frame_id`` (the body frame) as
-    nav_msgs/Odometry defines.
+    nav_msgs/Odometry defines.  ``pose_covariance`` (Odometry, PoseWithCovarianceStamped)
+    and ``twist_covariance`` (Odometry) are the row-major 6x6 matrices as ``(N, 36)``, None
+    for the types without them.
     """
 
     msgtype: str
@@ -38,6 +43,8 @@ class PoseBatch:
     frame_id: str
     child_frame_id: str                           # '' unless Odometry
     frame_ids: tuple[str, ...] = ()
+    pose_covariance: np.ndarray | None = None     # (N, 36) (x y z rx ry rz), or None
+    twist_covariance: np.ndarray | None = None    # (N, 36) (vx vy vz wx wy wz), or None
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
@@ -58,10 +65,20 @@ class Vector3Batch:
 
 def decode_odometry_many(bufs: Messages) -> PoseBatch:
     """Decode many CDR ``nav_msgs/msg/Odometry`` (pose in frame_id, twist in child frame)."""
-    fields = {'p': (0, 3), 'q': (3, 4), 'v': (43, 3), 'w': (46, 3)}
+    fields = {'p': (0, 3), 'q': (3, 4), 'pc': (7, 36), 'v': (43, 3), 'w': (46, 3),
+              'tc': (49, 36)}
     b = bulk_decode(bufs, ODOMETRY_TYPE, ODOM_DOUBLES, fields, two_strings=True)
-    return PoseBatch(ODOMETRY_TYPE, b.stamp_ns, b.values['p'], b.values['q'], b.values['v'],
-                     b.values['w'], b.first_frame, b.first_child, b.frame_ids)
+    v = b.values
+    return PoseBatch(ODOMETRY_TYPE, b.stamp_ns, v['p'], v['q'], v['v'], v['w'], b.first_frame,
+                     b.first_child, b.frame_ids, v['pc'], v['tc'])
+
+
+def decode_pose_cov_stamped_many(bufs: Messages) -> PoseBatch:
+    """Decode many CDR ``geometry_msgs/msg/PoseWithCovarianceStamped``."""
+    b = bulk_decode(bufs, POSE_COV_STAMPED_TYPE, POSE_COV_DOUBLES,
+                    {'p': (0, 3), 'q': (3, 4), 'pc': (7, 36)})
+    return PoseBatch(POSE_COV_STAMPED_TYPE, b.stamp_ns, b.values['p'], b.values['q'], None,
+                     None, b.first_frame, '', b.frame_ids, b.values['pc'])
 
 
 def decode_pose_stamped_many(bufs: Messages) -> PoseBatch:
@@ -78,8 +95,7 @@ def decode_point_stamped_many(bufs: Messages) -> PoseBatch:
                      b.first_frame, '', b.frame_ids)
 
 
-def decode_vector3_stamped_many(bufs: Messages
-                                ) -> Vector3Batch:
+def decode_vector3_stamped_many(bufs: Messages) -> Vector3Batch:
     """Decode many CDR ``geometry_msgs/msg/Vector3Stamped``."""
     b = bulk_decode(bufs, VECTOR3_STAMPED_TYPE, 3, {'v': (0, 3)})
     return Vector3Batch(b.stamp_ns, b.values['v'], b.first_frame, b.frame_ids)
