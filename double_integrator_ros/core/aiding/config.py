@@ -9,12 +9,14 @@ the paper's k1, k2 (and the bias and position-injection gains) from T, epsilon a
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 
 from ..errors import ConfigError
 from ..params import Range, check_fields
 
-__all__ = ['AidingConfig']
+__all__ = ['AIDING_RANGES', 'AidingConfig']
 
 #: (lo, hi) of every real field; lo is excluded except for the fields where 0 means off.
 _RANGES = {
@@ -26,6 +28,13 @@ _RANGES = {
     'bias_random_walk': (0.0, 10.0), 'bias_sigma_initial_mps2': (0.0, 100.0),
     'max_bias_mps2': (0.0, 100.0), 'history_s': (0.0, 10.0),
     'heading_speed_mps': (0.0, 1e3), 'heading_time_constant_s': (0.01, 1e6)}
+#: The fields whose lower bound is accepted (0 means off).
+_CLOSED = frozenset({'reset_after_s', 'moving_speed_mps', 'moving_hold_s',
+                     'accel_noise_density', 'bias_random_walk', 'bias_sigma_initial_mps2',
+                     'max_bias_mps2', 'history_s', 'heading_speed_mps'})
+#: The accepted range of every real field but ``alpha`` (the parameter table's bounds too).
+AIDING_RANGES: Mapping[str, Range] = MappingProxyType(
+    {name: Range(lo, hi, name in _CLOSED) for name, (lo, hi) in _RANGES.items()})
 
 
 @dataclass(frozen=True)
@@ -99,11 +108,7 @@ class AidingConfig:
 
     def __post_init__(self) -> None:
         """Range checks (ConfigError naming the field and the value)."""
-        closed = {'reset_after_s', 'moving_speed_mps', 'moving_hold_s', 'accel_noise_density',
-                  'bias_random_walk', 'bias_sigma_initial_mps2', 'max_bias_mps2', 'history_s',
-                  'heading_speed_mps'}
-        check_fields(self, {name: Range(lo, hi, name in closed) for name, (lo, hi) in
-                            _RANGES.items()})
+        check_fields(self, AIDING_RANGES)
         a = self.alpha
         if isinstance(a, bool) or not isinstance(a, (int, float)) or not (
                 math.isfinite(a) and 0.0 < a <= 1.0):
