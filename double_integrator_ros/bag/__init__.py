@@ -1,9 +1,18 @@
 """rosbag2 / MCAP / ROS 1 bag reading and writing (rosbags + the package's CDR codec).
 
-Reading decodes whole topics in bulk (:func:`read_imu`, :func:`read_ground_truth`);
+Reading decodes whole topics in bulk (:func:`read_imu`, :func:`read_ground_truth`, the
+aiding topics with :func:`read_aiding`);
 :func:`iter_raw` streams undecoded CDR messages; :func:`write_bag` writes atomically.
 """
 
+from .aiding import (
+    AIDING_TYPES,
+    DATUM_KEYS,
+    AidingBatches,
+    bag_datum,
+    read_aiding,
+    read_custom_data,
+)
 from .reader import (
     DEFAULT_GT_TOPIC,
     GT_TYPES,
@@ -26,7 +35,8 @@ from .writer import (
     write_imu_bag,
 )
 
-__all__ = ['DEFAULT_GT_TOPIC', 'GT_TYPES', 'STORAGES', 'BagInfo', 'GroundTruth', 'MessageRows',
-           'TopicData',
+__all__ = ['AIDING_TYPES', 'DATUM_KEYS', 'DEFAULT_GT_TOPIC', 'GT_TYPES', 'STORAGES',
+           'AidingBatches', 'BagInfo', 'GroundTruth', 'MessageRows', 'TopicData', 'bag_datum',
            'bag_info', 'encode_ground_truth', 'encode_imu_batch', 'iter_raw', 'list_topics',
-           'read_ground_truth', 'read_imu', 'read_raw', 'write_bag', 'write_imu_bag']
+           'read_aiding', 'read_custom_data', 'read_ground_truth', 'read_imu', 'read_raw',
+           'write_bag', 'write_imu_bag']
