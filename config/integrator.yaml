@@ -5,6 +5,8 @@
 # Topics (relative, remappable): in imu/data (sensor_msgs/Imu); out
 # integrator/odometry, integrator/velocity, integrator/position,
 # integrator/acceleration, /diagnostics; service integrator/reset (std_srvs/Trigger).
+# Aiding inputs (optional, all off by default): gnss_topic, gnss_velocity_topic,
+# baro_topic, odometry_topic, pose_topic (docs/aiding_inputs.md).
 integrator_node:
   ros__parameters:
 
@@ -169,3 +171,134 @@ integrator_node:
     # EventsExecutor; false: deserialised messages and the default executor [bool; default
     # true; read-only: set at start]
     fast_path: true
+
+    # === Aided navigation inputs (every topic '' = off); docs/aiding_inputs.md ===
+    # sensor_msgs/NavSatFix topic of this aiding source ('' = off) (the shared bags:
+    # /gnss/fix) [string; default ''; read-only: set at start]
+    gnss_topic: ''
+    # WGS-84 datum of the world frame: [latitude, longitude, ellipsoidal altitude]; [] = the
+    # bag's gnss_datum_* custom data (replay), else the first good fix [double[]; deg, deg, m;
+    # default []; read-only: set at start]
+    gnss_datum: []
+    # horizontal GNSS position sigma where the message gives no variance (covariance type 0,
+    # or a zero variance) [double; m; (0, 100); default 1.5; read-only: set at start]
+    gnss_sigma_h: 1.5
+    # vertical GNSS position sigma where the message gives no variance (covariance type 0, or
+    # a zero variance) [double; m; (0, 100); default 3.0; read-only: set at start]
+    gnss_sigma_v: 3.0
+    # how long the measurement was taken before its header stamp (a driver that stamps on
+    # reception); at most aiding_history [double; s; [0, 10]; default 0.0; read-only: set at
+    # start]
+    gnss_delay: 0.0
+    # world axes used (the others ignored) [string; one of xyz, xy, z, x, y, xz, yz; default
+    # xyz; read-only: set at start]
+    gnss_axes: xyz
+    # geometry_msgs/TwistWithCovarianceStamped (local ENU) topic of this aiding source ('' =
+    # off) (the shared bags: /gnss/vel) [string; default ''; read-only: set at start]
+    gnss_velocity_topic: ''
+    # GNSS velocity sigma where the message gives no variance (covariance type 0, or a zero
+    # variance) [double; m/s; (0, 100); default 0.2; read-only: set at start]
+    gnss_velocity_sigma: 0.2
+    # how long the measurement was taken before its header stamp (a driver that stamps on
+    # reception); at most aiding_history [double; s; [0, 10]; default 0.0; read-only: set at
+    # start]
+    gnss_velocity_delay: 0.0
+    # world axes used (the others ignored) [string; one of xyz, xy, z, x, y, xz, yz; default
+    # xyz; read-only: set at start]
+    gnss_velocity_axes: xyz
+    # sensor_msgs/FluidPressure topic of this aiding source ('' = off) (the shared bags:
+    # /baro) [string; default ''; read-only: set at start]
+    baro_topic: ''
+    # barometric height sigma where the message's variance is 0 (else the variance through the
+    # standard atmosphere's dh/dp) [double; m; (0, 100); default 0.5; read-only: set at start]
+    baro_sigma: 0.5
+    # how long the measurement was taken before its header stamp (a driver that stamps on
+    # reception); at most aiding_history [double; s; [0, 10]; default 0.0; read-only: set at
+    # start]
+    baro_delay: 0.0
+    # nav_msgs/Odometry topic of this aiding source ('' = off) (pose in the world frame, twist
+    # in the body) [string; default ''; read-only: set at start]
+    odometry_topic: ''
+    # odometry rows: position (pose.position, world), velocity (twist.linear, body) or both
+    # [string; one of position, velocity, both; default velocity; read-only: set at start]
+    odometry_use: velocity
+    # odometry position sigma where the pose covariance is 0 [double; m; (0, 100); default
+    # 0.5; read-only: set at start]
+    odometry_sigma_position: 0.5
+    # odometry body-velocity sigma where the twist covariance is 0 [double; m/s; (0, 100);
+    # default 0.1; read-only: set at start]
+    odometry_sigma_velocity: 0.1
+    # how long the measurement was taken before its header stamp (a driver that stamps on
+    # reception); at most aiding_history [double; s; [0, 10]; default 0.0; read-only: set at
+    # start]
+    odometry_delay: 0.0
+    # position (world) and velocity (body) axes used (the others ignored) [string; one of xyz,
+    # xy, z, x, y, xz, yz; default xyz; read-only: set at start]
+    odometry_axes: xyz
+    # geometry_msgs/PoseWithCovarianceStamped topic of this aiding source ('' = off) (position
+    # in the world frame) [string; default ''; read-only: set at start]
+    pose_topic: ''
+    # pose position sigma where the covariance is 0 [double; m; (0, 100); default 0.1;
+    # read-only: set at start]
+    pose_sigma: 0.1
+    # how long the measurement was taken before its header stamp (a driver that stamps on
+    # reception); at most aiding_history [double; s; [0, 10]; default 0.0; read-only: set at
+    # start]
+    pose_delay: 0.0
+    # world axes used (the others ignored) [string; one of xyz, xy, z, x, y, xz, yz; default
+    # xyz; read-only: set at start]
+    pose_axes: xyz
+
+    # === Aided observer (used when an aiding topic is set) ===
+    # crossover time constant of the horizontal channels: below ~1/(2 pi T) the estimate
+    # follows the references, above the IMU [double; s; (0.05, 1000]; default 2.5; read-only:
+    # set at start]
+    aiding_time_constant_h: 2.5
+    # crossover time constant of the vertical channel [double; s; (0.05, 1000]; default 5.0;
+    # read-only: set at start]
+    aiding_time_constant_v: 5.0
+    # exponent of the innovation power law (1: the linear observer; < 1 pulls harder on small,
+    # softer on large innovations) [double; (0, 1]; default 1.0; read-only: set at start]
+    aiding_alpha: 1.0
+    # innovation gate (chi-square over the measured axes at the two-sided probability of this
+    # many sigmas) [double; sigma; (1, 1e+06]; default 5.0; read-only: set at start]
+    aiding_gate_sigma: 5.0
+    # a source rejected this long (still sending) resets its axes to its measurement (0: at
+    # the first rejection) [double; s; [0, 1e+06]; default 3.0; read-only: set at start]
+    aiding_reset_after: 3.0
+    # a source without an accepted row this long stops pulling (an outage: the IMU carries on
+    # with the learned bias) [double; s; (0.01, 1e+06]; default 1.0; read-only: set at start]
+    aiding_timeout: 1.0
+    # the estimate is valid (aided) while its horizontal position sigma stays below this
+    # [double; m; (0.001, 1e+09]; default 10.0; read-only: set at start]
+    aiding_valid_position_sigma: 10.0
+    # a velocity reference above this vetoes the stillness detector's zero-velocity updates
+    # [double; m/s; [0, 1000]; default 0.5; read-only: set at start]
+    aiding_moving_speed: 0.5
+    # how long such a velocity vetoes stillness [double; s; [0, 1000]; default 1.0; read-only:
+    # set at start]
+    aiding_moving_hold: 1.0
+    # velocity sigma of the zero-velocity pseudo-measurement [double; m/s; (1e-06, 10];
+    # default 0.02; read-only: set at start]
+    aiding_zupt_sigma: 0.02
+    # interval of the zero-velocity pseudo-measurements while still [double; s; (0.001, 10];
+    # default 0.1; read-only: set at start]
+    aiding_zupt_period: 0.1
+    # world-frame accelerometer bias random walk of the covariance model [double;
+    # (m/s^2)/sqrt(s); [0, 10]; default 0.001; read-only: set at start]
+    aiding_bias_random_walk: 0.001
+    # initial sigma of the bias state [double; m/s^2; [0, 100]; default 0.2; read-only: set at
+    # start]
+    aiding_bias_sigma_initial: 0.2
+    # the bias state is clamped to this per axis [double; m/s^2; [0, 100]; default 2.0;
+    # read-only: set at start]
+    aiding_max_bias: 2.0
+    # how far back a late measurement can still be fused at its time [double; s; [0, 10];
+    # default 1.0; read-only: set at start]
+    aiding_history: 1.0
+    # without an absolute heading, the yaw is aligned to the GNSS course over ground above
+    # this horizontal speed [double; m/s; [0, 1000]; default 3.0; read-only: set at start]
+    heading_speed: 3.0
+    # time constant of that course-over-ground correction [double; s; (0.01, 1e+06]; default
+    # 5.0; read-only: set at start]
+    heading_time_constant: 5.0

@@ -52,5 +52,6 @@ def current_values(node: Node, table: ParamTable) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for spec in table:
         value = node.get_parameter(spec.name).value
-        out[spec.name] = list(value) if spec.type == 'double[]' else value
+        # an untyped [] in a parameter file is NOT_SET (None): the table maps it to []
+        out[spec.name] = list(value) if spec.type == 'double[]' and value is not None else value
     return out

@@ -10,7 +10,8 @@ One table serves three users, so they can never disagree:
   double_integrator_ros.settings``; a test checks the shipped file against it).
 
 :func:`validate` returns an :class:`IntegratorSettings`: the core's
-:class:`~core.estimation.config.PipelineConfig` (what the pipeline needs) plus the
+:class:`~core.estimation.config.PipelineConfig` (what the pipeline needs), the aided inputs
+and observer (:class:`~.aiding.AidingSettings`, from the entries of :mod:`.aiding`) plus the
 node-only settings (output frames, publishing, queue depth, diagnostics, logs, fast path).
 """
 
@@ -28,6 +29,7 @@ from ..core.estimation.noise_model import NOISE_RANGES, NoiseModelParams
 from ..core.estimation.stillness import STILLNESS_RANGES, StillnessParams
 from ..core.frames import WORLD_FRAMES
 from ..core.params import METHODS, MIN_MAX_STEP_S, IntegratorParams
+from .aiding import AIDING_GROUP_TITLES, AIDING_SPECS, AidingSettings, aiding_settings
 from .table import ParamSpec, ParamTable
 
 NODE_NAME = 'integrator_node'
@@ -243,6 +245,7 @@ _GROUP_TITLES = {
                    'last zero-velocity update'),
     'initial': 'Initial state (at start and after every restart)',
     'output': 'Outputs',
+    **AIDING_GROUP_TITLES,
 }
 
 _HEADER = (
@@ -253,10 +256,13 @@ _HEADER = (
     'Topics (relative, remappable): in imu/data (sensor_msgs/Imu); out',
     'integrator/odometry, integrator/velocity, integrator/position,',
     'integrator/acceleration, /diagnostics; service integrator/reset (std_srvs/Trigger).',
+    'Aiding inputs (optional, all off by default): gnss_topic, gnss_velocity_topic,',
+    'baro_topic, odometry_topic, pose_topic (docs/aiding_inputs.md).',
 )
 
 #: THE parameter table of integrator_node, in declaration (and YAML) order.
-INTEGRATOR_PARAMS = ParamTable(NODE_NAME, _SPECS, header=_HEADER, group_titles=_GROUP_TITLES)
+INTEGRATOR_PARAMS = ParamTable(NODE_NAME, _SPECS + AIDING_SPECS, header=_HEADER,
+                               group_titles=_GROUP_TITLES)
 
 
 @dataclass(frozen=True)
@@ -264,8 +270,10 @@ class IntegratorSettings:
     """A complete, validated parameter set of integrator_node (what :func:`validate` returns).
 
     ``pipeline`` is what :class:`~double_integrator_ros.core.estimation.pipeline.ImuPipeline` runs
-    with; the other fields are used by the node and the replay tool only. ``values`` holds
-    every parameter of the table by name in its canonical type (for reports and changes).
+    with; ``aiding`` the aided inputs and observer (``aiding.enabled`` False: every aiding
+    topic is off); the other fields are used by the node and the replay tool only.
+    ``values`` holds every parameter of the table by name in its canonical type (for reports
+    and changes).
     """
 
     values: Mapping[str, Any] = field(repr=False)
@@ -279,6 +287,7 @@ class IntegratorSettings:
     log_throttle_s: float
     reset_queue_depth: int
     fast_path: bool
+    aiding: AidingSettings
 
     def replace(self, **changes: Any) -> IntegratorSettings:
         """A new validated parameter set with some parameters changed (by table name)."""
@@ -302,7 +311,8 @@ def validate(params: Mapping[str, Any] | None = None, *,
     ConfigError
         Unknown name, wrong type, value out of range, an invalid frame id, or an invalid
         combination (eq. 4, ``exact`` with alpha3 != 1, forward Euler with an unstable
-        ``max_step``); the message names the parameter and the value.
+        ``max_step``, a source delay beyond ``aiding_history``); the message names the
+        parameter and the value.
     """
     v = INTEGRATOR_PARAMS.validate(params, base=base)
     ip = IntegratorParams(epsilon=v['epsilon'], k1=v['k1'], k2=v['k2'], k3=v['k3'],
@@ -337,5 +347,5 @@ def validate(params: Mapping[str, Any] | None = None, *,
         imu_queue_depth=v['imu_queue_depth'], publish_odometry=v['publish_odometry'],
         publish_vectors=v['publish_vectors'], diagnostics_period_s=v['diagnostics_period'],
         log_throttle_s=v['log_throttle'], reset_queue_depth=v['reset_queue_depth'],
-        fast_path=v['fast_path'])
+        fast_path=v['fast_path'], aiding=aiding_settings(v))
 

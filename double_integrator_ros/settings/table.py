@@ -25,7 +25,8 @@ from typing import Any
 
 from ..core.errors import ConfigError
 
-#: ROS parameter type names used in the tables (``double[]`` has a fixed length of 3).
+#: ROS parameter type names used in the tables (``double[]``: the lengths of
+#: :attr:`ParamSpec.lengths`, 3 unless the entry says otherwise).
 TYPES = ('double', 'int', 'bool', 'string', 'double[]')
 
 #: Parameters every ROS node has; accepted in YAML files and ignored by validation.
@@ -84,6 +85,9 @@ class ParamSpec:
     :meth:`coerce` (ROS ranges are always inclusive, so the callback enforces the strict
     part). ``frame`` marks a TF frame id (:data:`FRAME_KINDS`); ``dynamic_typing`` lets ROS
     accept any type for the entry (the node's module normalises it before validation).
+    ``lengths`` are the accepted lengths of a ``double[]``; where 0 is one of them, None
+    (what ROS makes of an untyped ``[]`` in a parameter file) is the empty list, and the
+    entry needs ``dynamic_typing`` (rclpy types an empty default as a byte array).
     """
 
     name: str
@@ -100,6 +104,7 @@ class ParamSpec:
     group: str = ''
     frame: str = ''
     dynamic_typing: bool = False
+    lengths: tuple[int, ...] = (3,)
 
     def __post_init__(self) -> None:
         """Refuse an entry the table machinery would not understand."""
@@ -181,12 +186,16 @@ class ParamSpec:
         return value
 
     def _coerce_vector(self, value: Any) -> list[float]:
-        msg = f'{self.name} must be a list of 3 numbers (x, y, z in {self.unit}), got {value!r}'
+        what = ('3 numbers (x, y, z in ' if self.lengths == (3,) else
+                f'{" or ".join(map(str, self.lengths))} numbers (')
+        msg = f'{self.name} must be a list of {what}{self.unit}), got {value!r}'
+        if value is None and 0 in self.lengths:
+            return []
         try:
             items = [float(v) for v in value]
         except (TypeError, ValueError) as err:
             raise ConfigError(msg) from err
-        if any(isinstance(v, bool) for v in value) or len(items) != 3:
+        if any(isinstance(v, bool) for v in value) or len(items) not in self.lengths:
             raise ConfigError(msg)
         if not all(math.isfinite(v) for v in items):
             msg = f'{self.name} must be finite, got {value!r}'
