@@ -177,8 +177,8 @@ integrator_node:
     # /gnss/fix) [string; default ''; read-only: set at start]
     gnss_topic: ''
     # WGS-84 datum of the world frame: [latitude, longitude, ellipsoidal altitude]; [] = the
-    # bag's gnss_datum_* custom data (replay), else the first good fix [double[]; deg, deg, m;
-    # default []; read-only: set at start]
+    # first good fix of the run (or a datum the caller gives) [double[]; deg, deg, m; default
+    # []; read-only: set at start]
     gnss_datum: []
     # horizontal GNSS position sigma where the message gives no variance (covariance type 0,
     # or a zero variance) [double; m; (0, 100); default 1.5; read-only: set at start]

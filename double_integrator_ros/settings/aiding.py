@@ -80,7 +80,7 @@ _SOURCE_SPECS = (
     _topic('gnss', 'sensor_msgs/NavSatFix', ' (the shared bags: /gnss/fix)'),
     ParamSpec('gnss_datum', 'double[]', (), 'deg, deg, m',
               'WGS-84 datum of the world frame: [latitude, longitude, ellipsoidal altitude]; '
-              '[] = the bag\'s gnss_datum_* custom data (replay), else the first good fix',
+              '[] = the first good fix of the run (or a datum the caller gives)',
               read_only=True, group='aiding', dynamic_typing=True, lengths=(0, 3)),
     _sigma('gnss_sigma_h', _GNSS.sigma_h_m, 'm', 'horizontal GNSS position sigma' + _FALLBACK),
     _sigma('gnss_sigma_v', _GNSS.sigma_v_m, 'm', 'vertical GNSS position sigma' + _FALLBACK),
@@ -219,8 +219,10 @@ class AidingSettings:
     def converters(self, datum: tuple[float, float, float] | None = None) -> SourceConverters:
         """Fresh stateful converters of the enabled sources (the node's and the replay's).
 
-        ``datum`` is the GNSS datum to use when ``gnss_datum`` is empty (the replay passes
-        the bag's ``gnss_datum_*`` custom data; the node None: the first good fix).
+        ``datum`` is the GNSS datum to use when ``gnss_datum`` is empty, e.g. a bag's
+        ``gnss_datum_*`` custom data (the ground truth's world frame); None: the first good
+        fix, as the live node does (a replay that passes a datum the node was not given
+        converts the fixes into another frame than the node).
         """
         t = self.topics
         wf = self.world_frame
