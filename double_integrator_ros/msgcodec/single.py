@@ -29,6 +29,7 @@ from .cdr import (
     POSE_COV_STAMPED_TYPE,
     TWIST_COV_DOUBLES,
     TWIST_COV_STAMPED_TYPE,
+    Layout,
     decode_text,
     layout,
 )
@@ -110,6 +111,19 @@ def _structs(n_doubles: int, end: str) -> tuple[struct.Struct, struct.Struct, st
             struct.Struct(f'{end}{n_doubles}d'))
 
 
+@lru_cache(maxsize=256)
+def _plan(slen: int, n_doubles: int, clen: int, head: tuple[str, ...], tail: tuple[str, ...],
+          end: str) -> tuple[Layout, tuple[tuple[struct.Struct, int], ...],
+                             tuple[tuple[struct.Struct, int], ...]]:
+    """The layout of one message shape and the (struct, offset) of its small fields."""
+    lay = layout(slen, n_doubles, clen, tuple(_SIZES[c] for c in head),
+                 tuple(_SIZES[c] for c in tail))
+    return (lay, tuple((struct.Struct(end + _STRUCT_CODES[c]), off)
+                       for c, off in zip(head, lay.head_off, strict=True)),
+            tuple((struct.Struct(end + _STRUCT_CODES[c]), off)
+                  for c, off in zip(tail, lay.tail_off, strict=True)))
+
+
 def _text(buf: bytes | bytearray | memoryview, start: int, slen: int, name: str) -> str | None:
     if slen > MAX_FRAME_ID_BYTES + 1:
         return None
@@ -149,8 +163,7 @@ def unpack_one(buf: bytes | bytearray | memoryview, type_name: str, n_doubles: i
             msg = f'{type_name} CDR buffer truncated: {n} bytes, frame_id length {slen}'
             raise InputError(msg)
         (clen,) = s_u32.unpack_from(buf, coff)
-    lay = layout(slen, n_doubles, clen, tuple(_SIZES[c] for c in head),
-                 tuple(_SIZES[c] for c in tail))
+    lay, s_small, s_after = _plan(slen, n_doubles, clen, head, tail, end)
     if lay.size > n:
         lens = f'{slen}' if clen < 0 else f'{slen} and {clen}'
         msg = f'{type_name} CDR buffer truncated: {n} bytes, string lengths {lens} need {lay.size}'
@@ -158,10 +171,8 @@ def unpack_one(buf: bytes | bytearray | memoryview, type_name: str, n_doubles: i
     frame = _text(buf, 16, slen, 'frame_id')
     if two_strings:
         child = _text(buf, lay.child_len_off + 4, clen, 'child_frame_id')
-    small = tuple(struct.unpack_from(end + _STRUCT_CODES[c], buf, off)[0]
-                  for c, off in zip(head, lay.head_off, strict=True))
-    after = tuple(struct.unpack_from(end + _STRUCT_CODES[c], buf, off)[0]
-                  for c, off in zip(tail, lay.tail_off, strict=True))
+    small = tuple(st.unpack_from(buf, off)[0] for st, off in s_small)
+    after = tuple(st.unpack_from(buf, off)[0] for st, off in s_after)
     return _One(sec * NS + nsec, frame, child, small, s_body.unpack_from(buf, lay.data_off),
                 after)
 
