@@ -79,7 +79,7 @@ def run(bag: Path, tc: float, args: argparse.Namespace) -> dict:
                           for i in range(3)])
     ev = evaluate_aided(ts, po.accel_world_mps2, ao.position_m, ao.velocity_mps,
                         ao.position_variance_m2, only.position_m, kept, win, spec.describe(),
-                        dropped, tp, tv, ac)
+                        dropped, tp, tv, ac, ao.heading_offset_rad)
     return {'eval': ev, 'time_s': t_aided, 'n': len(imu), 'span_s': (ts[-1] - ts[0]) * 1e-9,
             'counters': ap.counters()}
 

@@ -137,6 +137,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help='time span in s (from the first IMU stamp) the alignment is fitted '
                         'over, applied to the whole run (default the whole run; either '
                         'side may be empty)')
+    a = p.add_argument_group('aided navigation (the aiding topics are node parameters: '
+                             '--param gnss_topic:=/gnss/fix ...)')
+    a.add_argument('--outages', default=None, metavar='DURATION:PERIOD[:START]',
+                   help='drop every aiding row inside outages of DURATION s starting at START '
+                        '(default PERIOD) then every PERIOD s; score the drift at their ends '
+                        "against naive integration, GNSS alone and a Kalman filter "
+                        "(metrics.json evaluation.outages); e.g. 10:20:15")
+    a.add_argument('--simulate-gnss', default=None, metavar='RATE:SIGMA_H:SIGMA_V:DELAY[:SEED]',
+                   help='GNSS fixes derived from the ground truth (Hz, m, m, s: white noise '
+                        'plus a slow random walk, stamped DELAY late; gnss_delay is the delay '
+                        'the observer assumes), for bags with only an RTK or motion-capture '
+                        'truth; evaluation only')
     o = p.add_argument_group('output')
     o.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
     o.add_argument('--no-csv', action='store_true', help='skip estimates.csv')
@@ -174,7 +186,8 @@ def options_from_args(args: argparse.Namespace) -> ReplayOptions:
     no_gt = args.gt_topic is not None and args.gt_topic.lower() == 'none'
     return ReplayOptions(imu_topic=args.imu_topic, gt_topic=None if no_gt else args.gt_topic,
                          use_ground_truth=not no_gt, force=args.force, plots=not args.no_plots,
-                         csv=not args.no_csv, progress=not args.no_progress, evaluation=ev)
+                         csv=not args.no_csv, progress=not args.no_progress, evaluation=ev,
+                         outages=args.outages, simulate_gnss=args.simulate_gnss)
 
 
 def print_summary(report: ReplayReport) -> None:
@@ -202,6 +215,22 @@ def print_summary(report: ReplayReport) -> None:
                 print(f"  {m:<28} {b['name']:<44} {fmt(b['value'] or float('nan'))}")
     else:
         print('no ground truth: metrics.json has the pipeline counters only')
+    if report.aiding is not None:
+        a = report.aiding
+        print(f"aided: rows {a['rows']}, aligned {a['aligned_fraction']:.0%}, valid "
+              f"{a['valid_fraction']:.0%} of the samples, bias "
+              f"{', '.join(f'{b:+.3f}' for b in a['bias_world_mps2'])} m/s^2, "
+              f"{a['still_vetoed']} still samples vetoed by a moving reference")
+    if report.outages is not None:
+        o = report.outages
+        print(f'outages {o.spec}: {o.complete_windows} scored of {o.windows}, '
+              f'{o.dropped_rows} rows dropped')
+        print(f"  {'estimator':<46} {'drift h median':>14} {'p95':>7} {'v median':>9} "
+              f"{'aided pos h RMS':>16}")
+        for name, sc in o.rows:
+            print(f'  {name:<46} {fmt(sc.end_drift_h_median_m):>14} '
+                  f'{fmt(sc.end_drift_h_p95_m):>7} {fmt(sc.end_drift_v_median_m):>9} '
+                  f'{fmt(sc.aided_position_h_rms_m):>16}')
     print(f'wrote {report.out}')
 
 

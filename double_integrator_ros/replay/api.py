@@ -11,7 +11,9 @@ from typing import Any
 import numpy as np
 
 from ..bag import write_bag
+from ..core.errors import ConfigError
 from ..settings import validate
+from .aiding import aiding_json, outage_evaluation, read_references
 from .evaluation import EvaluationOptions, ReplayEvaluation, run_evaluation, truth_arrays
 from .inputs import read_input
 from .output_dir import PartialDir, check_paths, install_output, remove_stale_partials
@@ -32,6 +34,12 @@ class ReplayOptions:
     csv: bool = True
     progress: bool = False
     evaluation: EvaluationOptions = field(default_factory=EvaluationOptions)
+    #: ``DURATION:PERIOD[:START]``: drop every aiding row inside those windows and score
+    #: the drift at their ends (``evaluation.outages``); None: no outages
+    outages: str | None = None
+    #: ``RATE:SIGMA_H:SIGMA_V:DELAY[:SEED]``: GNSS fixes derived from the ground truth
+    #: (for bags with only an RTK / motion-capture truth; evaluation only)
+    simulate_gnss: str | None = None
 
 
 def replay_bag(bag: Path, out: Path, config: Mapping[str, Any] | None = None,
@@ -72,7 +80,12 @@ def replay_bag(bag: Path, out: Path, config: Mapping[str, Any] | None = None,
         notes.append(f"world_frame=ned taken from the ground truth frame "
                      f"{inp.gt.frame_id!r} (set --param world_frame=... to override)")
     cfg = validate(user)
-    run = run_pipeline(inp.imu, cfg, opt.progress)
+    refs = read_references(bag, cfg, inp.gt, opt.simulate_gnss)
+    if opt.outages and refs is None:
+        msg = (f'--outages {opt.outages!r} needs aiding: set gnss_topic (or another aiding '
+               f'topic) with --param, or --simulate-gnss')
+        raise ConfigError(msg)
+    run = run_pipeline(inp.imu, cfg, opt.progress, refs, opt.outages)
     require_estimates(run, inp.imu_topic)
     if run.counters['bias_refused']:
         notes.append(f"{run.counters['bias_refused']} bias estimates refused (pipeline_counters "
@@ -86,6 +99,7 @@ def replay_bag(bag: Path, out: Path, config: Mapping[str, Any] | None = None,
         if opt.csv:
             write_csv(tmp / 'estimates.csv', run, inp.t0_ns)
         rev: ReplayEvaluation | None = None
+        outage_ev = None
         if inp.gt is not None:
             truth = truth_arrays(inp.gt, inp.t0_ns)
             if not np.all(np.asarray(inp.imu.has_orientation)):
@@ -97,6 +111,10 @@ def replay_bag(bag: Path, out: Path, config: Mapping[str, Any] | None = None,
                                  str(getattr(inp.gt, 'frame_id', '')))
             if rev.trajectory is not None:
                 rev.trajectory.write_tum_files(tmp, inp.t0_ns * 1e-9)
+            if run.aided is not None:
+                imu_only = run.aided.imu_only.position_m
+                outage_ev = outage_evaluation(
+                    run.aided, imu_only, lambda t: truth.at((t - inp.t0_ns) * 1e-9), cfg)
             sel = rev.samples
             if sel.not_evaluated:
                 notes.append(f'the evaluation leaves out {sel.not_evaluated} of '
@@ -120,7 +138,9 @@ def replay_bag(bag: Path, out: Path, config: Mapping[str, Any] | None = None,
             notes=tuple(notes), evaluation=rev,
             ground_truth_frame_id=getattr(inp.gt, 'frame_id', '') if inp.gt else '',
             ground_truth_messages=int(len(inp.gt.stamp_ns)) if inp.gt else 0,
-            elapsed_s=time.perf_counter() - t_start, removed_partials=removed)
+            elapsed_s=time.perf_counter() - t_start, removed_partials=removed,
+            aiding=None if run.aided is None else aiding_json(refs, run.aided, outage_ev),
+            outages=outage_ev)
         (tmp / 'metrics.json').write_text(dumps(report.to_json()), encoding='utf-8')
         install_output(partial, dst, opt.force)
     except BaseException:

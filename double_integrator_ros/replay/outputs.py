@@ -50,7 +50,8 @@ def odometry_covariances(pos_var: np.ndarray, vel_var: np.ndarray,
     def build(var: np.ndarray, block: np.ndarray | None) -> Callable[[int, int], np.ndarray]:
         def rows(lo: int, hi: int) -> np.ndarray:
             c = np.zeros((hi - lo, 36))
-            c[:, mc.ODOMETRY_DIAGONAL[:3]] = var[lo:hi, None]
+            v = var[lo:hi]     # (n,) the same on every axis, or (n, 3) per axis (aided)
+            c[:, mc.ODOMETRY_DIAGONAL[:3]] = v[:, None] if v.ndim == 1 else v
             c[:, mc.ODOMETRY_DIAGONAL[3:]] = -1.0
             if block is not None:
                 c[:, mc.ODOMETRY_ROTATION_BLOCK] = block[lo:hi]
@@ -130,12 +131,24 @@ def write_csv(path: Path, run: ReplayRun, t0_ns: int) -> None:
     cols: list[Any] = [out.stamp_ns.astype(np.int64), (out.stamp_ns - t0_ns) * 1e-9, st,
                        *out.position_m.T, *out.velocity_mps.T, *out.accel_tracked_mps2.T,
                        *out.accel_world_mps2.T, out.still.astype(np.int64),
-                       *out.bias_mps2.T, out.position_variance_m2,
-                       out.velocity_variance_m2ps2]
+                       *out.bias_mps2.T]
     header = ('stamp_ns,t_s,status,position_x_m,position_y_m,position_z_m,velocity_x_mps,'
               'velocity_y_mps,velocity_z_mps,accel_x_mps2,accel_y_mps2,accel_z_mps2,'
               'input_accel_x_mps2,input_accel_y_mps2,input_accel_z_mps2,still,'
-              'bias_x_mps2,bias_y_mps2,bias_z_mps2,position_var_m2,velocity_var_m2ps2')
+              'bias_x_mps2,bias_y_mps2,bias_z_mps2')
+    pv, vv = out.position_variance_m2, out.velocity_variance_m2ps2
+    if pv.ndim == 1:
+        cols += [pv, vv]
+        header += ',position_var_m2,velocity_var_m2ps2'
+    else:   # aided: per axis, and the observer's world-frame bias
+        cols += [*pv.T, *vv.T]
+        header += (',position_var_x_m2,position_var_y_m2,position_var_z_m2,velocity_var_x_m2ps2,'
+                   'velocity_var_y_m2ps2,velocity_var_z_m2ps2')
+        if run.aided is not None:
+            a = run.aided.aided
+            cols += [*a.bias_mps2.T, a.valid.astype(np.int64), a.aligned.astype(np.int64)]
+            header += (',aided_bias_x_mps2,aided_bias_y_mps2,aided_bias_z_mps2,aided_valid,'
+                       'aided_aligned')
     with path.open('w', encoding='utf-8', newline='') as fh:
         fh.write(header + '\n')
         for s in range(0, out.stamp_ns.size, _CSV_ROWS):

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..core.evaluation.aided import AidedEvaluation
 from .evaluation import ReplayEvaluation
 
 
@@ -35,6 +36,10 @@ class ReplayReport:
     elapsed_s: float
     #: partial directories of dead replays removed before this run (not in metrics.json)
     removed_partials: tuple[Path, ...] = ()
+    #: ``metrics.json`` -> ``aiding`` (None: no reference configured)
+    aiding: dict[str, Any] | None = None
+    #: the aided run against its baselines over the outages (None: no --outages)
+    outages: AidedEvaluation | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The ``metrics.json`` dict (JSON types only; see :func:`dumps`)."""
@@ -55,8 +60,12 @@ class ReplayReport:
             if ev.samples.rejected or ev.samples.restarts:
                 # only then: the outputs of clean bags stay as they were
                 report['evaluation']['samples'] = ev.samples.to_json()
+            if self.outages is not None:
+                report['evaluation']['outages'] = self.outages.to_json()
             report['ground_truth'] = {'frame_id': self.ground_truth_frame_id,
                                       'messages': self.ground_truth_messages}
+        if self.aiding is not None:
+            report['aiding'] = self.aiding
         report['elapsed_s'] = self.elapsed_s
         return report
 

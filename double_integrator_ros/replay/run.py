@@ -14,6 +14,7 @@ from .progress import progress_bar
 
 if TYPE_CHECKING:
     from ..settings import IntegratorSettings
+    from .aiding import AidedRun, References
 
 #: Samples per ImuPipeline.process call (the result does not depend on it).
 CHUNK = 65536
@@ -28,15 +29,27 @@ class ReplayRun:
     config: IntegratorSettings   #: the node parameters (``.pipeline`` drives the pipeline)
     #: :attr:`ImuPipeline.last_bias_refusal` at the end (None: no bias estimate refused)
     bias_refusal: str | None = None
+    #: the aided stage (None without references): ``output`` is then its published state
+    aided: AidedRun | None = None
 
 
-def run_pipeline(imu: ImuBatch, config: IntegratorSettings,
-                 progress: bool = False) -> ReplayRun:
-    """Feed every IMU sample through :class:`ImuPipeline` (chunked; chunk-invariant)."""
+def run_pipeline(imu: ImuBatch, config: IntegratorSettings, progress: bool = False,
+                 references: References | None = None, outages: str | None = None
+                 ) -> ReplayRun:
+    """Feed every IMU sample through :class:`ImuPipeline` (chunked; chunk-invariant).
+
+    With ``references``, the live node's aided pipeline runs instead (one call,
+    :func:`.aiding.run_aided`), the rows inside the ``outages`` windows dropped.
+    """
     pc = config.pipeline
-    pipe = ImuPipeline(pc)
     n = len(imu)
     fok = imu.frame_ok(pc.imu_frame)     # the node's frame rule, message by message
+    if references is not None:
+        from .aiding import run_aided
+
+        ar = run_aided(imu, config, references, fok, outages)
+        return ReplayRun(ar.output, ar.pipeline_counters, config, None, ar)
+    pipe = ImuPipeline(pc)
     parts = []
     bar = progress_bar(n, 'integrate', progress)
     for s in range(0, n, CHUNK):

@@ -289,8 +289,20 @@ def fuse(t: int, src: int, kind: int, z0: float, z1: float, z2: float, s0: float
         return FS.EMPTY
     gate = cfg[C.GATE1] if dof == 1 else (cfg[C.GATE2] if dof == 2 else cfg[C.GATE3])
     status = FS.ACCEPTED
+    # back after an outage (no accepted row of this source on these axes within the
+    # timeout): reset to it, as ArduPilot reset to GPS on recovery; the covariance, grown
+    # by a model that does not know the drift it missed, would gate the return out
+    back = src != ZUPT
+    ot = XI.TP if kind == 0 else XI.TV
+    for i in range(3):
+        if np.isfinite(e[i]):
+            tl = xi[ot + 3 * src + i]
+            if tl == 0 or now - tl <= icfg[CI.TIMEOUT]:
+                back = False
     if fresh:
         status = FS.INITIALISED
+    elif back and d2 > gate:
+        status = FS.RESET
     elif d2 > gate:
         if xi[XI.REJ + src] == 0:
             xi[XI.REJ + src] = t

@@ -37,8 +37,10 @@ from .config import AidingConfig
 from .measurements import Kind, Measurements, SourceId
 from .observer import AidedObserver
 
-__all__ = ['AidedOutput', 'AidedPipeline', 'HeadingAligner']
+__all__ = ['VETO_LATCHED', 'AidedOutput', 'AidedPipeline', 'HeadingAligner']
 
+#: the stillness veto of a moving platform, until a reference says it is slow
+VETO_LATCHED = np.iinfo(np.int64).max
 #: rows in a row before the heading is aligned, and their largest spread, rad
 ALIGN_ROWS = 10
 ALIGN_SPREAD_RAD = math.radians(10.0)
@@ -178,31 +180,42 @@ class AidedPipeline:
                 elif self.heading.aligned:
                     obs.set_heading(self.heading.psi)
             obs.fuse(row, self._rotation())
-            if self._says_moving(row):
+            moving = self._says_moving(row)
+            if moving:
+                # latched: until a reference says the platform is slow, an outage included
+                # (a smooth cruise looks still to the IMU; a false ZUPT is worse than none)
+                self.pipeline.veto_stillness_until(VETO_LATCHED)
+            elif moving is not None and self.pipeline.still_veto_until == VETO_LATCHED:
                 hold = int(round(self.config.moving_hold_s * 1e9))
                 self.pipeline.veto_stillness_until(stamp + hold)
 
-    def _says_moving(self, row: Measurements) -> bool:
-        """Whether this row says the platform moves.
+    def _says_moving(self, row: Measurements) -> bool | None:
+        """Whether this row says the platform moves (True), is slow (False), or neither.
 
         A velocity row (or, for a position row, the valid aided velocity) faster than
-        ``moving_speed_mps`` and than 3 sigma of itself.
+        ``moving_speed_mps`` and than 3 sigma of itself moves; one slower than
+        ``moving_speed_mps`` with a sigma below it is slow.
         """
         if int(row.kind[0]) != Kind.POSITION:
             v, s = row.value[0], row.sigma[0]
         else:
             obs = self.observer
             if not obs.valid():
-                return False
+                return None
             o = obs.outputs
             v = o[K.OUT.V:K.OUT.V + 3]
             s = np.sqrt(o[K.OUT.VVAR:K.OUT.VVAR + 3])
         m = np.isfinite(v) & np.isfinite(s)
         if not m.any():
-            return False
+            return None
         speed = float(np.sqrt(np.sum(v[m] ** 2)))
         sigma = float(np.sqrt(np.sum(s[m] ** 2)))
-        return speed >= self.config.moving_speed_mps and speed > 3.0 * sigma
+        lim = self.config.moving_speed_mps
+        if speed >= lim and speed > 3.0 * sigma:
+            return True
+        if speed < lim and sigma < lim:
+            return False
+        return None
 
     def _flags(self) -> tuple[bool, bool, float]:
         """(valid, aligned, heading offset) now."""

@@ -279,9 +279,15 @@ class ImuPipeline:
 
         An aiding source (GNSS speed, odometry velocity) that says the platform moves calls
         this; the detector keeps running, but no zero-velocity update or bias estimate
-        comes from those samples (counted as ``still_vetoed``).
+        comes from those samples (counted as ``still_vetoed``). A later call replaces the
+        bound (an earlier one lifts the veto).
         """
-        self._ist[I.MOVING_UNTIL] = max(int(self._ist[I.MOVING_UNTIL]), int(stamp_ns))
+        self._ist[I.MOVING_UNTIL] = int(stamp_ns)
+
+    @property
+    def still_veto_until(self) -> int:
+        """The stamp up to which stillness is vetoed (0: never)."""
+        return int(self._ist[I.MOVING_UNTIL])
 
     # --- processing ----------------------------------------------------------------
     def frame_ok(self, frame_ids: Sequence[str]) -> npt.NDArray[np.bool_]:

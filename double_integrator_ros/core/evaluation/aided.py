@@ -49,17 +49,28 @@ class AidedEvaluation:
                 'rows': [{'name': n, 'metrics': s.to_json()} for n, s in self.rows]}
 
 
+def _turn(v: npt.NDArray[np.float64], psi: npt.NDArray[np.float64] | float
+          ) -> npt.NDArray[np.float64]:
+    """Horizontal vectors turned by ``psi`` (rad) about the vertical."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.column_stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1], v[:, 2]])
+
+
 def _aligned_at_starts(t_ns: npt.NDArray[np.int64], position: npt.NDArray[np.float64],
-                       truth_p: npt.NDArray[np.float64], windows: OutageWindows
-                       ) -> npt.NDArray[np.float64]:
-    """An unaided estimate shifted onto the truth at each window's start (inside windows)."""
+                       truth_p: npt.NDArray[np.float64], windows: OutageWindows,
+                       psi: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """An unaided estimate moved onto the truth at each window's start (inside windows).
+
+    Its displacement from the start, turned by the heading offset there, plus the truth at
+    the start.
+    """
     out = np.full_like(position, np.nan)
     for a, b in windows.ns:
         m = (t_ns >= a) & (t_ns < b)
         if not m.any():
             continue
         k0 = int(np.flatnonzero(m)[0])
-        out[m] = position[m] - position[k0] + truth_p[k0]
+        out[m] = _turn(position[m] - position[k0], float(psi[k0])) + truth_p[k0]
     return out
 
 
@@ -71,14 +82,19 @@ def evaluate_aided(t_ns: npt.NDArray[np.int64], accel_world: npt.NDArray[np.floa
                    rows: Measurements, windows: OutageWindows, spec: str, dropped: int,
                    truth_position: npt.NDArray[np.float64],
                    truth_velocity: npt.NDArray[np.float64],
-                   aiding: AidingConfig) -> AidedEvaluation:
+                   aiding: AidingConfig,
+                   heading_offset_rad: npt.NDArray[np.float64] | None = None
+                   ) -> AidedEvaluation:
     """Score the aided estimate and every baseline over ``windows`` (arrays per IMU sample).
 
     ``rows`` are the reference rows the observer was given (outages already dropped);
-    ``accel_world`` the IMU pipeline's world acceleration (NaN where rejected).
+    ``accel_world`` the IMU pipeline's world acceleration (NaN where rejected), turned by
+    ``heading_offset_rad`` (the observer's alignment of an estimated attitude) before the
+    baselines integrate it, as the observer does.
     """
     tp, tv = truth_position, truth_velocity
-    acc = np.where(np.isfinite(accel_world), accel_world, 0.0)
+    psi = np.zeros(len(t_ns)) if heading_offset_rad is None else heading_offset_rad
+    acc = _turn(np.where(np.isfinite(accel_world), accel_world, 0.0), psi)
     out: list[tuple[str, OutageScore]] = []
     out.append((AIDED_ROW, score_outages(t_ns, aided_position, aided_velocity, tp, tv, windows,
                                          position_variance_m2=aided_position_variance)))
@@ -86,7 +102,7 @@ def evaluate_aided(t_ns: npt.NDArray[np.int64], accel_world: npt.NDArray[np.floa
     out.append(('naive from the last aided state', score_outages(t_ns, *naive, tp, tv,
                                                                  windows)))
     if imu_only_position is not None:
-        p = _aligned_at_starts(t_ns, imu_only_position, tp, windows)
+        p = _aligned_at_starts(t_ns, imu_only_position, tp, windows, psi)
         out.append(('IMU-only node (aligned at each outage start)',
                     score_outages(t_ns, p, np.full_like(p, np.nan), tp, tv, windows)))
     fixes = rows.select((rows.source == SourceId.GNSS) & (rows.kind == Kind.POSITION))
