@@ -53,8 +53,8 @@ def load_rows(bag: Path, world: str, imu_t: np.ndarray, gt, sim: GnssSimSpec | N
     return read_aiding_rows(bag, world)
 
 
-def run(bag: Path, tc: float, args: argparse.Namespace) -> dict:
-    """One bag at one time constant: the evaluation's rows as a dict of scores."""
+def run(bag: Path, tc: float, args: argparse.Namespace, tb: float | None = None) -> dict:
+    """One bag at one (T, Tb): the evaluation's rows as a dict of scores."""
     imu = read_imu(bag, '/imu/data')
     gt = read_ground_truth(bag, '/ground_truth/odom')
     world = 'ned' if 'ned' in gt.frame_id.lower() else 'enu'
@@ -65,7 +65,7 @@ def run(bag: Path, tc: float, args: argparse.Namespace) -> dict:
     win = spec.windows(int(imu.stamp_ns[0]), int(imu.stamp_ns[-1]))
     kept, dropped = drop_in_windows(rows, win)
     ac = AidingConfig(time_constant_h_s=tc, time_constant_v_s=tc,
-                      bias_time_constant_s=args.tb)
+                      bias_time_constant_s=args.tb if tb is None else tb)
     ap = AidedPipeline(ImuPipeline(cfg.pipeline), ac)
     args_imu = (imu.stamp_ns, imu.linear_acceleration_mps2, imu.orientation_xyzw,
                 imu.has_orientation, None, imu.angular_velocity_rad_s)
@@ -94,20 +94,23 @@ def main() -> int:
     ap.add_argument('--tc', type=float, default=1.0)
     ap.add_argument("--tb", type=float, default=30.0, help="bias time constant, s")
     ap.add_argument('--grid-tc', default='')
+    ap.add_argument('--grid-tb', default='')
     args = ap.parse_args()
     bags = [b for b in bags_under(args.bags)]
-    grid = [float(v) for v in args.grid_tc.split(',')] if args.grid_tc else [args.tc]
-    res: dict[tuple[str, float], dict] = {}
+    tcs = [float(v) for v in args.grid_tc.split(',')] if args.grid_tc else [args.tc]
+    tbs = [float(v) for v in args.grid_tb.split(',')] if args.grid_tb else [args.tb]
+    grid = [(tc, tb) for tc in tcs for tb in tbs]
+    res: dict[tuple[str, tuple[float, float]], dict] = {}
     for b in bags:
-        for tc in grid:
-            r = run(b, tc, args)
+        for g in grid:
+            r = run(b, g[0], args, g[1])
             if r['eval'].complete_windows == 0:
                 print(f'{b.name}: shorter than one outage, skipped')
                 break
-            res[(b.name, tc)] = r
+            res[(b.name, g)] = r
     names = sorted({k[0] for k in res})
 
-    def ratio(name: str, tc: float) -> float:
+    def ratio(name: str, tc: tuple[float, float]) -> float:
         ev = res[(name, tc)]['eval']
         return (ev.row(AIDED_ROW).end_drift_h_median_m
                 / ev.row('naive from the last aided state').end_drift_h_median_m)
@@ -118,8 +121,8 @@ def main() -> int:
         chosen[n] = min(grid, key=lambda tc: np.mean([ratio(m, tc) for m in others])
                         if others else 0.0)
     print(f'outages {args.outages}, GNSS {args.simulate_gnss or "from the bag"}, '
-          f'grid tc {grid}')
-    print('| bag | tc (held out) | aided h median m | naive-from-aided | ratio | Kalman | '
+          f'grid (T, Tb) {grid}')
+    print('| bag | T, Tb (held out) | aided h median m | naive-from-aided | ratio | Kalman | '
           'aided/KF | 2-sigma (outages) | aided pos h RMS | aided vel h RMS | x real time |')
     print('|---|---|---|---|---|---|---|---|---|---|---|')
     for n in names:
@@ -130,9 +133,10 @@ def main() -> int:
         nv = ev.row('naive from the last aided state')
         kf = ev.row('Kalman filter (p, v, bias per axis)')
         frac = a.position_2sigma_fraction_outages
-        f = frac.get('overall') if isinstance(frac, dict) else frac
-        print(f'| {n} | {tc:g} | {a.end_drift_h_median_m:.2f} | {nv.end_drift_h_median_m:.2f}'
-              f' | {a.end_drift_h_median_m / nv.end_drift_h_median_m:.2f} | '
+        f = ' '.join(f'{v:.2f}' for v in frac) if frac is not None else '-'
+        print(f'| {n} | {tc[0]:g}, {tc[1]:g} | {a.end_drift_h_median_m:.2f} | '
+              f'{nv.end_drift_h_median_m:.2f} | '
+              f'{a.end_drift_h_median_m / nv.end_drift_h_median_m:.2f} | '
               f'{kf.end_drift_h_median_m:.2f} | '
               f'{a.end_drift_h_median_m / kf.end_drift_h_median_m:.2f} | {f} | '
               f'{a.aided_position_h_rms_m:.2f} | {a.aided_velocity_h_rms_mps:.3f} | '
