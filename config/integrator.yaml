@@ -254,13 +254,13 @@ integrator_node:
     # follows the references, above the IMU [double; s; (0.05, 1000]; default 2.5; read-only:
     # set at start]
     aiding_time_constant_h: 2.5
-    # crossover time constant of the vertical channel [double; s; (0.05, 1000]; default 5.0;
+    # crossover time constant of the vertical channel [double; s; (0.05, 1000]; default 2.5;
     # read-only: set at start]
-    aiding_time_constant_v: 5.0
+    aiding_time_constant_v: 2.5
     # time constant of the accelerometer-bias state (slower than the crossover, so that the
     # bias does not absorb short unmodelled accelerations an outage would integrate) [double;
-    # s; (0.05, 100000]; default 30.0; read-only: set at start]
-    aiding_bias_time_constant: 30.0
+    # s; (0.05, 100000]; default 10.0; read-only: set at start]
+    aiding_bias_time_constant: 10.0
     # exponent of the innovation power law (1: the linear observer; < 1 pulls harder on small,
     # softer on large innovations) [double; (0, 1]; default 1.0; read-only: set at start]
     aiding_alpha: 1.0

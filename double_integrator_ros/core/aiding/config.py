@@ -92,8 +92,8 @@ class AidingConfig:
     """
 
     time_constant_h_s: float = 2.5
-    time_constant_v_s: float = 5.0
-    bias_time_constant_s: float = 30.0
+    time_constant_v_s: float = 2.5
+    bias_time_constant_s: float = 10.0
     alpha: float = 1.0
     gate_sigma: float = 5.0
     reset_after_s: float = 3.0
