@@ -92,7 +92,9 @@ def test_a_late_row_is_fused_at_its_own_time() -> None:
 
 
 def _run_moving(truth, delay_ns):
-    ob = AidedObserver(AidingConfig(), P)
+    # ArduPilot's triple pole (a short transient: this is about the delay, not the defaults)
+    ob = AidedObserver(AidingConfig(time_constant_h_s=2.5, time_constant_v_s=2.5,
+                                    bias_time_constant_s=2.5), P)
     n = 6000
     out = np.empty((n, 3))
     pend = []
