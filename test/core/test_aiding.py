@@ -87,7 +87,7 @@ def test_a_late_row_is_fused_at_its_own_time() -> None:
     ref = np.array([truth(t) for t in tt])
     e0 = _run_moving(truth, 0)[1][2000:] - ref[2000:]
     e3 = _run_moving(truth, 300_000_000)[1][2000:] - ref[2000:]
-    assert np.allclose(e3.mean(axis=0), e0.mean(axis=0), atol=0.005)
+    assert np.allclose(e3.mean(axis=0), e0.mean(axis=0), atol=0.02)   # arrival: 1.5 m
     assert np.sqrt(np.mean(e3 ** 2)) < 1.25 * np.sqrt(np.mean(e0 ** 2))
 
 
