@@ -118,15 +118,17 @@ class AidedObserver:
     def fuse_row(self, time_ns: int, source: int, kind: int, value: npt.ArrayLike,
                  sigma: npt.ArrayLike) -> int:
         """Fuse one world-frame row (kind POSITION or VELOCITY); returns a FuseStatus."""
-        z = np.asarray(value, dtype=np.float64)
-        s = np.asarray(sigma, dtype=np.float64)
+        z = value if isinstance(value, np.ndarray) else np.asarray(value, dtype=np.float64)
+        s = sigma if isinstance(sigma, np.ndarray) else np.asarray(sigma, dtype=np.float64)
         slot = 0 if kind == Kind.POSITION else 1
         prev = int(self._last_row_ns[source, slot])
         period = self.config.timeout_s
         if prev > 0 and time_ns > prev:
             period = min(period, (time_ns - prev) * 1e-9)
+        z0, z1, z2 = z.tolist()
+        s0, s1, s2 = s.tolist()
         st = K.fuse(int(time_ns), int(source), 0 if kind == Kind.POSITION else 1,
-                    z[0], z[1], z[2], s[0], s[1], s[2], self._x, self._xi, self._c, self._ic,
+                    z0, z1, z2, s0, s1, s2, self._x, self._xi, self._c, self._ic,
                     self._ht, self._hx, period)
         self._counts[source, st] += 1
         if st <= FuseStatus.RESET:

@@ -161,26 +161,34 @@ class AidedPipeline:
     def _fuse(self, rows: Measurements) -> None:
         """Fuse due rows in order (heading, stillness veto, then the observer)."""
         obs = self.observer
+        absolute = self._absolute_heading()
+        t_meas = rows.time_ns
         for k in range(len(rows)):
-            row = rows.select([k])
-            src, kind = int(row.source[0]), int(row.kind[0])
-            stamp = int(row.stamp_ns[0])
-            if kind != Kind.POSITION and not self._absolute_heading():
-                v = row.value[0]
-                if kind == Kind.VELOCITY_BODY:
-                    v = rotation_matrix(*self.pipeline.orientation.tolist()) @ np.nan_to_num(v)
+            src, kind = int(rows.source[k]), int(rows.kind[k])
+            stamp = int(rows.stamp_ns[k])
+            value, sigma = rows.value[k], rows.sigma[k]
+            att = None
+            if kind != Kind.POSITION and not absolute:
+                att = rotation_matrix(*self.pipeline.orientation.tolist())
+                v = att @ np.nan_to_num(value) if kind == Kind.VELOCITY_BODY else value
                 if src in (SourceId.GNSS_VELOCITY, SourceId.ODOMETRY) and self.heading.update(
-                        stamp, v, rotation_matrix(*self.pipeline.orientation.tolist())):
+                        stamp, v, att):
                     self._counts['heading_alignments'] += 1
                     obs.set_heading(self.heading.psi)
-                    vw = self._rotation() @ np.nan_to_num(row.value[0]) \
+                    vw = self._rotation() @ np.nan_to_num(value) \
                         if kind == Kind.VELOCITY_BODY else v
                     obs.reset_horizontal((float(vw[0]), float(vw[1])),
-                                         float(np.nanmax(row.sigma[0])))
+                                         float(np.nanmax(sigma)))
                 elif self.heading.aligned:
                     obs.set_heading(self.heading.psi)
-            obs.fuse(row, self._rotation())
-            moving = self._says_moving(row)
+            if kind == Kind.VELOCITY_BODY:
+                value = self._rotation() @ np.nan_to_num(value)
+                # the body axes' sigmas mix: the largest for every world axis
+                sigma = np.full(3, float(np.nanmax(sigma)) if np.isfinite(sigma).any()
+                                else np.nan)
+                kind = Kind.VELOCITY
+            obs.fuse_row(int(t_meas[k]), src, kind, value, sigma)
+            moving = self._says_moving(kind, value, sigma)
             if moving:
                 # latched: until a reference says the platform is slow, an outage included
                 # (a smooth cruise looks still to the IMU; a false ZUPT is worse than none)
@@ -189,15 +197,16 @@ class AidedPipeline:
                 hold = int(round(self.config.moving_hold_s * 1e9))
                 self.pipeline.veto_stillness_until(stamp + hold)
 
-    def _says_moving(self, row: Measurements) -> bool | None:
+    def _says_moving(self, kind: int, value: npt.NDArray[np.float64],
+                     sigma: npt.NDArray[np.float64]) -> bool | None:
         """Whether this row says the platform moves (True), is slow (False), or neither.
 
         A velocity row (or, for a position row, the valid aided velocity) faster than
         ``moving_speed_mps`` and than 3 sigma of itself moves; one slower than
         ``moving_speed_mps`` with a sigma below it is slow.
         """
-        if int(row.kind[0]) != Kind.POSITION:
-            v, s = row.value[0], row.sigma[0]
+        if kind != Kind.POSITION:
+            v, s = value, sigma
         else:
             obs = self.observer
             if not obs.valid():
@@ -208,12 +217,12 @@ class AidedPipeline:
         m = np.isfinite(v) & np.isfinite(s)
         if not m.any():
             return None
-        speed = float(np.sqrt(np.sum(v[m] ** 2)))
-        sigma = float(np.sqrt(np.sum(s[m] ** 2)))
+        speed = math.sqrt(float(np.dot(v[m], v[m])))
+        sig = math.sqrt(float(np.dot(s[m], s[m])))
         lim = self.config.moving_speed_mps
-        if speed >= lim and speed > 3.0 * sigma:
+        if speed >= lim and speed > 3.0 * sig:
             return True
-        if speed < lim and sigma < lim:
+        if speed < lim and sig < lim:
             return False
         return None
 
