@@ -65,7 +65,8 @@ def run(bag: Path, tc: float, args: argparse.Namespace, tb: float | None = None)
     win = spec.windows(int(imu.stamp_ns[0]), int(imu.stamp_ns[-1]))
     kept, dropped = drop_in_windows(rows, win)
     ac = AidingConfig(time_constant_h_s=tc, time_constant_v_s=tc,
-                      bias_time_constant_s=args.tb if tb is None else tb)
+                      bias_time_constant_s=args.tb if tb is None else tb,
+                      bias_random_walk=args.bias_rw)
     ap = AidedPipeline(ImuPipeline(cfg.pipeline), ac)
     args_imu = (imu.stamp_ns, imu.linear_acceleration_mps2, imu.orientation_xyzw,
                 imu.has_orientation, None, imu.angular_velocity_rad_s)
@@ -95,6 +96,8 @@ def main() -> int:
     ap.add_argument("--tb", type=float, default=30.0, help="bias time constant, s")
     ap.add_argument('--grid-tc', default='')
     ap.add_argument('--grid-tb', default='')
+    ap.add_argument('--bias-rw', type=float, default=AidingConfig().bias_random_walk,
+                    help='bias random walk of the covariance model, m/s^2/sqrt(s)')
     args = ap.parse_args()
     bags = [b for b in bags_under(args.bags)]
     tcs = [float(v) for v in args.grid_tc.split(',')] if args.grid_tc else [args.tc]

@@ -53,10 +53,16 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog='tune', description=__doc__.split('\n\n')[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    ap.add_argument('--band', type=float, nargs=2, required=True, metavar=('F_LO', 'F_HI'),
-                    help='band to track [Hz]')
-    ap.add_argument('--noise', type=float, required=True, metavar='F_NOISE',
-                    help='noise frequency to reject [Hz]')
+    ap.add_argument('--band', type=float, nargs=2, default=None, metavar=('F_LO', 'F_HI'),
+                    help='band to track [Hz] (required unless --aided)')
+    ap.add_argument('--noise', type=float, default=None, metavar='F_NOISE',
+                    help='noise frequency to reject [Hz] (required unless --aided)')
+    ap.add_argument('--aided', type=float, nargs=3, default=None, metavar=('T_H', 'T_V', 'TB'),
+                    help="the aided observer's gains instead: crossover time constants of the "
+                         'horizontal and vertical channels and of the bias state [s], at the '
+                         "integrator's epsilon (--epsilon) and k3 (third of --k)")
+    ap.add_argument('--epsilon', type=float, default=0.1,
+                    help="the integrator's epsilon for --aided (the node's default)")
     ap.add_argument('--sample-rate', type=float, default=1000.0, help='sample rate [Hz]')
     ap.add_argument('--amplitude', type=float, nargs=2, default=(1.0, 1.0),
                     metavar=('A_MIN', 'A_MAX'), help='input amplitude range (input unit)')
@@ -147,9 +153,50 @@ def _plot(res: TuneResult, path: Path) -> None:
                    f'fs {s.sample_rate_hz:g} Hz, {s.method}')
 
 
+def aided_gains(args: argparse.Namespace) -> int:
+    """Print (and with --out write) the aided observer's gains for the time constants."""
+    from ..core.aiding.gains import channel_gains, paper_k
+
+    t_h, t_v, tb = args.aided
+    try:
+        p = IntegratorParams(epsilon=args.epsilon, k1=1e-6, k2=1e-3, k3=args.k[2], alpha3=1.0)
+        rows = []
+        for name, t in (('horizontal', t_h), ('vertical', t_v)):
+            g = channel_gains(t, tb)
+            k1, k2 = paper_k(g, p)
+            rows.append({'channel': name, 'time_constant_s': t, 'bias_time_constant_s': tb,
+                         'l1': g.l1, 'c1': g.c1, 'c2': g.c2, 'c0': g.c0, 'c2v': g.c2v,
+                         'c0v': g.c0v, 'k1': k1, 'k2': k2,
+                         'crossover_hz': 1.0 / (2.0 * np.pi * t),
+                         'x3_pole_rad_s': p.k3 / p.epsilon ** 4})
+    except (IntegratorError, ConfigError) as err:
+        print(f'tune: error: {err}', file=sys.stderr)
+        return 2
+    print(f'aided observer: error poles (s + 1/T)^2 (s + 1/Tb), epsilon = {p.epsilon:g}, '
+          f'k3 = {p.k3:g} (docs/aiding.md)')
+    print(f"  {'channel':<11}{'T s':>6}{'Tb s':>7}{'l1':>9}{'c1':>9}{'c2':>9}{'c0':>10}"
+          f"{'k1':>10}{'k2':>10}{'f_c Hz':>9}")
+    for r in rows:
+        print(f"  {r['channel']:<11}{r['time_constant_s']:>6g}{r['bias_time_constant_s']:>7g}"
+              f"{r['l1']:>9.4g}{r['c1']:>9.4g}{r['c2']:>9.4g}{r['c0']:>10.4g}{r['k1']:>10.4g}"
+              f"{r['k2']:>10.4g}{r['crossover_hz']:>9.4g}")
+    print('  l1: x1 injection (position-only axes); c1 = k1 eps / k3, c2 = k2 eps^2 / k3; '
+          'c0: bias from the position error (c2v, c0v: velocity-only axes)')
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / 'aided_gains.json').write_text(json.dumps(rows, indent=2) + '\n')
+        print(f'wrote {args.out / "aided_gains.json"}')
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; returns the exit status (1 when no candidate is feasible)."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.aided is not None:
+        return aided_gains(args)
+    if args.band is None or args.noise is None:
+        parser.error('--band and --noise are required (or --aided T_H T_V TB)')
     try:
         spec = spec_from_args(args)
         res = tune(spec)
