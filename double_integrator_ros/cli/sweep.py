@@ -11,6 +11,8 @@ and signal; see :data:`~double_integrator_ros.core.analysis.sweep.CSV_COLUMNS`),
 1, 1/s, 1/s^2), ``quality.png`` (THD, R^2, residual transient) and, with several
 amplitudes, ``describing_map.png`` (relative response against ``f A^(1 - alpha3)``: the
 homogeneity law of the nonlinear integrator).
+
+``sweep --aided`` sweeps the aided observer instead (:mod:`.sweep_aided`, its own options).
 """
 
 from __future__ import annotations
@@ -85,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     o = ap.add_argument_group('output')
     o.add_argument('--out', type=Path, default=None,
                    help='directory for sweep.csv and the PNGs (default: print a summary only)')
+    ap.add_argument('--aided', action='store_true',
+                    help='sweep the aided observer (core.aiding) instead; its options: '
+                         'sweep --aided --help (cli/sweep_aided.py)')
     o.add_argument('--no-plots', action='store_true', help='write the CSV only')
     pg = o.add_mutually_exclusive_group()
     pg.add_argument('--progress', dest='progress', action='store_true', default=None,
@@ -113,8 +118,12 @@ def _param_sets(args: argparse.Namespace) -> list[IntegratorParams]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the sweep command; returns the process exit code."""
+    argl = list(sys.argv[1:] if argv is None else argv)
+    if '--aided' in argl:
+        from .sweep_aided import main as aided_main
+        return aided_main([a for a in argl if a != '--aided'])
     ap = build_parser()
-    args = ap.parse_args(list(sys.argv[1:] if argv is None else argv))
+    args = ap.parse_args(argl)
     try:
         plist = _param_sets(args)
         amps = _floats(args.amplitude)

@@ -85,3 +85,67 @@ def test_module_entry_point_help() -> None:
                           capture_output=True, text=True, env=env, timeout=120, check=False)
     assert proc.returncode == 0
     assert '--estimator' in proc.stdout and '--max-step' in proc.stdout
+
+
+# --- sweep --aided: the aided observer's sweep (cli/sweep_aided.py) ----------------------
+_AIDED = ['--aided', '--aided-tc', '1', '--aided-tb', '1', '--freqs', '0.1,1', '--dt', '0.01',
+          '--epsilon', '0.2']
+
+
+def test_aided_sweep_writes_csv_and_plots(tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    from double_integrator_ros.core.analysis.aided import (
+        AIDED_CSV_COLUMNS,
+        AidedSweepOptions,
+        sweep_aided,
+    )
+    out = tmp_path / 'a'
+    rc = main(_AIDED + ['--aided-regime', 'pv', 'v', '--paths', 'accel', 'sum',
+                        '--alpha', '1', '0.5', '--amplitude', '0.2', '--out', str(out)])
+    assert rc == 0
+    for name in ('sweep.csv', 'bode_aided.png', 'bode_aided_complementary.png',
+                 'describing_aided.png'):
+        f = out / name
+        assert f.is_file() and f.stat().st_size > 0, name
+    assert (out / 'bode_aided.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    with (out / 'sweep.csv').open(newline='') as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == AIDED_CSV_COLUMNS
+    assert len(rows) == 2 * 2 * 2 * 2 * 2      # regime, path, alpha, frequency, signal
+    # the numbers of the library call
+    ref = sweep_aided('v', 'sum', [0.1, 1.0], 0.2, time_constant_s=1.0,
+                      bias_time_constant_s=1.0,
+                      params=IntegratorParams(epsilon=0.2, k3=1.0, alpha3=1.0),
+                      options=AidedSweepOptions(dt_s=0.01))
+    got = [float(r['gain_db']) for r in rows
+           if (r['regime'], r['path'], r['alpha']) == ('v', 'sum', '1.0')]
+    np.testing.assert_array_equal(got, [r['gain_db'] for r in ref.to_rows()])
+    lin = [r for r in rows if r['alpha'] == '1.0']
+    assert max(abs(float(r['dev_phase_deg'])) for r in lin) < 5.0
+    text = capsys.readouterr().out
+    assert 'crossover' in text and 'max |sim - closed form|' in text
+    assert 'no closed form' in text
+
+
+@pytest.mark.parametrize(('argv', 'match'), [
+    (['--aided-regime', 'pva'], "'pva'"),
+    (['--paths', 'imu'], "'imu'"),
+    (['--aided-tc', '0'], '--aided-tc 0'),
+    (['--freqs', '20'], 'Nyquist'),
+])
+def test_aided_errors_exit_2_with_message(argv: list[str], match: str,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(_AIDED + argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('sweep --aided: error:')
+    assert match in err
+
+
+def test_aided_flag_in_the_help(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(['--help'])
+    assert '--aided' in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(['--aided', '--help'])
+    text = capsys.readouterr().out
+    assert '--aided-tc' in text and '--aided-regime' in text

@@ -39,6 +39,7 @@ from .simulate import (
     AidedSweepOptions,
     AidedSweepResult,
     closed_sine_response,
+    ideal_response,
     simulate_records,
     sweep_aided,
     sweep_config,
@@ -47,5 +48,5 @@ from .simulate import (
 __all__ = ['AIDED_CSV_COLUMNS', 'INPUTS', 'OUTPUTS', 'PATHS', 'REGIMES', 'STATES',
            'AidedModel', 'AidedSweepOptions', 'AidedSweepResult', 'BiasRejection',
            'BodeResponse', 'Crossover', 'aided_model', 'bias_rejection', 'bode',
-           'closed_sine_response', 'model_from_config', 'simulate_records', 'sweep_aided',
-           'sweep_config']
+           'closed_sine_response', 'ideal_response', 'model_from_config', 'simulate_records',
+           'sweep_aided', 'sweep_config']

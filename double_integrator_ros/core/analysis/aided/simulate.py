@@ -28,6 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...aiding.config import AidingConfig
+from ...aiding.gains import channel_gains
 from ...aiding.measurements import Kind, SourceId
 from ...aiding.observer import OUT, AidedObserver
 from ...errors import ConfigError
@@ -160,6 +161,19 @@ def simulate_records(config: AidingConfig, params: IntegratorParams, regime: str
     return t, rec
 
 
+def ideal_response(path: str, freq_hz: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Gain (dB) and phase (deg) of the true motion per unit of ``path``'s input, (F, 2).
+
+    ``accel``: position ``-1/w^2``, velocity ``1/(j w)`` per unit of acceleration; the
+    others: position 1, velocity ``j w`` per unit of the reference position.
+    """
+    f = np.atleast_1d(np.asarray(freq_hz, dtype=np.float64))
+    lw = 20.0 * np.log10(2.0 * np.pi * f)
+    if path == 'accel':
+        return np.c_[-2.0 * lw, -lw], np.tile([-180.0, -90.0], (f.size, 1))
+    return np.c_[0.0 * lw, lw], np.tile([0.0, 90.0], (f.size, 1))
+
+
 @dataclass(frozen=True)
 class AidedSweepResult:
     """A simulated sweep of one regime and path; arrays ``(F, 2)`` over (freq, x1/x2).
@@ -196,11 +210,15 @@ class AidedSweepResult:
         return INPUT_UNIT[self.path]
 
     def _ideal(self) -> tuple[FloatArray, FloatArray]:
-        """Gain (dB) and phase (deg) of the true motion per unit of the input, (F, 2)."""
-        lw = 20.0 * np.log10(2.0 * np.pi * self.freq_hz)[:, None]
-        if self.path == 'accel':        # position -1/w^2, velocity 1/(j w) per accel
-            return np.c_[-2.0 * lw, -lw], np.broadcast_to([-180.0, -90.0], lw.shape[:1] + (2,))
-        return np.c_[0.0 * lw, lw], np.broadcast_to([0.0, 90.0], lw.shape[:1] + (2,))
+        return ideal_response(self.path, self.freq_hz)
+
+    def model(self) -> AidedModel:
+        """The closed form this sweep is compared with."""
+        return AidedModel(regime=self.regime, time_constant_s=self.time_constant_s,
+                          bias_time_constant_s=self.bias_time_constant_s,
+                          tau3_s=self.tau3_s,
+                          gains=channel_gains(self.time_constant_s, self.bias_time_constant_s),
+                          bias_state=self.bias_state)
 
     @property
     def gain_rel_db(self) -> FloatArray:
