@@ -176,6 +176,8 @@ def plot_aided_describing(results: Sequence[AidedSweepResult],
                 ax_g.plot(f, g[:, 0], 'k' + _STYLES[r.regime], lw=1.0,
                           label=f'linear closed form ({r.regime})')
                 ax_p.plot(f, line, 'k' + _STYLES[r.regime], lw=1.0)
+        if not ax_g.lines:
+            ax_g.text(0.5, 0.5, 'not swept', transform=ax_g.transAxes, ha='center')
         ax_g.set_title(f'x1, {_REL_TITLES[pth]}')
         ax_g.set_ylabel('gain per unit of the true motion [dB]')
         ax_p.set_ylabel('phase [deg]')
