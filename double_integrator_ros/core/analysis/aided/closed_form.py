@@ -254,8 +254,9 @@ class AidedModel:
         zero = np.zeros(1)
         x2 = output == 'x2'
         if self.regime == 'pv':
-            n = ([1.0, 0.0], [g.c1, self.c0], [g.c2, 0.0])
-            return tuple(_shift(p, int(x2)) for p in n) + (d,)  # type: ignore[return-value]
+            k = int(x2)     # X2 = s X1
+            return (_shift([1.0, 0.0], k), _shift([g.c1, self.c0], k), _shift([g.c2, 0.0], k),
+                    d)
         if self.regime == 'p':
             if x2:
                 return (np.array([1.0, g.l1, 0.0]), np.array([g.c1, self.c0, 0.0]), zero, d)
@@ -298,7 +299,7 @@ class AidedModel:
         ``accel``: ``H_a``; ``reference``: ``H_p + s H_v`` (v = p'); ``sum``: that plus
         ``s^2 H_a`` (a = p''). Unlike :meth:`path`, x2 is not divided by s.
         """
-        if path == 'accel':
+        if _check_name(path, PATHS, 'path') == 'accel':
             return self.transfer(output, 'a')
         tf = self.path(output, path)
         return _tf(_shift(tf.num, 1), tf.den) if output == 'x2' else tf
