@@ -250,9 +250,9 @@ integrator_node:
     pose_axes: xyz
 
     # === Aided observer (used when an aiding topic is set) ===
-    # crossover time constant of the horizontal channels: below ~1/(2 pi T) the estimate
-    # follows the references, above the IMU [double; s; (0.05, 1000]; default 2.5; read-only:
-    # set at start]
+    # crossover time constant of the horizontal channels: below about 3/(2 pi T) Hz the
+    # estimate follows the references, above it the IMU [double; s; (0.05, 1000]; default 2.5;
+    # read-only: set at start]
     aiding_time_constant_h: 2.5
     # crossover time constant of the vertical channel [double; s; (0.05, 1000]; default 2.5;
     # read-only: set at start]

@@ -130,7 +130,8 @@ CONFIG_FIELDS: Mapping[str, str] = {
 
 _CONFIG_TEXT = {
     'aiding_time_constant_h': ('s', 'crossover time constant of the horizontal channels: below '
-                               '~1/(2 pi T) the estimate follows the references, above the IMU'),
+                               'about 3/(2 pi T) Hz the estimate follows the references, above '
+                               'it the IMU'),
     'aiding_time_constant_v': ('s', 'crossover time constant of the vertical channel'),
     'aiding_bias_time_constant': ('s', 'time constant of the accelerometer-bias state (slower '
                                   'than the crossover, so that the bias does not absorb short '

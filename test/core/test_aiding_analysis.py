@@ -122,13 +122,13 @@ def test_poles_and_crossover() -> None:
     c = m.crossover()
     assert c.freq_hz == pytest.approx(ratio * c.nominal_freq_hz, rel=1e-4)
     assert c.freq_hz / c.nominal_freq_hz == pytest.approx(3.06, abs=0.01)
-    # the defaults (T_h 2.5 s, Tb 30 s): the crossover is ~2.1 / T, not 1 / T
-    d = model_from_config(AidingConfig(), P).crossover()
+    # T_h 2.5 s, Tb 30 s: the crossover is ~2.1 / T, not 1 / T
+    d = model_from_config(AidingConfig(bias_time_constant_s=30.0), P).crossover()
     assert d.freq_hz == pytest.approx(0.136, abs=1e-3)
     assert d.nominal_freq_hz == pytest.approx(1.0 / (2.0 * math.pi * 2.5))
     # bias pole: one real pole near -1/Tb
-    assert min(abs(model_from_config(AidingConfig(), P).poles())) == pytest.approx(1 / 30,
-                                                                                 rel=1e-2)
+    slow = min(abs(model_from_config(AidingConfig(bias_time_constant_s=30.0), P).poles()))
+    assert slow == pytest.approx(1 / 30, rel=1e-2)
 
 
 def _relative_error(res) -> np.ndarray:

@@ -46,7 +46,9 @@ class AidingConfig:
     ----------
     time_constant_h_s, time_constant_v_s
         Crossover time constant T of the horizontal (x, y) and vertical (z) channels, s:
-        below ~1/(2 pi T) Hz the estimate follows the reference, above it the IMU.
+        the reference path and the IMU path cross at about 3/(2 pi T) Hz (3.06/T rad/s
+        for the triple pole; docs/aiding_frequency.md): below it the estimate follows the
+        reference, above it the IMU.
     bias_time_constant_s
         Time constant of the accelerometer-bias state, s (slower than the crossover: the
         bias must not absorb short unmodelled accelerations an outage would integrate).
