@@ -289,8 +289,8 @@ integrator_node:
     # default 0.1; read-only: set at start]
     aiding_zupt_period: 0.1
     # world-frame accelerometer bias random walk of the covariance model [double;
-    # (m/s^2)/sqrt(s); [0, 10]; default 0.001; read-only: set at start]
-    aiding_bias_random_walk: 0.001
+    # (m/s^2)/sqrt(s); [0, 10]; default 0.03; read-only: set at start]
+    aiding_bias_random_walk: 0.03
     # initial sigma of the bias state [double; m/s^2; [0, 100]; default 0.2; read-only: set at
     # start]
     aiding_bias_sigma_initial: 0.2

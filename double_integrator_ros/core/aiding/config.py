@@ -106,7 +106,7 @@ class AidingConfig:
     zupt_sigma_mps: float = 0.02
     zupt_period_s: float = 0.1
     accel_noise_density: float = 0.01
-    bias_random_walk: float = 1e-3
+    bias_random_walk: float = 0.03
     bias_sigma_initial_mps2: float = 0.2
     max_bias_mps2: float = 2.0
     history_s: float = 1.0
