@@ -158,12 +158,12 @@ class AidedPipeline:
         """The heading is known: an absolute attitude, or aligned to the course."""
         return self._absolute_heading() or self.heading.aligned
 
-    def _fuse(self, rows: Measurements) -> None:
-        """Fuse due rows in order (heading, stillness veto, then the observer)."""
+    def _fuse(self, rows: Measurements, start: int = 0, stop: int | None = None) -> None:
+        """Fuse due rows ``start:stop`` in order (heading, stillness veto, the observer)."""
         obs = self.observer
         absolute = self._absolute_heading()
         t_meas = rows.time_ns
-        for k in range(len(rows)):
+        for k in range(start, len(rows) if stop is None else stop):
             src, kind = int(rows.source[k]), int(rows.kind[k])
             stamp = int(rows.stamp_ns[k])
             value, sigma = rows.value[k], rows.sigma[k]
@@ -214,11 +214,16 @@ class AidedPipeline:
             o = obs.outputs
             v = o[K.OUT.V:K.OUT.V + 3]
             s = np.sqrt(o[K.OUT.VVAR:K.OUT.VVAR + 3])
-        m = np.isfinite(v) & np.isfinite(s)
-        if not m.any():
+        speed2 = sig2 = 0.0
+        any_axis = False
+        for vi, si in zip(v.tolist(), s.tolist(), strict=True):
+            if math.isfinite(vi) and math.isfinite(si):
+                speed2 += vi * vi
+                sig2 += si * si
+                any_axis = True
+        if not any_axis:
             return None
-        speed = math.sqrt(float(np.dot(v[m], v[m])))
-        sig = math.sqrt(float(np.dot(s[m], s[m])))
+        speed, sig = math.sqrt(speed2), math.sqrt(sig2)
         lim = self.config.moving_speed_mps
         if speed >= lim and speed > 3.0 * sig:
             return True
@@ -345,7 +350,7 @@ class AidedPipeline:
                 k = d
             if d < n or n == 0:
                 self._max_stamp = max(self._max_stamp, int(running[d]) if d < n else 0)
-                self._fuse(rows.select(np.arange(r, r2)))
+                self._fuse(rows, r, r2)
             r = r2
         if k < n:
             run(k, n)
