@@ -2,10 +2,12 @@
 
 A task is one bag (``probe``: decode it, report its kind or why it cannot be used) or one
 bag x a chunk of points (``score``: :func:`.bagdata.score_many`, one record per bag x point,
-the same numbers as one point at a time).  :func:`run_task` runs in any worker process (a
-local process pool or a Dask worker) and never raises: a failure is a record with ``ok:
-false`` and the reason.  Each process keeps the last :data:`CACHE_SIZE` decoded
-bags, so a worker decodes a bag once and reuses it for every point.
+the same numbers as one point at a time; with ``outages`` / ``simulate_gnss`` the aided
+run and its outage metrics, part of the record's key).  :func:`run_task` runs in any
+worker process (a local process pool or a Dask worker) and never raises: a failure is a
+record with ``ok: false`` and the reason.  Each process keeps the last
+:data:`CACHE_SIZE` decoded bags, so a worker decodes a bag once and reuses it for every
+point.
 
 :class:`TaskStore` is ``DIR/tasks.jsonl``: one JSON line per finished task, appended as it
 arrives, keyed by :func:`task_key`; a rerun in the same DIR skips the keys already there (a
@@ -45,11 +47,15 @@ class Task:
     gt_topic: str | None = None
     points: tuple[tuple[str, Mapping[str, Any]], ...] = ()   #: (point id, values)
     horizons_s: tuple[float, ...] = HORIZONS_S  #: dead-reckoning horizons of a score task
+    outages: str | None = None                  #: ``--outages`` of a score task
+    simulate_gnss: str | None = None            #: ``--simulate-gnss`` of a score task
 
     def record_key(self, pid: str = '') -> str:
         """Key of the record of point ``pid`` (of the probe: ``pid=''``)."""
+        if self.kind != 'score':
+            return task_key(self.kind, self.bag, self.imu_topic, self.gt_topic, pid)
         return task_key(self.kind, self.bag, self.imu_topic, self.gt_topic, pid,
-                        self.horizons_s if self.kind == 'score' else ())
+                        self.horizons_s, (self.outages, self.simulate_gnss))
 
     @property
     def keys(self) -> list[str]:
@@ -68,11 +74,18 @@ class Task:
 
 
 def task_key(kind: str, bag: str, imu_topic: str | None, gt_topic: str | None,
-             pid: str, horizons_s: tuple[float, ...] = ()) -> str:
-    """``kind-<hash>`` of everything that determines a record (a score's: its horizons too)."""
+             pid: str, horizons_s: tuple[float, ...] = (),
+             aiding: tuple[str | None, str | None] = (None, None)) -> str:
+    """``kind-<hash>`` of everything that determines a record.
+
+    A score's: its horizons too, and ``aiding`` = ``(outages, simulate_gnss)`` when either
+    is set (without them the key is that of a run before those options existed).
+    """
     fields: list[Any] = [kind, bag, imu_topic, gt_topic, pid]
     if horizons_s:
         fields.append([float(h) for h in horizons_s])
+    if any(aiding):
+        fields.append({'outages': aiding[0] or None, 'simulate_gnss': aiding[1] or None})
     text = json.dumps(fields)
     return f'{kind}-{hashlib.sha1(text.encode("utf-8")).hexdigest()[:20]}'
 
@@ -125,13 +138,14 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     elif prepared is not None:
         _maybe_crash()
         values = [v for _, v in task.points]
+        aid = (task.outages, task.simulate_gnss)
         try:
-            metrics = score_many(prepared, values, task.horizons_s)
+            metrics = score_many(prepared, values, task.horizons_s, *aid)
         except Exception:  # noqa: BLE001 - one bad setting: score them one by one
             metrics = []
             for v in values:
                 try:
-                    metrics.append(score_many(prepared, [v], task.horizons_s)[0])
+                    metrics.append(score_many(prepared, [v], task.horizons_s, *aid)[0])
                 except Exception as err:  # noqa: BLE001
                     metrics.append(_error(err))
         for r, m in zip(recs, metrics, strict=True):
