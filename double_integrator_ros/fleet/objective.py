@@ -28,6 +28,23 @@ A mean can hide one bad bag behind several good ones; the goal is per bag, and t
 bag is what a user of the chosen setting risks.  Over the 14 shared bags (docs/evaluation.md,
 *Tuning across bags*) the held-out choices of ``combined`` fail the flight goal on 5 of 11
 flights, those of ``worst`` on none; that is why ``worst`` is the default.
+
+``outage`` tunes the aided observer (``tune-bags --outages``; the metrics
+``outage.<row>.end_drift_h_median_m`` of :func:`.bagdata.outage_metrics`: the median over
+the outage windows of the horizontal position error at each window's end).  Per bag, with
+``d_aided`` the aided observer's and ``d_naive`` that of naive integration restarted from
+the observer's state at each outage start (the same acceleration):
+
+* ``g_b(x) = (d_aided(x) / d_naive(x)) / 0.5`` (1 = the goal "at most half of naive
+  integration restarted from the last aided state" just met, 2 = no better than naive);
+* ``J = max over bags of g_b(x)``; points with equal ``J`` are ordered by ``outage_mean``,
+  the mean over bags of ``d_aided / d_naive`` (``bench/aided.py``'s criterion);
+* a bag without a complete outage window (shorter than START + DURATION) has no
+  ``d_aided`` and is left out (NaN), as are bags at rest without truth.
+
+For these two the column *goal* of report.md is ``g_b`` of the held-out setting, and the
+baseline columns are naive from the aided state (2 by definition) and the loosely coupled
+Kalman filter on the same rows (``(d_kalman / d_naive) / 0.5``).
 """
 
 from __future__ import annotations
@@ -44,6 +61,10 @@ REST_DRIFT_REF_M = 0.1
 #: Issue 12's flight goal: DR error at 5 s and 10 s at most this times naive's, per bag.
 MOVING_GOAL_RATIO = 1.05
 DR_HORIZONS_S = (5.0, 10.0)
+#: The outage goal: the aided drift at the end of an outage at most this times naive
+#: integration's restarted from the last aided state, per bag.
+OUTAGE_GOAL_RATIO = 0.5
+OUTAGE_DRIFT = 'end_drift_h_median_m'
 DEFAULT_OBJECTIVE = 'worst'
 Metrics = Mapping[str, float]
 
@@ -72,6 +93,24 @@ def moving_goal_score(m: Metrics, prefix: str = '') -> float:
     """``max over 5 s, 10 s of (DR error / naive's) / 1.05`` of a moving bag (1 = the goal)."""
     ratios = _dr_ratios(m, DR_HORIZONS_S, prefix)
     return max(ratios) / MOVING_GOAL_RATIO if ratios else math.nan
+
+
+def outage_ratio(m: Metrics, prefix: str = '') -> float:
+    """``d / d_naive``: median end-of-outage horizontal drift over naive-from-aided's.
+
+    ``prefix`` picks the row: '' the aided observer, ``'kalman.'`` the Kalman filter,
+    ``'naive.'`` naive from the aided state itself (1); NaN when either is missing.
+    """
+    row = prefix.rstrip('.') or 'aided'
+    num, den = m.get(f'outage.{row}.{OUTAGE_DRIFT}'), m.get(f'outage.naive.{OUTAGE_DRIFT}')
+    if _finite(num) and _finite(den) and den > 0.0:
+        return num / den
+    return math.nan
+
+
+def outage_goal_score(m: Metrics, prefix: str = '') -> float:
+    """``(d / d_naive) / 0.5``: 1 = the outage goal just met (NaN: no outage scored)."""
+    return outage_ratio(m, prefix) / OUTAGE_GOAL_RATIO
 
 
 def _rest_ratios(m: Metrics, prefix: str) -> tuple[float, float] | None:
@@ -106,6 +145,21 @@ class Objective:
     balanced: bool = False                     #: mean of the regime means
     worst: bool = False                        #: the largest bag score instead of a mean
     tie_break: str | None = None               #: objective ordering points of equal value
+    #: a bag's score against the goal of report.md's column *goal* (None: goal_score)
+    goal: Callable[[Metrics, bool, str], float] | None = None
+    goal_name: str = "issue 12's goal"
+    goal_text: str = (
+        "the held-out setting against issue 12's per-bag goals (at most 1 = met: median "
+        "dead-reckoning error after 5 s and 10 s at most 1.05x naive's; at rest velocity RMS "
+        "at most 0.05 m/s and drift at most 0.1 m), whatever the objective")
+    #: reference columns of the held-out table: (metric prefix, column title); the score
+    #: of the reference point's metrics under that prefix
+    baselines: tuple[tuple[str, str], ...] = (('naive', 'naive'), ('highpass', 'high-pass'))
+    needs_outages: bool = False                #: scores ``outage.*`` metrics (--outages)
+
+    def goal_bag(self, m: Metrics, at_rest: bool) -> float:
+        """A bag's score against the goal (<= 1: met) of column *goal*."""
+        return (self.goal or goal_score)(m, at_rest, '')
 
     def score_bag(self, m: Metrics, at_rest: bool, prefix: str = '') -> float:
         """Score of one bag (NaN if the bag does not count for this objective)."""
@@ -156,6 +210,28 @@ _PER_BAG_GOAL = ('a moving bag: the larger of its 5 s and 10 s median dead-recko
                  'errors / naive\'s, divided by 1.05; a bag at rest: max(velocity RMS / 0.05 '
                  'm/s, final position drift / 0.1 m); 1 = issue 12\'s goal just met')
 _PER_BAG_MOVING = 'a moving bag: the DR position error / naive\'s (1 = naive)'
+_PER_BAG_OUTAGE = ('(aided / naive-from-aided median horizontal drift at the end of an outage) '
+                   '/ 0.5; 1 = the goal "at most half of naive integration restarted from the '
+                   'last aided state" just met, 2 = naive; bags without a complete outage '
+                   'window are left out')
+_OUTAGE_GOAL_TEXT = (
+    'the held-out setting against the outage goal, (aided / naive-from-aided median '
+    'end-of-outage horizontal drift) / 0.5 (at most 1 = met); baseline columns: naive from '
+    'the last aided state (2 by definition) and the loosely coupled Kalman filter on the same '
+    'rows, in the same units')
+
+
+def _outage_objective(name: str, description: str, per_bag: str,
+                      bag_score: Callable[[Metrics, str], float], worst: bool,
+                      tie_break: str | None = None) -> Objective:
+    """An objective over the ``outage.*`` metrics (goal column: the outage goal)."""
+    return Objective(name, description, per_bag, (False, True),
+                     lambda m, r, p: bag_score(m, p), worst=worst, tie_break=tie_break,
+                     goal=lambda m, r, p: outage_goal_score(m, p),
+                     goal_name='the outage goal', goal_text=_OUTAGE_GOAL_TEXT,
+                     baselines=(('naive', 'naive from aided'), ('kalman', 'Kalman filter')),
+                     needs_outages=True)
+
 
 OBJECTIVES: dict[str, Objective] = {o.name: o for o in (
     Objective('worst', 'per bag against issue 12\'s goals (1 = goal just met): a moving bag '
@@ -176,6 +252,17 @@ OBJECTIVES: dict[str, Objective] = {o.name: o for o in (
               _PER_BAG_MOVING, (False,), lambda m, r, p: dr_ratio(m, (10.0,), p)),
     Objective('rest', 'bags at rest only: (velocity RMS / 0.05 m/s + position drift / 0.1 m)'
               ' / 2', _PER_BAG_MEAN, (True,), lambda m, r, p: rest_score(m, p)),
+    _outage_objective(
+        'outage', 'aided observer over GNSS outages (--outages): per bag (aided / '
+        'naive-from-aided median horizontal drift at the end of an outage) / 0.5, 1 = the goal '
+        '"at most half of naive restarted from the last aided state" just met; J = the largest '
+        'bag score, ties broken by outage_mean', _PER_BAG_OUTAGE, outage_goal_score,
+        worst=True, tie_break='outage_mean'),
+    _outage_objective(
+        'outage_mean', 'aided observer over GNSS outages (--outages): the mean over bags of '
+        'aided / naive-from-aided median horizontal drift at the end of an outage',
+        'aided / naive-from-aided median end-of-outage horizontal drift (1 = naive)',
+        outage_ratio, worst=False),
 )}
 
 

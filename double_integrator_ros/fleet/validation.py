@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import ConfigError
-from .objective import Objective, goal_score
+from .objective import Objective
 
 SCHEMES = ('loo', 'kfold', 'group')
 GROUP_BY = ('parent', 'grandparent')
@@ -114,10 +114,11 @@ def held_out_rows(objective: Objective, results: Results, folds: Sequence[Fold],
                   rest: Mapping[str, bool]) -> list[dict[str, Any]]:
     """Per test bag: the fold's chosen setting, its score and the references' scores.
 
-    ``goal`` is the chosen setting's score against issue 12's per-bag goals
-    (:func:`.objective.goal_score`, <= 1: met), whatever the objective.  The baselines
-    ``naive`` and ``highpass`` are read from the reference point's task (the same pipeline
-    input).
+    ``goal`` is the chosen setting's score against the objective's per-bag goal
+    (:meth:`.objective.Objective.goal_bag`: issue 12's, :func:`.objective.goal_score`, for
+    all but the outage objectives; <= 1: met).  The baselines (``naive`` and
+    ``highpass``, or the objective's :attr:`~.objective.Objective.baselines`) are read from
+    the reference point's task (the same pipeline input).
     """
     rows = []
     for fold in folds:
@@ -128,8 +129,8 @@ def held_out_rows(objective: Objective, results: Results, folds: Sequence[Fold],
             row = {'bag': b, 'fold': fold.name, 'at_rest': rest[b], 'chosen': pid,
                    'score': objective.score_bag(mine, rest[b]) if mine else math.nan,
                    'paper': objective.score_bag(ref, rest[b]) if ref else math.nan,
-                   'goal': goal_score(mine, rest[b]) if mine else math.nan}
-            for base in ('naive', 'highpass'):
+                   'goal': objective.goal_bag(mine, rest[b]) if mine else math.nan}
+            for base, _ in objective.baselines:
                 row[base] = (objective.score_bag(ref, rest[b], base + '.') if ref
                              else math.nan)
             rows.append(row)

@@ -1,8 +1,9 @@
 """Plots of a ``tune-bags`` run (matplotlib, Agg), drawn from the body of ``tuning.json``.
 
 * ``score_per_bag.png``: per bag, the held-out score of the fold's chosen setting against
-  the paper's parameters, naive and high-pass (log scale; 1 = naive on moving bags, the
-  at-rest goal on still ones);
+  the paper's parameters and the objective's baselines (naive and high-pass; for the outage
+  objectives naive from the aided state and the Kalman filter) (log scale; 1 = naive on
+  moving bags, the at-rest goal on still ones, the outage goal);
 * ``objective_vs_<name>.png``: for each searched parameter, the objective over all bags
   of every point against that parameter's value (the best point per value joined).
 """
@@ -27,18 +28,18 @@ def _num(v: Any) -> float:
 
 
 def plot_score_per_bag(data: dict[str, Any], path: Path) -> Path:
-    """Grouped bars: held-out score, paper, naive, high-pass per bag."""
+    """Grouped bars: held-out score, paper and the baselines (naive, high-pass) per bag."""
     rows = data['held_out']
     names = [Path(r['bag']).name for r in rows]
-    cols = [('score', 'held-out choice'), ('paper', 'paper'), ('naive', 'naive'),
-            ('highpass', 'high-pass')]
+    bases = data['objective'].get('baselines') or [['naive', 'naive'], ['highpass', 'high-pass']]
+    cols = [('score', 'held-out choice'), ('paper', 'paper'), *((k, t) for k, t in bases)]
     fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(rows) + 2.0), 4.5))
     x = np.arange(len(rows))
     w = 0.8 / len(cols)
     for i, (key, label) in enumerate(cols):
-        vals = [_num(r[key]) for r in rows]
-        ax.bar(x + (i - 1.5) * w, [v if math.isfinite(v) else 0.0 for v in vals], w,
-               label=label)
+        vals = [_num(r.get(key)) for r in rows]
+        ax.bar(x + (i - (len(cols) - 1) / 2) * w,
+               [v if math.isfinite(v) else 0.0 for v in vals], w, label=label)
     ax.axhline(1.0, color='k', lw=0.8, ls='--')
     ax.set_yscale('log')
     ax.set_xticks(x, names, rotation=35, ha='right', fontsize=8)
