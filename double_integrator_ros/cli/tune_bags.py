@@ -30,7 +30,21 @@ EPILOG = """objective (smaller is better; --objective):
   moving, dr5, dr10: moving bags only (means of the ratios); rest: bags at rest only;
   metric:NAME: the mean of any metric in tuning.json's results (e.g.
     metric:band_velocity_rms_mps).
-  report.md's column goal gives every held-out bag's worst score whatever the objective.
+  outage (needs --outages): the aided observer over GNSS outages; a bag scores
+    (aided / naive-from-aided median horizontal drift at the end of an outage) / 0.5
+    (naive-from-aided: naive integration restarted from the observer's state at each
+    outage start; 1 = the goal "at most half of it" just met); J = the largest bag score,
+    equal J ordered by outage_mean (the mean of the ratios over bags). Bags without a
+    complete outage window are left out (listed).
+  report.md's column goal gives every held-out bag's worst score against issue 12's goals
+    whatever the objective (for outage and outage_mean: against the outage goal).
+
+aided navigation: --outages and --simulate-gnss mean what they mean for replay; the
+aiding topics and the GNSS delay the observer assumes are node parameters (--param
+gnss_topic=/gnss/fix, --param gnss_delay=0.1) and the observer's time constants can be
+searched like any parameter (--grid aiding_time_constant_h=1,2.5,5). Every task then runs
+the node's aided pipeline and adds outage.<row>.<metric> (rows aided, naive, kalman,
+imu_only, gnss_held, gnss_interpolated) and outage.windows to its metrics.
 
 outputs in DIR: params.yaml (integrator_node ROS 2 parameter file of the setting chosen on
 all bags), tuning.json, report.md (held-out table), tasks.jsonl (one line per finished
@@ -92,6 +106,15 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument('--gt-topic', default=None,
                    help="ground-truth topic (default /ground_truth/odom when present; 'none': "
                         'no truth, bags scored at rest)')
+    a = p.add_argument_group('aided navigation (the aiding topics are node parameters: '
+                             '--param gnss_topic=/gnss/fix ...)')
+    a.add_argument('--outages', default=None, metavar='DURATION:PERIOD[:START]',
+                   help="as replay's: drop every aiding row inside outages of DURATION s "
+                        'starting at START (default PERIOD) then every PERIOD s, and score '
+                        'the drift at their ends (outage.* metrics; --objective outage)')
+    a.add_argument('--simulate-gnss', default=None, metavar='RATE:SIGMA_H:SIGMA_V:DELAY[:SEED]',
+                   help="as replay's: GNSS fixes derived from the ground truth (Hz, m, m, s), "
+                        'stamped DELAY late (gnss_delay is the delay the observer assumes)')
     r = p.add_argument_group('execution')
     r.add_argument('--workers', type=int, default=None,
                    help='local worker processes (default: all cores; 0 = in this process)')
@@ -130,7 +153,7 @@ def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> object:
         grid=grid, ranges=ranges, random=args.random, seed=args.seed, halving=args.halving,
         base=node_parameters(args.params_file, args.param), validation=args.validation,
         folds=args.folds, group_by=args.group_by, objective=args.objective,
-        horizons_s=args.horizons,
+        horizons_s=args.horizons, outages=args.outages, simulate_gnss=args.simulate_gnss,
         imu_topic=args.imu_topic, gt_topic=args.gt_topic, workers=args.workers,
         chunk=max(0, args.chunk),
         scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout,
@@ -161,10 +184,16 @@ def main(argv: Sequence[str] | None = None) -> int:
           f'{report.tasks_total} tasks computed ({report.executor}, {report.elapsed_s:.1f} s)')
     for t in report.failed_tasks:
         print(f"failed task {t['bag']} x {t['point']}: {t['error']}")
-    print(f'held-out ({report.objective} score; goal: <= 1 met; paper; naive; high-pass):')
+    for b, why in report.no_outage_bags.items():
+        print(f'left out of the outage scores: {b}: {why}')
+    from ..fleet.objective import get_objective
+
+    bases = get_objective(report.objective).baselines
+    print(f'held-out ({report.objective} score; goal: <= 1 met; paper; '
+          f"{'; '.join(t for _, t in bases)}):")
     for r in report.held_out:
-        vals = '  '.join(f'{r[k]:8.3g}' for k in ('score', 'goal', 'paper', 'naive',
-                                                   'highpass'))
+        vals = '  '.join(f'{r[k]:8.3g}' for k in ('score', 'goal', 'paper',
+                                                   *(k for k, _ in bases)))
         print(f'  {Path(r["bag"]).name:<28} {vals}')
     if report.chosen is None:
         print('no setting could be chosen (no finite objective)')

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..settings import INTEGRATOR_PARAMS
-from .objective import Objective
+from .objective import OBJECTIVES, Objective
 from .tasks import json_safe
 
 PARAMS_FILE = 'params.yaml'
@@ -46,21 +46,25 @@ def tuning_json(report: Any, objective: Objective, options: Any) -> dict[str, An
         scores[b] = {pid: objective.score_bag(m, bool(info['at_rest']))
                      for pid, m in results[b].items()}
     held = report.held_out
-    summary = {k: _mean([r[k] for r in held])
-               for k in ('score', 'goal', 'paper', 'naive', 'highpass')}
+    bases = [k for k, _ in objective.baselines]
+    summary = {k: _mean([r[k] for r in held]) for k in ('score', 'goal', 'paper', *bases)}
     chosen = report.chosen
     return json_safe({
         'tool': 'tune-bags',
         'objective': {'name': objective.name, 'description': objective.description,
-                      'per_bag': objective.per_bag},
+                      'per_bag': objective.per_bag, 'goal_name': objective.goal_name,
+                      'goal': objective.goal_text,
+                      'baselines': [list(b) for b in objective.baselines]},
         'options': {'validation': options.validation, 'folds': options.folds,
                     'group_by': options.group_by, 'halving': options.halving,
                     'random': options.random, 'seed': options.seed,
                     'grid': {k: list(v) for k, v in options.grid.items()},
                     'ranges': {k: list(v) for k, v in options.ranges.items()},
                     'base': dict(options.base), 'imu_topic': options.imu_topic,
-                    'gt_topic': options.gt_topic, 'horizons_s': list(report.horizons_s)},
+                    'gt_topic': options.gt_topic, 'horizons_s': list(report.horizons_s),
+                    'outages': options.outages, 'simulate_gnss': options.simulate_gnss},
         'bags': report.bags, 'failed_bags': report.failed_bags, 'problems': report.problems,
+        'no_outage_bags': report.no_outage_bags,
         'points': [p.to_json() for p in report.points],
         'skipped_points': report.skipped_points, 'reference': report.reference.to_json(),
         'results': results, 'scores': scores,
@@ -84,15 +88,21 @@ def _f(v: Any) -> str:
     return f'{v:.3g}'
 
 
-def _goal_summary(rows: list[dict[str, Any]]) -> list[str]:
-    """The held-out counts: better than naive, issue 12's goal met, per regime."""
+def _baselines(obj: dict[str, Any]) -> list[tuple[str, str]]:
+    """(key, title) of the baseline columns (naive, high-pass for a run without them)."""
+    pairs = obj.get('baselines') or [['naive', 'naive'], ['highpass', 'high-pass']]
+    return [(str(k), str(t)) for k, t in pairs]
+
+
+def _goal_summary(rows: list[dict[str, Any]], goal_name: str) -> list[str]:
+    """The held-out counts: better than naive, the goal met, per regime."""
     out = []
     for rest, name in ((False, 'Moving bags'), (True, 'Bags at rest')):
         sel = [r for r in rows if bool(r['at_rest']) == rest and r.get('goal') is not None]
         if not sel:
             continue
         met = sum(1 for r in sel if r['goal'] <= 1.0)
-        text = f'{name}: issue 12\'s goal met held out on {met} of {len(sel)}'
+        text = f'{name}: {goal_name} met held out on {met} of {len(sel)}'
         if not rest:
             better = sum(1 for r in sel if r['score'] is not None and r['naive'] is not None
                          and r['score'] < r['naive'])
@@ -109,11 +119,15 @@ def report_md(data: dict[str, Any], command: str | None = None) -> str:
     lines = ['# tune-bags report', '']
     if command:
         lines += ['```', command, '```', '']
+    goal = obj.get('goal') or OBJECTIVES['worst'].goal_text
     lines += [f"**Objective** `{obj['name']}` (smaller is better): {obj['description']}.",
-              '', f"Per-bag score: {obj['per_bag']}. Column *goal*: the held-out setting "
-              "against issue 12's per-bag goals (at most 1 = met: median dead-reckoning "
-              "error after 5 s and 10 s at most 1.05x naive's; at rest velocity RMS at most "
-              "0.05 m/s and drift at most 0.1 m), whatever the objective.", '',
+              '', f"Per-bag score: {obj['per_bag']}. Column *goal*: {goal}.", '']
+    opts = data['options']
+    if opts.get('outages'):
+        gnss = (f"GNSS simulated from the truth (`--simulate-gnss {opts['simulate_gnss']}`)"
+                if opts.get('simulate_gnss') else "the bags' aiding topics")
+        lines += [f"**Aided** over outages `--outages {opts['outages']}` with {gnss}.", '']
+    lines += [
               f"**Validation** `{data['options']['validation']}`: the setting of each fold is "
               'chosen on its training bags and scored on its held-out bag(s) below.', '']
     choice = data['choice']
@@ -123,19 +137,23 @@ def report_md(data: dict[str, Any], command: str | None = None) -> str:
                   f'`{PARAMS_FILE}`.', '']
     else:
         lines += ['**No setting could be chosen** (no finite objective).', '']
+    bases = _baselines(obj)
     lines += ['## Held-out scores', '',
-              '| bag | kind | fold choice | held-out | goal | paper | naive | high-pass |',
-              '|---|---|---|---:|---:|---:|---:|---:|']
+              '| bag | kind | fold choice | held-out | goal | paper | '
+              + ' | '.join(t for _, t in bases) + ' |',
+              '|---|---|---|---:|---:|---:|' + '---:|' * len(bases)]
     for r in data['held_out']:
         kind = data['bags'][r['bag']]['kind']
         lines.append(f"| {r['bag']} | {kind} | {labels.get(r['chosen'], '-')} | "
                      f"{_f(r['score'])} | {_f(r.get('goal'))} | {_f(r['paper'])} | "
-                     f"{_f(r['naive'])} | "
-                     f"{_f(r['highpass'])} |")
+                     + ' | '.join(_f(r.get(k)) for k, _ in bases) + ' |')
     m = data['held_out_mean']
     lines.append(f"| **mean** | | | {_f(m['score'])} | {_f(m.get('goal'))} | {_f(m['paper'])} "
-                 f"| {_f(m['naive'])} | {_f(m['highpass'])} |")
-    lines += _goal_summary(data['held_out'])
+                 '| ' + ' | '.join(_f(m.get(k)) for k, _ in bases) + ' |')
+    lines += _goal_summary(data['held_out'], obj.get('goal_name', "issue 12's goal"))
+    if data.get('no_outage_bags'):
+        lines += ['', 'Left out of the outage scores (no complete outage window):', '']
+        lines += [f'* `{b}`: {why}' for b, why in data['no_outage_bags'].items()]
     lines += ['', '## Bags', '', '| bag | kind | IMU msgs | duration [s] |', '|---|---|---:|---:|']
     for b, info in data['bags'].items():
         lines.append(f"| {b} | {info['kind']} | {info['imu_messages']} | "

@@ -3,7 +3,8 @@
 1. find the bags (:mod:`.discover`) and the points (:mod:`.space`, plus the paper's
    reference point);
 2. probe every bag once (kind, topics; a bag that fails is listed and skipped);
-3. score bags x points (every pair, or the survivors of successive halving per fold);
+3. score bags x points (every pair, or the survivors of successive halving per fold; with
+   ``outages`` the aided pipeline over GNSS outages, :mod:`.bagdata`);
 4. choose per fold on the training bags, score on the held-out ones (:mod:`.validation`);
    choose once more on every bag: that setting becomes the parameter file;
 5. write DIR (:mod:`.outputs`).
@@ -83,6 +84,10 @@ class TuneOptions:
     group_by: str = 'parent'
     objective: str = DEFAULT_OBJECTIVE
     horizons_s: Sequence[float] | None = None  #: None: default_horizons(objective)
+    #: ``DURATION:PERIOD[:START]`` (replay's ``--outages``): score the aided run over them
+    outages: str | None = None
+    #: ``RATE:SIGMA_H:SIGMA_V:DELAY[:SEED]`` (replay's ``--simulate-gnss``)
+    simulate_gnss: str | None = None
     imu_topic: str | None = None
     gt_topic: str | None = None
     workers: int | None = None
@@ -121,6 +126,9 @@ class TuneReport:
     problems: list[str] = field(default_factory=list)
     halving_rounds: dict[str, list[list[str]]] = field(default_factory=dict)
     horizons_s: tuple[float, ...] = ()        #: dead-reckoning horizons scored (s)
+    #: with ``outages``: bags without a complete outage window (left out of the outage
+    #: objectives) -> why
+    no_outage_bags: dict[str, str] = field(default_factory=dict)
 
 
 class _Runner:
@@ -176,7 +184,7 @@ def _chunked(pairs: Sequence[tuple[str, Point]], store: TaskStore, opt: TuneOpti
     n_bags = len(sizes)
     todo: dict[str, dict[str, Point]] = {}
     for b, p in pairs:
-        if task_key('score', b, opt.imu_topic, opt.gt_topic, p.pid, horizons) not in store:
+        if _score_key(opt, b, p.pid, horizons) not in store:
             todo.setdefault(b, {})[p.pid] = p
     per_bag = max(1, math.ceil(2 * slots / max(1, n_bags)))
     tasks = []
@@ -185,8 +193,56 @@ def _chunked(pairs: Sequence[tuple[str, Point]], store: TaskStore, opt: TuneOpti
         size = opt.chunk or max(1, math.ceil(len(plist) / per_bag))
         for i in range(0, len(plist), size):
             chunk = tuple((p.pid, dict(p.values)) for p in plist[i:i + size])
-            tasks.append(Task('score', b, opt.imu_topic, opt.gt_topic, chunk, horizons))
+            tasks.append(Task('score', b, opt.imu_topic, opt.gt_topic, chunk, horizons,
+                              opt.outages or None, opt.simulate_gnss or None))
     return tasks
+
+
+def _score_key(opt: TuneOptions, bag: str, pid: str, horizons: tuple[float, ...]) -> str:
+    return task_key('score', bag, opt.imu_topic, opt.gt_topic, pid, horizons,
+                    (opt.outages or None, opt.simulate_gnss or None))
+
+
+def check_aiding(opt: TuneOptions, objective: Any, points: Sequence[Point]) -> None:
+    """``--outages`` / ``--simulate-gnss`` well formed, and what the objective needs.
+
+    Raises ConfigError for a malformed spec, an outage objective without ``--outages``,
+    or ``--outages`` with neither ``--simulate-gnss`` nor an aiding topic in any point
+    (replay refuses that too).
+    """
+    from ..core.evaluation.outages import OutageSpec
+    from ..core.evaluation.simulated_gnss import GnssSimSpec
+    from ..settings import validate
+
+    if opt.outages:
+        OutageSpec.parse(opt.outages)
+    if opt.simulate_gnss:
+        GnssSimSpec.parse(opt.simulate_gnss)
+    if objective.needs_outages and not opt.outages:
+        msg = (f'--objective {objective.name} scores GNSS outages: give --outages '
+               f'DURATION:PERIOD[:START] (and --simulate-gnss or an aiding topic)')
+        raise ConfigError(msg)
+    if opt.outages and not opt.simulate_gnss and not any(
+            validate(p.values).aiding.enabled for p in points):
+        msg = (f'--outages {opt.outages!r} needs aiding: set gnss_topic (or another aiding '
+               f'topic) with --param, or --simulate-gnss')
+        raise ConfigError(msg)
+
+
+def _without_outages(opt: TuneOptions, res: Mapping[tuple[str, str], Mapping[str, float]],
+                     bags: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:
+    """Bags none of whose scored points had a complete outage window, and why."""
+    from .bagdata import OUTAGE_WINDOWS
+
+    if not opt.outages:
+        return {}
+    out = {}
+    for b, info in bags.items():
+        wins = [m.get(OUTAGE_WINDOWS, math.nan) for (bb, _), m in res.items() if bb == b]
+        if wins and not any(math.isfinite(w) and w > 0 for w in wins):
+            out[b] = (f"no complete outage window ({opt.outages}) in its "
+                      f"{float(info.get('duration_s', math.nan)):.1f} s")
+    return out
 
 
 def _halving(runner: _Runner, units: dict[str, list[str]], points: list[Point], eta: int,
@@ -242,6 +298,7 @@ def tune_bags(inputs: Sequence[str | Path], out: str | Path,
     space = SearchSpace(grid={k: tuple(v) for k, v in opt.grid.items()}, ranges=opt.ranges,
                         base=dict(opt.base), random=opt.random, seed=opt.seed)
     points, skipped = build_points(space)
+    check_aiding(opt, objective, points)
     ref = paper_point(opt.base)
     ref = Point(point_id(ref.values), ref.values, ref.label, ref.searched)
     if opt.halving and opt.halving < 2:
@@ -283,8 +340,7 @@ def tune_bags(inputs: Sequence[str | Path], out: str | Path,
             res = {}
             for b in usable:
                 for p in [*points, ref]:
-                    rec = store.records.get(task_key('score', b, opt.imu_topic, opt.gt_topic,
-                                                     p.pid, horizons))
+                    rec = store.records.get(_score_key(opt, b, p.pid, horizons))
                     if rec is not None and rec['ok']:
                         res[(b, p.pid)] = rec['metrics']
             return res
@@ -320,7 +376,7 @@ def tune_bags(inputs: Sequence[str | Path], out: str | Path,
             chosen=by_id.get(best) if best else None, overall=overall,
             executor=executor.describe(), tasks_total=runner.total,
             tasks_computed=runner.computed, problems=problems, halving_rounds=rounds,
-            horizons_s=horizons)
+            horizons_s=horizons, no_outage_bags=_without_outages(opt, res, bags))
     finally:
         executor.close()
     report.elapsed_s = time.perf_counter() - t_start
