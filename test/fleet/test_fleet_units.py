@@ -15,6 +15,8 @@ from double_integrator_ros.fleet.objective import (
     dr_ratio,
     get_objective,
     moving_goal_score,
+    outage_goal_score,
+    outage_ratio,
     rest_goal_score,
     rest_score,
 )
@@ -152,6 +154,87 @@ def test_worst_ties_are_broken_by_combined() -> None:
     # without a tie-break objective equal values keep the grid order
     assert choose(OBJECTIVES['dr5'], {k: _moving(1.0, 1.0) for k in res}, ['first', 'second'],
                   bags, rest)[0] == 'first'
+
+
+def _outage(aided: float, naive: float, kalman: float = math.nan) -> dict[str, float]:
+    """Outage metrics of a bag: median end-of-outage horizontal drifts (m)."""
+    return {'outage.aided.end_drift_h_median_m': aided,
+            'outage.naive.end_drift_h_median_m': naive,
+            'outage.kalman.end_drift_h_median_m': kalman, 'outage.windows': 2.0}
+
+
+def test_outage_objective_scores_bags_against_half_of_naive() -> None:
+    m = _outage(1.0, 4.0, 3.0)
+    assert outage_ratio(m) == pytest.approx(0.25)
+    assert outage_goal_score(m) == pytest.approx(0.5)         # (1 / 4) / 0.5
+    assert outage_goal_score(_outage(2.0, 4.0)) == pytest.approx(1.0)   # the goal just met
+    out = OBJECTIVES['outage']
+    assert out.needs_outages and out.worst and out.tie_break == 'outage_mean'
+    assert out.score_bag(m, False) == pytest.approx(0.5)
+    assert out.score_bag(m, True) == pytest.approx(0.5)       # any bag with outage scores
+    # baselines in the same units: naive from aided is 2 by definition, the Kalman filter
+    assert [k for k, _ in out.baselines] == ['naive', 'kalman']
+    assert out.score_bag(m, False, 'naive.') == pytest.approx(2.0)
+    assert out.score_bag(m, False, 'kalman.') == pytest.approx(1.5)
+    # the goal column is the outage goal, not issue 12's DR goal
+    assert out.goal_bag(m, False) == pytest.approx(0.5)
+    assert math.isnan(OBJECTIVES['worst'].goal_bag(m, False))
+    # a bag without a complete window (NaN drifts) or without metrics is left out
+    short = {**_outage(math.nan, math.nan), 'outage.windows': 0.0}
+    assert math.isnan(out.score_bag(short, False)) and math.isnan(out.score_bag({}, False))
+    assert math.isnan(outage_ratio(_outage(1.0, 0.0)))
+    assert OBJECTIVES['outage_mean'].score_bag(m, False) == pytest.approx(0.25)
+    with pytest.raises(ConfigError, match='unknown objective'):
+        get_objective('outages')
+
+
+def test_outage_objective_takes_the_worst_bag_ties_by_the_mean_ratio() -> None:
+    bags = ['f/a', 'f/b', 'f/c', 'f/short']
+    rest = dict.fromkeys(bags, False)
+    short = {**_outage(math.nan, math.nan), 'outage.windows': 0.0}
+    per_bag = {   # aided / naive ratios per bag
+        'spiky': (0.2, 0.2, 0.9),      # mean 0.43, worst 0.9 -> J = 1.8
+        'even': (0.45, 0.5, 0.55),     # mean 0.50, worst 0.55 -> J = 1.1
+        'even_better': (0.3, 0.5, 0.55),   # the same worst bag, better mean
+    }
+    res = {}
+    for pid, ratios in per_bag.items():
+        for b, r in zip(bags[:3], ratios, strict=True):
+            res[(b, pid)] = _outage(4.0 * r, 4.0)
+        res[('f/short', pid)] = short
+    pids = list(per_bag)
+    best, vals = choose(OBJECTIVES['outage'], res, pids, bags, rest)
+    assert best == 'even_better'                   # tie at J = 1.1, smaller mean ratio
+    assert vals['spiky'] == pytest.approx(1.8) and vals['even'] == pytest.approx(1.1)
+    assert choose(OBJECTIVES['outage_mean'], res, pids, bags, rest)[0] == 'spiky'
+    # the held-out rows: goal = the outage goal, the short bag NaN (not an error)
+    from double_integrator_ros.fleet.validation import held_out_rows
+
+    folds = make_folds(bags)
+    chosen = {f.name: 'even' for f in folds}
+    rows = held_out_rows(OBJECTIVES['outage'], res, folds, chosen, 'even', rest)
+    by_bag = {r['bag']: r for r in rows}
+    assert by_bag['f/c']['goal'] == by_bag['f/c']['score'] == pytest.approx(1.1)
+    assert by_bag['f/c']['naive'] == pytest.approx(2.0) and 'highpass' not in by_bag['f/c']
+    assert math.isnan(by_bag['f/short']['score']) and math.isnan(by_bag['f/short']['goal'])
+
+
+def test_outage_metrics_without_a_window_have_the_same_keys() -> None:
+    from double_integrator_ros.core.evaluation.aided import AidedEvaluation
+    from double_integrator_ros.core.evaluation.outages import OutageScore
+    from double_integrator_ros.fleet.bagdata import OUTAGE_ROWS, OUTAGE_WINDOWS, outage_metrics
+
+    none = outage_metrics(None)
+    assert none[OUTAGE_WINDOWS] == 0.0
+    assert all(math.isnan(v) for k, v in none.items() if k != OUTAGE_WINDOWS)
+    sc = OutageScore(1.5, 2.0, 0.5, 0.7, 2, (1.0, 2.0), (0.4, 0.6), 0.3, 0.4, 0.1, 100,
+                     (0.9, 1.0, 0.8))
+    ev = AidedEvaluation('10:20:15', 3, 2, 50, tuple((n, sc) for n in OUTAGE_ROWS))
+    got = outage_metrics(ev)
+    assert got.keys() == none.keys()
+    assert got[OUTAGE_WINDOWS] == 2.0 and got['outage.dropped_rows'] == 50.0
+    assert got['outage.kalman.end_drift_h_median_m'] == 1.5
+    assert got['outage.aided.position_2sigma_overall'] == pytest.approx(0.9)
 
 
 def test_folds_and_choice() -> None:

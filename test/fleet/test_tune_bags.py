@@ -128,6 +128,11 @@ def test_bad_bag_is_listed_and_skipped(fleet_bags: dict[str, Path], warm: None,
     (['--grid', 'k1=0'], 'no valid grid point'),
     (['--grid', 'epsilon=0.2', '--scheduler', 'tcp://127.0.0.1:9', '--scheduler-timeout', '2'],
      "--scheduler 'tcp://127.0.0.1:9' unreachable"),
+    (['--grid', 'epsilon=0.2', '--objective', 'outage'], '--objective outage scores GNSS outages'),
+    (['--grid', 'epsilon=0.2', '--outages', '10:20'], "--outages '10:20' needs aiding"),
+    (['--grid', 'epsilon=0.2', '--outages', '10:5', '--simulate-gnss', '5:1:2:0.1'],
+     "outage spec '10:5'"),
+    (['--grid', 'epsilon=0.2', '--outages', '10:20', '--simulate-gnss', '5:1'], '5:1'),
 ])
 def test_cli_errors(fleet_bags: dict[str, Path], tmp_path: Path,
                     capsys: pytest.CaptureFixture[str], argv: list[str], expect: str) -> None:
