@@ -152,7 +152,7 @@ def report_md(data: dict[str, Any], command: str | None = None) -> str:
                  '| ' + ' | '.join(_f(m.get(k)) for k, _ in bases) + ' |')
     lines += _goal_summary(data['held_out'], obj.get('goal_name', "issue 12's goal"))
     if data.get('no_outage_bags'):
-        lines += ['', 'Left out of the outage scores (no complete outage window):', '']
+        lines += ['', 'Left out of the outage scores:', '']
         lines += [f'* `{b}`: {why}' for b, why in data['no_outage_bags'].items()]
     lines += ['', '## Bags', '', '| bag | kind | IMU msgs | duration [s] |', '|---|---|---:|---:|']
     for b, info in data['bags'].items():

@@ -126,8 +126,8 @@ class TuneReport:
     problems: list[str] = field(default_factory=list)
     halving_rounds: dict[str, list[list[str]]] = field(default_factory=dict)
     horizons_s: tuple[float, ...] = ()        #: dead-reckoning horizons scored (s)
-    #: with ``outages``: bags without a complete outage window (left out of the outage
-    #: objectives) -> why
+    #: with ``outages``: bags without outage scores (no truth, no complete outage window;
+    #: left out of the outage objectives) -> why
     no_outage_bags: dict[str, str] = field(default_factory=dict)
 
 
@@ -231,7 +231,7 @@ def check_aiding(opt: TuneOptions, objective: Any, points: Sequence[Point]) -> N
 
 def _without_outages(opt: TuneOptions, res: Mapping[tuple[str, str], Mapping[str, float]],
                      bags: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:
-    """Bags none of whose scored points had a complete outage window, and why."""
+    """Bags without outage scores (no truth, or no complete outage window), and why."""
     from .bagdata import OUTAGE_WINDOWS
 
     if not opt.outages:
@@ -239,7 +239,9 @@ def _without_outages(opt: TuneOptions, res: Mapping[tuple[str, str], Mapping[str
     out = {}
     for b, info in bags.items():
         wins = [m.get(OUTAGE_WINDOWS, math.nan) for (bb, _), m in res.items() if bb == b]
-        if wins and not any(math.isfinite(w) and w > 0 for w in wins):
+        if info.get('kind') == 'no_truth':
+            out[b] = 'no ground truth to score the outages against'
+        elif wins and not any(math.isfinite(w) and w > 0 for w in wins):
             out[b] = (f"no complete outage window ({opt.outages}) in its "
                       f"{float(info.get('duration_s', math.nan)):.1f} s")
     return out
