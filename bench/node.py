@@ -327,15 +327,15 @@ def inprocess(n: int = 3000, repeats: int = 5) -> None:
 
     def node_raw(want: tuple[bool, ...]) -> object:
         def f(b: bytes) -> None:
-            node._on_imu_raw(b)
-        node._want = want
+            node._imu.on_raw(b)
+        node._out.want = want
         return f
 
     def plain_echo(b: bytes) -> None:
         echo_pub.publish(deserialize_message(b, Imu))
 
     def node_plain(b: bytes) -> None:
-        node._on_imu_cdr(b)         # rclpy's deserialiser + the plain callback
+        node._imu.on_cdr(b)         # rclpy's deserialiser + the plain callback
 
     one = (True, False, False, False)
     cases = {'echo-fast (publish bytes)': lambda: (echo_pub.publish, bufs),
@@ -350,10 +350,10 @@ def inprocess(n: int = 3000, repeats: int = 5) -> None:
         for name, make in cases.items():
             fn, data, *cfg = make()
             if name == 'node plain, 4 outputs':
-                node.fast_path = False
-                node._want = (True, True, True, True)
+                node._out.fast_path = False
+                node._out.want = (True, True, True, True)
             else:
-                node.fast_path = True
+                node._out.fast_path = True
             best[name] = min(best[name], run(fn, data, *cfg))
     base = best['echo-fast (publish bytes)']
     ref = best['node raw, 1 output, stillness off']

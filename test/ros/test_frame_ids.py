@@ -42,12 +42,12 @@ def test_one_frame_id_rule_on_both_paths_and_the_replay(inproc, imu_frame):
     got = {}
     for fast in (True, False):
         node = inproc(fast_path=fast, **params)
-        feed = node._on_imu_raw if fast else node._on_imu_cdr
+        feed = node._imu.on_raw if fast else node._imu.on_cdr
         for buf in _bufs():
             feed(buf)
         status = node.diagnostic_status()
         values = {kv.key: kv.value for kv in status.values}
-        assert node._decode_errors == 0 and node._internal_errors == 0
+        assert node._imu.decode_errors == 0 and node._imu.internal_errors == 0
         assert values['rejected: frame'] == str(refused), (fast, values)
         assert f'{refused} wrong frame' in status.message, (fast, status.message)
         got['fast' if fast else 'plain'] = node._pipeline.counters()

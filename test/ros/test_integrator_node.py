@@ -498,14 +498,14 @@ def test_too_long_frame_id_is_rejected_on_the_fast_path(ros_env, imu_frame):
             return msgcodec.encode_imu(T0 + k * DT_NS, frame, (0.0, 0.0, 0.0, 1.0), cov,
                                        (0.0, 0.0, 0.0), cov, (0.0, 0.0, 9.80665), cov)
 
-        node._on_imu_raw(buf(0, 'imu_link'))
+        node._imu.on_raw(buf(0, 'imu_link'))
         for k in range(1, 41):
-            node._on_imu_raw(buf(k, f'{k:03d}' + 'x' * 100_000))
-        node._on_imu_raw(buf(41, 'imu_link'))
+            node._imu.on_raw(buf(k, f'{k:03d}' + 'x' * 100_000))
+        node._imu.on_raw(buf(41, 'imu_link'))
         counts = node._pipeline.counters()
         assert counts['reject_frame'] == 40
         assert counts['accepted'] == 2
-        assert node._decode_errors == 0 and node._internal_errors == 0
+        assert node._imu.decode_errors == 0 and node._imu.internal_errors == 0
         assert cdr.text_cache_size()[1] <= cdr.TEXT_CACHE_ENTRIES * 8 * cdr.MAX_FRAME_ID_BYTES
         node.destroy_node()
     finally:
@@ -530,10 +530,10 @@ def test_in_process_diagnostics_and_log_throttling(inproc):
     """The node class without DDS round trips: callbacks fed directly."""
     node = inproc()
     for k in range(10):
-        node._on_imu_raw(_buf(k))
+        node._imu.on_raw(_buf(k))
     for k in range(10, 15):
-        node._on_imu_raw(_buf(k, f=(float('nan'), 0.0, 9.8)))
-    node._on_imu_raw(b'\x00\x01\x00\x00garbage')
+        node._imu.on_raw(_buf(k, f=(float('nan'), 0.0, 9.8)))
+    node._imu.on_raw(b'\x00\x01\x00\x00garbage')
     status, values = _status(node)
     assert values['messages received'] == '15' and values['rejected: nonfinite'] == '5'
     assert values['undecodable messages'] == '1' and values['mode'] == 'world'
@@ -541,10 +541,10 @@ def test_in_process_diagnostics_and_log_throttling(inproc):
     assert status.level == DiagnosticStatus.WARN and '6 messages rejected' in status.message
     assert '5 non-finite' in status.message and '1 undecodable' in status.message
     # one log line for five NaN messages within log_throttle; the rest counted
-    assert node._log_suppressed.get('REJECT_NONFINITE') == 4
+    assert node._log.suppressed.get('REJECT_NONFINITE') == 4
     # a period with only refused messages: ERROR naming the cause
     for k in range(20, 25):
-        node._on_imu_raw(_buf(k, cov0=-1.0))
+        node._imu.on_raw(_buf(k, cov0=-1.0))
     status, _ = _status(node)
     assert status.level == DiagnosticStatus.ERROR
     assert 'orientation_source=message' in status.message
@@ -557,7 +557,7 @@ def test_in_process_diagnostics_and_log_throttling(inproc):
 def test_in_process_diagnostics_recover_after_bad_input(inproc, fast):
     """Issue 14.6: the level and text follow the last period; totals stay as values."""
     node = inproc(fast_path=fast)
-    feed = node._on_imu_raw if fast else node._on_imu_cdr
+    feed = node._imu.on_raw if fast else node._imu.on_cdr
     for k in range(20):
         feed(_buf(k)[:60])                  # truncated CDR: undecodable
     status, values = _status(node)
@@ -595,7 +595,7 @@ def test_in_process_bias_refusal_is_a_warning_naming_reason_and_value(inproc):
     """A table vibrating at 64 Hz (0.8 m/s^2 on x): still windows, the bias run refused."""
     node = inproc(stillness=True)
     for k in range(200):
-        node._on_imu_raw(_buf(k, f=(0.8 * math.sin(2.0 * k), 0.0, 9.80665)))
+        node._imu.on_raw(_buf(k, f=(0.8 * math.sin(2.0 * k), 0.0, 9.80665)))
     status, values = _status(node)
     assert status.level == DiagnosticStatus.WARN, status.message
     assert status.message.startswith('1 bias estimates refused in the last '), status.message
@@ -605,7 +605,7 @@ def test_in_process_bias_refusal_is_a_warning_naming_reason_and_value(inproc):
     assert values['bias status'] == 'refused: not still'
     assert values['last bias refusal'].endswith('> bias_max_std 0.5 m/s^2)')
     for k in range(200, 210):              # the next period: no new refusal
-        node._on_imu_raw(_buf(k, f=(0.8 * math.sin(2.0 * k), 0.0, 9.80665)))
+        node._imu.on_raw(_buf(k, f=(0.8 * math.sin(2.0 * k), 0.0, 9.80665)))
     status, _ = _status(node)
     assert status.level == DiagnosticStatus.OK, status.message
 
@@ -613,9 +613,9 @@ def test_in_process_bias_refusal_is_a_warning_naming_reason_and_value(inproc):
 def test_in_process_log_line_of_a_huge_frame_id_is_clipped(inproc):
     node = inproc(imu_frame='imu_link', log_throttle=0.0, fast_path=False)
     lines = []
-    node._log_throttled = lambda key, text, level='warn': lines.append(text)
+    node._log.log = lambda key, text, level='warn': lines.append(text)
     enc = msgcodec.ImuEncoder('x' * 1_000_000)
-    node._on_imu_cdr(enc.encode(T0, (0.0, 0.0, 0.0, 1.0), _COV, (0.0, 0.0, 0.0), _COV,
+    node._imu.on_cdr(enc.encode(T0, (0.0, 0.0, 0.0, 1.0), _COV, (0.0, 0.0, 0.0), _COV,
                                 (0.0, 0.0, 9.8), _COV))   # the plain path: no frame-id limit
     (line,) = lines
     assert len(line) < 300 and '(1000000 characters)' in line, line[:300]
