@@ -83,3 +83,62 @@ def level_and_text(w: Window) -> tuple[bytes, str]:
             f'{refused} bias estimates refused {since}, the previous one stays in use: '
             f'{w.bias_refusal}')
     return level, text
+
+
+@dataclass(frozen=True)
+class AidedWindow:
+    """The aided estimate now and what its sources did in one diagnostics period.
+
+    ``refused``: ``(count, source, label)`` of the aiding messages refused in the window;
+    ``gated`` / ``late``: reference rows the observer rejected at its innovation gate or
+    found older than its history, ``(count, source)``; ``started``: an IMU estimate exists;
+    ``aligned``: the heading is known; ``valid``: ``AidedObserver.valid()``;
+    ``no_reference_s``: seconds of IMU stamps since a row of a horizontal position source
+    was last fused (or since the start); ``position_source``: some configured source
+    measures the horizontal position (else the estimate is never valid);
+    ``position_sigma_m``: the horizontal position sigma; ``heading_speed_mps``: the speed
+    above which the heading aligns to the GNSS course.
+    """
+
+    seconds: float
+    refused: tuple[tuple[int, str, str], ...] = ()
+    gated: tuple[tuple[int, str], ...] = ()
+    late: tuple[tuple[int, str], ...] = ()
+    started: bool = True
+    aligned: bool = True
+    valid: bool = True
+    no_reference_s: float = 0.0
+    position_source: bool = True
+    position_sigma_m: float = 0.0
+    heading_speed_mps: float = 0.0
+
+
+def aided_level_and_text(w: AidedWindow) -> tuple[bytes, str]:
+    """``DiagnosticStatus`` level and message of the aided estimate for the window ``w``.
+
+    The estimate is published whatever its state; the first WARN that applies says why it
+    is not to be trusted yet (not aligned, not valid), then refused messages, then rows the
+    observer did not fuse.
+    """
+    since = f'in the last {w.seconds:.3g} s'
+    if not w.started:
+        return DiagnosticStatus.WARN, 'no IMU estimate yet'
+    if not w.aligned:
+        return DiagnosticStatus.WARN, (
+            f'not aligned: no heading yet (aligned to the GNSS course once faster than '
+            f'heading_speed {w.heading_speed_mps:.3g} m/s)')
+    if not w.valid:
+        why = (f'no reference for {w.no_reference_s:.3g} s' if w.position_source else
+               'no horizontal position reference configured')
+        return DiagnosticStatus.WARN, (
+            f'aided estimate not valid ({why}, position sigma {w.position_sigma_m:.3g} m)')
+    if w.refused:
+        n = sum(c for c, _, _ in w.refused)
+        what = ', '.join(f'{c} {src} {label}' for c, src, label in w.refused)
+        return DiagnosticStatus.WARN, f'{n} aiding messages refused {since}: {what}'
+    if w.gated or w.late:
+        parts = [f'{c} {src} rejected by the gate' for c, src in w.gated]
+        parts += [f'{c} {src} late' for c, src in w.late]
+        n = sum(c for c, _ in w.gated) + sum(c for c, _ in w.late)
+        return DiagnosticStatus.WARN, f'{n} reference rows not fused {since}: {", ".join(parts)}'
+    return DiagnosticStatus.OK, 'aided'

@@ -11,7 +11,13 @@ Interfaces (relative names, remappable)
   (``geometry_msgs/Vector3Stamped``, x3, gravity removed);
 * publishes ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every
   ``diagnostics_period``;
-* serves ``integrator/reset`` (``std_srvs/Trigger``; queues of depth ``reset_queue_depth``).
+* serves ``integrator/reset`` (``std_srvs/Trigger``; queues of depth ``reset_queue_depth``);
+* aided navigation, when some aiding topic is set (``gnss_topic``, ``gnss_velocity_topic``,
+  ``baro_topic``, ``odometry_topic``, ``pose_topic``; all '' by default: the node is then
+  exactly the IMU-only node): subscribes each (``qos_profile_sensor_data``), runs
+  :class:`~double_integrator_ros.core.aiding.pipeline.AidedPipeline` instead of the
+  ``ImuPipeline`` alone, publishes the aided observer's estimate on the same four topics
+  and a second status, "aided navigation", on ``/diagnostics`` (docs/node.md).
 
 Each callback does message -> :class:`~double_integrator_ros.core.estimation.pipeline.ImuPipeline`
 call -> messages; the replay tool calls the same pipeline with the same parameter table,
@@ -26,7 +32,9 @@ single-threaded executor. Both paths count an undecodable message the same way.
 
 The node is split by job: this module wires the parameters, subscriptions, publishers,
 the reset service and the diagnostics; :mod:`.imu_input` holds the IMU callbacks of both
-paths, :mod:`.outputs` the publishers and the encoding, :mod:`.logs` the throttled log.
+paths, :mod:`.aiding_input` the reference subscriptions, :mod:`.outputs` the publishers and
+the encoding, :mod:`.aiding_status` the aided diagnostics, :mod:`.warmup` the JIT warm-up,
+:mod:`.logs` the throttled log.
 """
 
 from __future__ import annotations
@@ -47,9 +55,12 @@ from rclpy.qos import QoSProfile, qos_profile_services_default
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
+from ..core.aiding.pipeline import AidedPipeline
 from ..core.errors import ConfigError
 from ..core.estimation.pipeline import ImuPipeline, SampleStatus
 from ..settings import INTEGRATOR_PARAMS, NODE_NAME, IntegratorSettings, validate
+from .aiding_input import AidingInput
+from .aiding_status import AidedStatus
 from .diagnostics import Window, level_and_text
 from .imu_input import ImuInput
 from .logs import ThrottledLog
@@ -57,10 +68,11 @@ from .outputs import OUTPUT_QOS, Outputs
 from .parameters import current_values, declare_table
 from .signals import StopRequested, StopSignals
 from .spin import spin
+from .warmup import warm_up
 
 
 class IntegratorNode(Node):
-    """The live node: one :class:`ImuPipeline`, thin message adapters around it."""
+    """The live node: one :class:`ImuPipeline` (and :class:`AidedPipeline`), thin adapters."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
@@ -68,20 +80,31 @@ class IntegratorNode(Node):
         self._cfg: IntegratorSettings = validate(values)  # ConfigError: bad --ros-args values
         cfg = self._cfg
         self._pipeline = ImuPipeline(cfg.pipeline)
-        # compile (or load from numba's cache) the per-sample kernel now, on a throwaway
-        # pipeline, so that the first IMU message is not held up by the JIT
-        ImuPipeline(cfg.pipeline).process_one(1, 0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, 1.0,
-                                              True, True)
+        #: aided navigation (some aiding topic set): the pipeline feeds the observer
+        self._aided = (AidedPipeline(self._pipeline, cfg.aiding.config)
+                       if cfg.aiding.enabled else None)
+        # compile (or load from numba's cache) the per-sample kernels now, on throwaway
+        # objects, so that the first messages are not held up by the JIT
+        warm_up(cfg)
         self._pending: IntegratorSettings | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
         self.fast_path: bool = cfg.fast_path
         self._log = ThrottledLog(self.get_logger(), cfg.log_throttle_s)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)   # runs with use_sim_time too
-        self._out = Outputs(self, cfg, self._pipeline, self._steady)
+        self._out = Outputs(self, cfg, self._pipeline, self._steady, self._aided)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
-        self._imu = ImuInput(cfg, self._pipeline, self._pipeline.process_one,
-                             self._out.publish, self._log)
+        self._aiding: AidingInput | None = None
+        if self._aided is None:
+            self._imu = ImuInput(cfg, self._pipeline, self._pipeline.process_one,
+                                 self._out.publish, self._log)
+        else:
+            self._aiding = AidingInput(cfg, self._aided, self._log,
+                                       lambda what: self._imu.internal_error(what))
+            self._imu = ImuInput(cfg, self._pipeline, self._aiding.process_one,
+                                 self._out.publish_aided, self._log)
+            self._aiding.subscribe(self)
+            self._aided_status = AidedStatus(self._aided, self._aiding, cfg)
         self._sub = self._imu.subscribe(self)
         # Requests beyond the depth of the service's queues are dropped by the middleware
         # (KEEP_LAST): a burst of more than reset_queue_depth calls loses the excess.
@@ -99,10 +122,15 @@ class IntegratorNode(Node):
         self._diag_timer = self.create_timer(cfg.diagnostics_period_s, self._on_diag,
                                              clock=self._steady)
         pc = cfg.pipeline
+        aiding = ''
+        if self._aided is not None:
+            topics = cfg.aiding.topics.as_dict()
+            aiding = ', aided by ' + ', '.join(f'{s} ({topics[s]})'
+                                               for s in cfg.aiding.topics.enabled)
         self.get_logger().info(
             f'integrating imu/data ({"raw + msgcodec" if self.fast_path else "deserialised"}),'
             f' world_frame={pc.world_frame}, epsilon={pc.params.epsilon}, '
-            f'alpha3={pc.params.alpha3}, method={pc.method}')
+            f'alpha3={pc.params.alpha3}, method={pc.method}{aiding}')
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
@@ -116,6 +144,13 @@ class IntegratorNode(Node):
             cfg = validate(changes, base=current_values(self, INTEGRATOR_PARAMS))
         except ConfigError as err:
             return SetParametersResult(successful=False, reason=str(err))
+        old, new = self._cfg.pipeline.params, cfg.pipeline.params
+        if self._aided is not None and (old.epsilon, old.k3) != (new.epsilon, new.k3):
+            # AidedObserver takes its x3 lag eps^4 / k3 at construction (core API)
+            return SetParametersResult(successful=False, reason=(
+                'epsilon and k3 set the aided observer\'s x3 lag (epsilon^4 / k3) and are '
+                'fixed while an aiding topic is set (restart the node to change them), got '
+                f'epsilon={new.epsilon!r}, k3={new.k3!r}'))
         self._pending = cfg
         return SetParametersResult(successful=True)
 
@@ -127,6 +162,8 @@ class IntegratorNode(Node):
         old, self._cfg = self._cfg, cfg
         self._out.configure(cfg)
         self._imu.configure(cfg)
+        if self._aiding is not None:
+            self._aiding.configure(cfg)
         self._log.throttle_s = cfg.log_throttle_s
         if old.diagnostics_period_s != cfg.diagnostics_period_s:
             self._diag_timer.cancel()
@@ -140,7 +177,11 @@ class IntegratorNode(Node):
     # ------------------------------------------------------------------ reset service
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
-        self._pipeline.reset()
+        if self._aided is None:
+            self._pipeline.reset()
+        else:   # the IMU pipeline, the observer, the heading, the queued rows; the
+            self._aided.reset()     # converters anew (datum and barometer reference)
+            self._aiding.reset()    # type: ignore[union-attr]
         self._imu.last_rx_stamp = 0
         self._log.log('reset', 'reset requested (integrator/reset): estimate restarted',
                       'info')
@@ -192,18 +233,20 @@ class IntegratorNode(Node):
             'zero_velocity_updates', 'bias_accepted', 'bias_refused', 'bias_refused_large',
             'bias_refused_noisy')]
         x = pipe.state
-        for i, axis in enumerate('xyz'):
-            values.append((f'position {axis} [m]', f'{x[i, 0]:.6g}'))
-            values.append((f'velocity {axis} [m/s]', f'{x[i, 1]:.6g}'))
+        if self._aided is None:     # aided: the published estimate is the aided status's
+            for i, axis in enumerate('xyz'):
+                values.append((f'position {axis} [m]', f'{x[i, 0]:.6g}'))
+                values.append((f'velocity {axis} [m/s]', f'{x[i, 1]:.6g}'))
         b = pipe.bias_estimate
         values += [('stillness', ('still' if pipe.still else 'moving') if cfg.stillness
                     else 'off'),
                    ('bias estimate (sensor frame) [m/s^2]',
                     'none' if b is None else ', '.join(f'{v:.5g}' for v in b)),
                    ('bias status', pipe.bias_status),
-                   ('last bias refusal', pipe.last_bias_refusal or 'none'),
-                   ('position sigma [m]', f'{pipe.position_variance ** 0.5:.4g}'),
-                   ('velocity sigma [m/s]', f'{pipe.velocity_variance ** 0.5:.4g}')]
+                   ('last bias refusal', pipe.last_bias_refusal or 'none')]
+        if self._aided is None:
+            values += [('position sigma [m]', f'{pipe.position_variance ** 0.5:.4g}'),
+                       ('velocity sigma [m/s]', f'{pipe.velocity_variance ** 0.5:.4g}')]
         self._period_start = now
         self._counts_at_period = counts
         self._totals_at_period = totals
@@ -215,7 +258,13 @@ class IntegratorNode(Node):
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [self.diagnostic_status()]
+        if self._aided is not None:
+            msg.status.append(self.aided_diagnostic_status())
         self._pub_diag.publish(msg)
+
+    def aided_diagnostic_status(self) -> DiagnosticStatus:
+        """The aided estimate's ``DiagnosticStatus`` (aiding on; :mod:`.aiding_status`)."""
+        return self._aided_status.status(self.get_name(), self._cfg)
 
 
 def usage() -> str:

@@ -12,6 +12,7 @@ objects. Both publish the same numbers.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -23,6 +24,8 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .. import msgcodec
+from ..core.aiding.observer import OUT
+from ..core.aiding.pipeline import AidedPipeline
 from ..core.estimation.noise_model import orientation_covariance
 from ..core.estimation.pipeline import ImuPipeline
 from ..settings import IntegratorSettings
@@ -44,6 +47,44 @@ TOPICS = ((Odometry, 'integrator/odometry'), (Vector3Stamped, 'integrator/veloci
           (PointStamped, 'integrator/position'), (Vector3Stamped, 'integrator/acceleration'))
 
 
+_P, _V, _A = OUT.P, OUT.V, OUT.A3
+_PVAR, _VVAR = OUT.PVAR, OUT.VVAR
+
+
+def attitude_in_use(qx: float, qy: float, qz: float, qw: float, psi_rad: float | None
+                    ) -> tuple[tuple[float, ...], tuple[float, float, float, float]]:
+    """Body -> world rotation (row-major 9) and quaternion of the aided estimate.
+
+    The pipeline's orientation (x, y, z, w; the rotation of ``core.frames.rotation_matrix``)
+    turned about the world z axis by the heading offset ``psi_rad`` (None: an absolute
+    attitude, not turned): ``Rz(psi) R(q)``, the rotation ``AidedPipeline`` fuses body
+    velocities with, and the quaternion ``qz(psi) * q``.
+    """
+    r = (1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qz * qw), 2.0 * (qx * qz + qy * qw),
+         2.0 * (qx * qy + qz * qw), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qx * qw),
+         2.0 * (qx * qz - qy * qw), 2.0 * (qy * qz + qx * qw), 1.0 - 2.0 * (qx * qx + qy * qy))
+    if psi_rad is None:
+        return r, (qx, qy, qz, qw)
+    c, s = math.cos(psi_rad), math.sin(psi_rad)
+    r = (c * r[0] - s * r[3], c * r[1] - s * r[4], c * r[2] - s * r[5],
+         s * r[0] + c * r[3], s * r[1] + c * r[4], s * r[2] + c * r[5], r[6], r[7], r[8])
+    ch, sh = math.cos(0.5 * psi_rad), math.sin(0.5 * psi_rad)
+    return r, (ch * qx - sh * qy, ch * qy + sh * qx, ch * qz + sh * qw, ch * qw - sh * qz)
+
+
+def to_body(r: Sequence[float], v: Sequence[float], var: Sequence[float]
+            ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """A world vector and its per-axis variances in the body frame of the rotation ``r``.
+
+    ``R^T v``, and the diagonal of ``R^T diag(var) R`` (the off-diagonal terms are not
+    published: nav_msgs' twist covariance is given as the diagonal only).
+    """
+    vb = tuple(r[i] * v[0] + r[3 + i] * v[1] + r[6 + i] * v[2] for i in range(3))
+    vv = tuple(r[i] * r[i] * var[0] + r[3 + i] * r[3 + i] * var[1]
+               + r[6 + i] * r[6 + i] * var[2] for i in range(3))
+    return vb, vv   # type: ignore[return-value]
+
+
 def covariance36(variance3: Sequence[float],
                  rotation9: Sequence[float] | None = None) -> list[float]:
     """A 6 x 6 covariance: ``variance3`` on the x, y, z diagonal, then the rotation block.
@@ -63,10 +104,11 @@ class Outputs:
     """The estimate publishers of one node and the publishing of one IMU-only estimate."""
 
     def __init__(self, node: Node, cfg: IntegratorSettings, pipeline: ImuPipeline,
-                 steady: Clock) -> None:
+                 steady: Clock, aided: AidedPipeline | None = None) -> None:
         self._node = node
         self._cfg = cfg
         self._pipeline = pipeline
+        self._aided = aided
         self.fast_path = cfg.fast_path
         self.published = 0
         self._matched = [0, 0, 0, 0]
@@ -160,6 +202,43 @@ class Outputs:
                                            (pv, pv, pv), p.velocity_body.tolist(),
                                            (vv, vv, vv))
             self._publish_vector_msgs(stamp_ns, (o[1], o[4], o[7]), pos, (o[2], o[5], o[8]))
+        self.published += 1
+
+    def publish_aided(self, stamp_ns: int, orientation_cov: tuple[float, ...],
+                      has_q: bool) -> None:
+        """Publish the aided observer's estimate after the sample stamped ``stamp_ns``.
+
+        Position, velocity and x3 are the observer's (world frame); the odometry's
+        orientation and the body frame of its twist are the attitude in use
+        (:func:`attitude_in_use`), its covariances the observer's per-axis variances.
+        """
+        aided = self._aided
+        o = aided.observer.outputs.tolist()  # type: ignore[union-attr]
+        pos, vel, acc = o[_P:_P + 3], o[_V:_V + 3], o[_A:_A + 3]
+        w_odom = self.want[0]
+        if w_odom:
+            self._rot9 = self.rotation_block(orientation_cov, has_q)
+            p = self._pipeline
+            psi = aided.heading.psi if p.mode == 'estimated' else None  # type: ignore
+            r, q = attitude_in_use(*p.orientation.tolist(), psi)
+            pvar = o[_PVAR:_PVAR + 3]
+            vb, vvb = to_body(r, vel, o[_VVAR:_VVAR + 3])
+            if self.fast_path:
+                self._pub_odom.publish(self._enc_odom.encode_blocks(
+                    stamp_ns, pos, q, pvar, self._rot9, vb, (0.0, 0.0, 0.0),
+                    (*vvb, UNKNOWN, UNKNOWN, UNKNOWN)))
+            else:
+                self._publish_odometry_msg(stamp_ns, pos, q, pvar, vb, vvb)
+        if self.fast_path:
+            _, w_vel, w_pos, w_acc = self.want
+            if w_vel:
+                self._pub_vel.publish(self._enc_vec.encode(stamp_ns, vel))
+            if w_pos:
+                self._pub_pos.publish(self._enc_point.encode(stamp_ns, pos))
+            if w_acc:
+                self._pub_acc.publish(self._enc_vec.encode(stamp_ns, acc))
+        else:
+            self._publish_vector_msgs(stamp_ns, vel, pos, acc)
         self.published += 1
 
     def _publish_odometry_msg(self, stamp_ns: int, pos: Sequence[float],

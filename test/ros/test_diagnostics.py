@@ -1,4 +1,4 @@
-"""Level and text of the node's diagnostics from one period's counts (no DDS)."""
+"""Level and text of the node's diagnostics (IMU and aided) from one period's counts."""
 
 from __future__ import annotations
 
@@ -9,7 +9,12 @@ pytest.importorskip('rclpy')
 from diagnostic_msgs.msg import DiagnosticStatus as DS  # noqa: E402
 
 from double_integrator_ros.core.estimation.pipeline import ImuPipeline  # noqa: E402
-from double_integrator_ros.ros.diagnostics import Window, level_and_text  # noqa: E402
+from double_integrator_ros.ros.diagnostics import (  # noqa: E402
+    AidedWindow,
+    Window,
+    aided_level_and_text,
+    level_and_text,
+)
 
 ZERO = dict.fromkeys(ImuPipeline().counters(), 0)
 
@@ -44,3 +49,26 @@ def _w(received=0, undecodable=0, internal=0, lost=0, refusal=None, **counts):
 ])
 def test_level_and_text_follow_the_window(window, level, text):
     assert level_and_text(window) == (level, text)
+
+
+@pytest.mark.parametrize(('window', 'level', 'text'), [
+    (AidedWindow(1.0), DS.OK, 'aided'),
+    (AidedWindow(1.0, started=False), DS.WARN, 'no IMU estimate yet'),
+    (AidedWindow(1.0, aligned=False, valid=False, heading_speed_mps=3.0), DS.WARN,
+     'not aligned: no heading yet (aligned to the GNSS course once faster than heading_speed '
+     '3 m/s)'),
+    (AidedWindow(1.0, valid=False, no_reference_s=4.5, position_sigma_m=12.25), DS.WARN,
+     'aided estimate not valid (no reference for 4.5 s, position sigma 12.2 m)'),
+    (AidedWindow(1.0, valid=False, position_source=False, position_sigma_m=3.0), DS.WARN,
+     'aided estimate not valid (no horizontal position reference configured, position '
+     'sigma 3 m)'),
+    (AidedWindow(1.0, refused=((2, 'gnss', 'no fix'), (1, 'baro', 'undecodable'))), DS.WARN,
+     '3 aiding messages refused in the last 1 s: 2 gnss no fix, 1 baro undecodable'),
+    (AidedWindow(1.0, valid=False, refused=((2, 'gnss', 'no fix'),), no_reference_s=2.0,
+                 position_sigma_m=11.0), DS.WARN,
+     'aided estimate not valid (no reference for 2 s, position sigma 11 m)'),
+    (AidedWindow(1.0, gated=((3, 'gnss'),), late=((1, 'baro'),)), DS.WARN,
+     '4 reference rows not fused in the last 1 s: 3 gnss rejected by the gate, 1 baro late'),
+])
+def test_aided_level_and_text(window, level, text):
+    assert aided_level_and_text(window) == (level, text)
