@@ -22,9 +22,12 @@ over the window, minus its idle CPU rate measured just before, divided by the me
 answered. Latency = receipt time - header stamp. Loss = 1 - answered / sent.
 
 First, in a separate process, the callbacks' own CPU per message without DDS receive
-(``inprocess``: node vs echo callbacks on the same pre-encoded messages, best of 5).
+(``inprocess``: node vs echo callbacks on the same pre-encoded messages, best of 5), then
+(``aided``) the IMU callback of a node with GNSS and barometer configured against the
+IMU-only callback, as a ratio in the same run (goal: at most 2x).
 
 Usage: .venv/bin/python bench/node.py [--seconds 3] [--rates 200,1000,5000]
+       .venv/bin/python bench/node.py aided [--imu-hz 1000] [--gnss-hz 10] [--baro-hz 50]
 """
 
 from __future__ import annotations
@@ -365,10 +368,128 @@ def inprocess(n: int = 3000, repeats: int = 5) -> None:
     rclpy.try_shutdown()
 
 
+def aided(n: int = 5000, repeats: int = 5, imu_hz: float = 1000.0, gnss_hz: float = 10.0,
+          baro_hz: float = 50.0) -> dict[str, float]:
+    """The IMU callback with GNSS and barometer configured against the IMU-only callback.
+
+    Two nodes in one process, the same pre-encoded IMU messages (``imu_hz`` stamps, message
+    orientation, stillness on: the defaults), odometry subscribed (1 output) and all four;
+    the aided node also takes a NavSatFix every ``imu_hz / gnss_hz`` and a FluidPressure
+    every ``imu_hz / baro_hz`` IMU messages through its raw reference callbacks.  The IMU
+    callback's CPU (its rows fused inside it, ``AidedPipeline.process_one``) is timed apart
+    from the reference callbacks' (decode + convert + queue); best of ``repeats``, the cases
+    alternated.  Returns the figures (us per IMU message, per reference message, ratios).
+    """
+    os.environ['ROS_DOMAIN_ID'] = str(random.SystemRandom().randint(1, 100))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import FluidPressure, NavSatFix
+    from std_srvs.srv import Trigger
+
+    from double_integrator_ros.msgcodec import ImuEncoder
+    from double_integrator_ros.ros.aiding_input import SOURCES
+    from double_integrator_ros.ros.integrator_node import IntegratorNode
+
+    rclpy.init()
+    plain = IntegratorNode()
+    node = IntegratorNode(parameter_overrides=[Parameter('gnss_topic', value='gnss/fix'),
+                                               Parameter('baro_topic', value='baro')])
+    enc = ImuEncoder('imu_link')
+    cov = [0.0] * 9
+    dt = int(round(1e9 / imu_hz))
+    t0 = time.time_ns()
+    bufs = [enc.encode(t0 + k * dt, (0.0, 0.0, 0.0, 1.0), cov, (0.0, 0.0, 0.0), cov,
+                       (0.5 * math.sin(0.01 * k), 0.0, 9.80665), cov) for k in range(n)]
+    every_g, every_b = int(round(imu_hz / gnss_hz)), int(round(imu_hz / baro_hz))
+    refs: dict[int, list[tuple[object, bytes]]] = {}
+    on_fix = node._aiding._callback(SOURCES['gnss'], True)
+    on_baro = node._aiding._callback(SOURCES['baro'], True)
+    for k in range(n):
+        if k % every_g == 0:
+            m = NavSatFix()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(t0 + k * dt, 1_000_000_000)
+            m.status.status = 0
+            m.latitude, m.longitude, m.altitude = 45.0, 7.0 + 1e-8 * k, 300.0
+            refs.setdefault(k, []).append((on_fix, serialize_message(m)))
+        if k % every_b == 0:
+            b = FluidPressure()
+            b.header.stamp.sec, b.header.stamp.nanosec = divmod(t0 + k * dt, 1_000_000_000)
+            b.fluid_pressure = 101000.0 - 1e-3 * k
+            refs.setdefault(k, []).append((on_baro, serialize_message(b)))
+    n_refs = sum(len(v) for v in refs.values())
+
+    def run(subject: IntegratorNode, want: tuple[bool, ...], with_refs: bool
+            ) -> tuple[float, float]:
+        subject._on_reset(Trigger.Request(), Trigger.Response())
+        subject._out.want = want
+        imu = subject._imu.on_raw
+        t_imu = t_ref = 0
+        for k, b in enumerate(bufs):
+            if with_refs and k in refs:
+                c = time.process_time_ns()
+                for cb, buf in refs[k]:
+                    cb(buf)  # type: ignore[operator]
+                t_ref += time.process_time_ns() - c
+            c = time.process_time_ns()
+            imu(b)
+            t_imu += time.process_time_ns() - c
+        return t_imu / n * 1e-3, t_ref / max(n_refs, 1) * 1e-3
+
+    one, four = (True, False, False, False), (True, True, True, True)
+    cases = {'IMU only, 1 output': (plain, one, False),
+             'aided, 1 output': (node, one, True),
+             'aided, 1 output, no reference messages': (node, one, False),
+             'IMU only, 4 outputs': (plain, four, False),
+             'aided, 4 outputs': (node, four, True)}
+    best = {k: (math.inf, math.inf) for k in cases}
+    for _ in range(repeats):
+        for name, args in cases.items():
+            imu_us, ref_us = run(*args)
+            best[name] = (min(best[name][0], imu_us), min(best[name][1], ref_us))
+    counts = node._aided.counters()
+    print(f'IMU callback CPU per message, aided (gnss {gnss_hz:g} Hz + baro {baro_hz:g} Hz) '
+          f'vs IMU only, IMU {imu_hz:g} Hz (best of {repeats} x {n}; rows fused: '
+          f'gnss {counts["gnss_accepted"]}, baro {counts["baro_accepted"]} accepted):')
+    out: dict[str, float] = {}
+    for outputs in ('1 output', '4 outputs'):
+        base, _ = best[f'IMU only, {outputs}']
+        imu_us, ref_us = best[f'aided, {outputs}']
+        per_imu_all = imu_us + ref_us * n_refs / n
+        print(f'  {outputs}: IMU only {base:6.1f} us; aided {imu_us:6.1f} us = '
+              f'x{imu_us / base:.2f}  (goal <= x2); reference callback {ref_us:6.1f} us per '
+              f'message; all callbacks per IMU message {per_imu_all:6.1f} us = '
+              f'x{per_imu_all / base:.2f}')
+        out[f'ratio {outputs}'] = imu_us / base
+        out[f'ratio all callbacks {outputs}'] = per_imu_all / base
+    base = best['IMU only, 1 output'][0]
+    bare = best['aided, 1 output, no reference messages'][0]
+    rows = (best['aided, 1 output'][0] - bare) * n / max(n_refs, 1)
+    print(f'  of which: the aided pipeline without reference messages {bare:6.1f} us = '
+          f'x{bare / base:.2f}; each reference row fused costs the IMU callback {rows:6.1f} us '
+          f'(x{rows / base:.1f} of an IMU-only callback)')
+    out['ratio no references'] = bare / base
+    plain.destroy_node()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if args and args[0] == 'inprocess':
         inprocess()
+        return 0
+    if args and args[0] == 'aided':
+        aap = argparse.ArgumentParser(description=aided.__doc__.splitlines()[0])
+        aap.add_argument('--imu-hz', type=float, default=1000.0)
+        aap.add_argument('--gnss-hz', type=float, default=10.0)
+        aap.add_argument('--baro-hz', type=float, default=50.0)
+        aap.add_argument('--messages', type=int, default=5000)
+        aap.add_argument('--repeats', type=int, default=5)
+        a = aap.parse_args(args[1:])
+        aided(a.messages, a.repeats, a.imu_hz, a.gnss_hz, a.baro_hz)
         return 0
     if args and args[0] == 'echo':
         return run_echo(args[1])
@@ -378,10 +499,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--subjects', default=','.join(SUBJECTS), help='subset of subjects')
     ap.add_argument('--repeats', type=int, default=2, help='runs of every subject (best kept)')
     ap.add_argument('--no-inprocess', action='store_true',
-                    help='skip the in-process callback cost measurement')
+                    help='skip the in-process callback cost measurements (IMU only, aided)')
     ns = ap.parse_args(args)
     if not ns.no_inprocess:
         subprocess.run([sys.executable, str(HERE), 'inprocess'], check=True)
+        subprocess.run([sys.executable, str(HERE), 'aided'], check=True)
     return bench(ns.seconds, [float(r) for r in ns.rates.split(',')], ns.subjects.split(','),
                  ns.repeats)
 

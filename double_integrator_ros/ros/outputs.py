@@ -79,10 +79,14 @@ def to_body(r: Sequence[float], v: Sequence[float], var: Sequence[float]
     ``R^T v``, and the diagonal of ``R^T diag(var) R`` (the off-diagonal terms are not
     published: nav_msgs' twist covariance is given as the diagonal only).
     """
-    vb = tuple(r[i] * v[0] + r[3 + i] * v[1] + r[6 + i] * v[2] for i in range(3))
-    vv = tuple(r[i] * r[i] * var[0] + r[3 + i] * r[3 + i] * var[1]
-               + r[6 + i] * r[6 + i] * var[2] for i in range(3))
-    return vb, vv   # type: ignore[return-value]
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
+    v0, v1, v2 = v
+    s0, s1, s2 = var
+    return ((r0 * v0 + r3 * v1 + r6 * v2, r1 * v0 + r4 * v1 + r7 * v2,
+             r2 * v0 + r5 * v1 + r8 * v2),
+            (r0 * r0 * s0 + r3 * r3 * s1 + r6 * r6 * s2,
+             r1 * r1 * s0 + r4 * r4 * s1 + r7 * r7 * s2,
+             r2 * r2 * s0 + r5 * r5 * s1 + r8 * r8 * s2))
 
 
 def covariance36(variance3: Sequence[float],
