@@ -497,13 +497,56 @@ def test_node_process_equals_the_core(launch, ros):
         if len(m.status) != 2:
             return False
         v = {kv.key: kv.value for kv in m.status[1].values}
-        return v['gnss: messages queued'] == v['gnss_velocity: messages queued'] == str(n)
+        return (v['gnss: messages queued'] == v['gnss_velocity: messages queued'] == str(n)
+                and diag_values(SimpleNamespace(status=[m.status[0]]))['messages received']
+                == str(len(drive.stamps)))
     try:
         ros.wait_for(lambda: any(done(m) for m in diag), 10.0, 'aided diagnostics')
     except BaseException:
         print([(kv.key, kv.value) for kv in diag[-1].status[-1].values] if diag else 'none')
         raise
     m = next(m for m in diag if done(m))
-    assert diag_values(SimpleNamespace(status=[m.status[0]]))['messages received'] == str(
-        len(drive.stamps))
-    assert {kv.key: kv.value for kv in m.status[1].values}['aligned'] == 'True'
+    values = {kv.key: kv.value for kv in m.status[1].values}
+    assert values['aligned'] == 'True' and values['estimate valid'] == 'True'
+    assert m.status[1].name == 'integrator_node: aided navigation'
+
+
+@pytest.mark.parametrize('fast', [True, False])
+def test_in_process_mangled_aiding_cdr_is_counted_never_raised(inproc, fast):
+    """Truncated, flipped and random bytes on every source: refused or used, never a crash."""
+    from double_integrator_ros.ros.aiding_input import SOURCES
+
+    node = inproc(fast_path=fast, gnss_topic='a', gnss_velocity_topic='b', baro_topic='c',
+                  odometry_topic='d', pose_topic='e', odometry_use='both')
+    rng = np.random.default_rng(5)
+    good = {'gnss': _fix(3), 'gnss_velocity': _with(TwistWithCovarianceStamped(),
+                                                    T0 + 3 * DT_NS),
+            'baro': _with(FluidPressure(), T0 + 3 * DT_NS, fluid_pressure=1e5),
+            'odometry': _with(Odometry(), T0 + 3 * DT_NS), 'pose': _pose(3)}
+    good['odometry'].header.frame_id = 'odom'
+    node._imu.on_raw(_imu_buf(0))
+    sent = dict.fromkeys(SOURCES, 0)
+    for name, msg in good.items():
+        feed = node._aiding._callback(SOURCES[name], fast)
+        whole = bytearray(serialize_message(msg))
+        for i in range(150):
+            buf = bytearray(whole)
+            how = i % 3
+            if how == 0:
+                buf = buf[:int(rng.integers(0, len(buf)))]
+            elif how == 1:
+                for j in rng.integers(0, len(buf), 3):
+                    buf[j] = int(rng.integers(0, 256))
+            else:
+                buf = bytearray(rng.integers(0, 256, int(rng.integers(0, 200)), dtype=np.uint8))
+            feed(bytes(buf))
+            sent[name] += 1
+        for k in range(1, 4):
+            node._imu.on_raw(_imu_buf(k + 10 * sent[name]))
+    assert node._imu.internal_errors == 0
+    for name, c in node._aiding.counts.items():
+        seen = c.received + c.refused['undecodable']
+        assert seen == sent[name], (name, c)
+        assert c.queued + sum(n for k, n in c.refused.items() if k != 'undecodable') + \
+            len([q for q in node._aiding._queue if q[4] == name]) == c.received, (name, c)
+        assert c.refused['undecodable'] > 0
