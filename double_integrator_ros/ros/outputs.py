@@ -72,21 +72,37 @@ def attitude_in_use(qx: float, qy: float, qz: float, qw: float, psi_rad: float |
     return r, (ch * qx - sh * qy, ch * qy + sh * qx, ch * qz + sh * qw, ch * qw - sh * qz)
 
 
-def to_body(r: Sequence[float], v: Sequence[float], var: Sequence[float]
-            ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """A world vector and its per-axis variances in the body frame of the rotation ``r``.
+def body_velocity(qx: float, qy: float, qz: float, qw: float, psi_rad: float,
+                  v: Sequence[float]) -> tuple[float, float, float]:
+    """The world velocity ``v`` in the body frame of the attitude in use: ``(Rz(psi) R(q))^T v``.
 
-    ``R^T v``, and the diagonal of ``R^T diag(var) R`` (the off-diagonal terms are not
-    published: nav_msgs' twist covariance is given as the diagonal only).
+    The same operations, in the same order, as the replay's aided stage (``v`` turned by
+    ``-psi`` about z, then ``core.frames.rotate(q, ., inverse=True)`` with ``q`` normalised
+    first), so that the node's twist has the replay's bits.
+    """
+    c, s = math.cos(-psi_rad), math.sin(-psi_rad)
+    v0, v1, fz = v
+    fx, fy = c * v0 - s * v1, s * v0 + c * v1
+    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    qx, qy, qz, qw = -(qx / n), -(qy / n), -(qz / n), qw / n
+    tx = 2.0 * (qy * fz - qz * fy)
+    ty = 2.0 * (qz * fx - qx * fz)
+    tz = 2.0 * (qx * fy - qy * fx)
+    return (fx + qw * tx + (qy * tz - qz * ty), fy + qw * ty + (qz * tx - qx * tz),
+            fz + qw * tz + (qx * ty - qy * tx))
+
+
+def body_variances(r: Sequence[float], var: Sequence[float]) -> tuple[float, float, float]:
+    """The diagonal of ``R^T diag(var) R``: world per-axis variances in the body frame.
+
+    ``r`` row-major body -> world; the off-diagonal terms are not published (the node's
+    twist covariance carries the linear diagonal only).
     """
     r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
-    v0, v1, v2 = v
     s0, s1, s2 = var
-    return ((r0 * v0 + r3 * v1 + r6 * v2, r1 * v0 + r4 * v1 + r7 * v2,
-             r2 * v0 + r5 * v1 + r8 * v2),
-            (r0 * r0 * s0 + r3 * r3 * s1 + r6 * r6 * s2,
-             r1 * r1 * s0 + r4 * r4 * s1 + r7 * r7 * s2,
-             r2 * r2 * s0 + r5 * r5 * s1 + r8 * r8 * s2))
+    return (r0 * r0 * s0 + r3 * r3 * s1 + r6 * r6 * s2,
+            r1 * r1 * s0 + r4 * r4 * s1 + r7 * r7 * s2,
+            r2 * r2 * s0 + r5 * r5 * s1 + r8 * r8 * s2)
 
 
 def covariance36(variance3: Sequence[float],
@@ -223,10 +239,13 @@ class Outputs:
         if w_odom:
             self._rot9 = self.rotation_block(orientation_cov, has_q)
             p = self._pipeline
-            psi = aided.heading.psi if p.mode == 'estimated' else None  # type: ignore
-            r, q = attitude_in_use(*p.orientation.tolist(), psi)
+            turned = p.mode == 'estimated'      # AidedPipeline's rule: no absolute yaw
+            psi = aided.heading.psi if turned else 0.0  # type: ignore[union-attr]
+            q0 = p.orientation.tolist()
+            r, q = attitude_in_use(*q0, psi if turned else None)
             pvar = o[_PVAR:_PVAR + 3]
-            vb, vvb = to_body(r, vel, o[_VVAR:_VVAR + 3])
+            vb = body_velocity(*q0, psi, vel)
+            vvb = body_variances(r, o[_VVAR:_VVAR + 3])
             if self.fast_path:
                 self._pub_odom.publish(self._enc_odom.encode_blocks(
                     stamp_ns, pos, q, pvar, self._rot9, vb, (0.0, 0.0, 0.0),

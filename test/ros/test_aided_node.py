@@ -170,10 +170,18 @@ def check_aided_outputs(out, po, ao, cfg):
         assert [a_msgs[k].vector.x, a_msgs[k].vector.y, a_msgs[k].vector.z] == acc[k].tolist()
         pcov = np.asarray(m.pose.covariance).reshape(6, 6)
         assert np.diag(pcov)[:3].tolist() == ao.position_variance_m2[has][k].tolist()
-    # the attitude in use: the estimated one turned by the heading offset (numpy, an
-    # independent formula): orientation and the body-frame twist
+    # the twist: the velocity turned by -psi, then R(q)^T, in the replay's operations: bits
     q = po.orientation_xyzw[has]
     psi = ao.heading_offset_rad[has]
+    c, s = np.cos(-psi), np.sin(-psi)
+    v_frame = np.column_stack([c * vel[:, 0] - s * vel[:, 1], s * vel[:, 0] + c * vel[:, 1],
+                               vel[:, 2]])
+    twist = frames.rotate(q, v_frame, inverse=True)
+    got = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z]
+                    for m in odom])
+    assert np.array_equal(got, twist)
+    # the attitude in use: the estimated one turned by the heading offset (numpy, an
+    # independent formula): orientation, the twist again and its covariance
     vvar = ao.velocity_variance_m2ps2[has]
     for k in range(0, len(odom), 7):
         rz = frames.quat_from_axis_angle([0.0, 0.0, 1.0], psi[k])
