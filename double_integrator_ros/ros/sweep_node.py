@@ -33,6 +33,11 @@ Outputs in ``output_dir``: ``sweep.csv`` (the offline sweep's columns, via
 plot), ``samples.csv`` (per frequency: attempts, sent, complete, lost, out of order,
 duplicates, stray, latency), ``summary.json`` (settings, node parameters, counts, wall
 time, message rate); written by :mod:`.sweep_results`.
+
+Split by job: this module is the node (discovery, the state machine, pacing, the services
+of the node under test); :mod:`.sweep_target` reads and checks the node under test's
+parameters into the plan and the offline lanes; :mod:`.sweep_run` is one attempt at one
+frequency (its messages and its record).
 """
 
 from __future__ import annotations
@@ -41,7 +46,6 @@ import math
 import struct
 import sys
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -58,43 +62,17 @@ from std_srvs.srv import Trigger
 
 from .. import msgcodec
 from ..core.analysis.sweep import fit_records
-from ..core.analysis.sweep_plan import SampleTracker, SweepPlan
+from ..core.analysis.sweep_plan import SampleTracker
 from ..core.errors import ConfigError, IntegratorError
-from ..core.params import IntegratorParams, check_max_step, check_method
 from ..settings import SWEEP_PARAMS, validate_sweep
 from .parameters import declare_table
 from .spin import spin
 from .sweep_results import write_sweep_results
+from .sweep_run import OUTPUT_TOPICS, Run, run_messages, run_record
+from .sweep_target import INITIAL, TARGET_PARAMS, read_target
 
 NODE_NAME = SWEEP_PARAMS.node_name
-#: Output topics, in the order of the state columns x1, x2, x3.
-OUTPUT_TOPICS: tuple[str, ...] = ('integrator/position', 'integrator/velocity',
-                                  'integrator/acceleration')
-#: Parameters read from the node under test.
-TARGET_PARAMS: tuple[str, ...] = ('epsilon', 'k1', 'k2', 'k3', 'alpha3', 'method', 'max_step',
-                                  'world_frame', 'gravity', 'orientation_source',
-                                  'stillness', 'max_gap',
-                                  'initial_position', 'initial_velocity',
-                                  'initial_acceleration', 'imu_frame')
-_INITIAL = ('initial_position', 'initial_velocity', 'initial_acceleration')
 _STAMP = struct.Struct('<iI')
-
-
-@dataclass
-class _Run:
-    """One attempt at one frequency."""
-
-    freq_index: int
-    attempt: int
-    block: int
-    tracker: SampleTracker
-    msgs: list[bytes]
-    bufs: tuple[list[bytes], ...] = field(default_factory=lambda: ([], [], []))
-    t_start: float = 0.0
-    t_progress: float = 0.0
-    late_sends: int = 0
-    begun: bool = False
-    closed: bool = False
 
 
 class SweepNode(Node):
@@ -121,7 +99,7 @@ class SweepNode(Node):
         self._param_cli = AsyncParameterClient(self, str(self.cfg['target_node']))
         self._t_wait0 = time.monotonic()
         self._phase = 'discover'
-        self._run: _Run | None = None
+        self._run: Run | None = None
         self._freq = 0
         self._block = 0
         self._records: np.ndarray | None = None
@@ -236,72 +214,20 @@ class SweepNode(Node):
         self._start_frequency()
 
     def _configure(self, vals: dict[str, Any]) -> None:
-        missing = [n for n in TARGET_PARAMS if vals.get(n) is None]
-        if missing:
-            msg = f"node {self.cfg['target_node']!r} lacks parameters {missing!r}"
-            raise ConfigError(msg)
-        self.params = IntegratorParams(epsilon=vals['epsilon'], k1=vals['k1'], k2=vals['k2'],
-                                       k3=vals['k3'], alpha3=vals['alpha3'])
-        self.method = str(vals['method'])
-        check_method(self.method, self.params)
-        self.max_step = check_max_step(vals['max_step'])
-        if vals['stillness']:
-            msg = ('the node under test has stillness=True: its zero-velocity updates would '
-                   'corrupt the measured response (a sine without rotation can look still); '
-                   'start it with stillness:=false')
-            raise ConfigError(msg)
-        if vals['orientation_source'] == 'estimate':
-            msg = ("the node under test has orientation_source='estimate'; the sweep sends an "
-                   'identity orientation and no angular rate, and needs message or auto')
-            raise ConfigError(msg)
-        self.plan = SweepPlan(self.cfg['freqs'], self.cfg['amplitude'],
-                              int(self.cfg['sample_period_ns']), int(self.cfg['n_samples']),
-                              axis=self.cfg['axis'], world_frame=str(vals['world_frame']),
-                              gravity_mps2=float(vals['gravity']),
-                              between=self.cfg['between'])
-        if self.plan.dt_s >= float(vals['max_gap']):
-            msg = (f"sample_period_ns={self.cfg['sample_period_ns']} is not shorter than the "
-                   f"node's max_gap={vals['max_gap']!r} s: it would restart on every sample")
-            raise ConfigError(msg)
-        frame = str(self.cfg['frame_id']) or str(vals['imu_frame']) or 'imu_link'
-        if vals['imu_frame'] and frame != vals['imu_frame']:
-            msg = (f"frame_id={frame!r} but the node under test accepts only "
-                   f"imu_frame={vals['imu_frame']!r}")
-            raise ConfigError(msg)
-        self._encoder = msgcodec.ImuEncoder(frame)
-        start = self.cfg['start']
-        sf = float(self.cfg['settle_fraction'])
-        # the offline sweep's lanes: start state, settling and fit of every frequency
-        self.lanes = self.plan.lanes(
-            self.params, method=self.method, max_step=self.max_step,
-            estimator=self.cfg['estimator'], harmonics=int(self.cfg['harmonics']),
-            start=None if start == 'auto' else start, settle_fraction=None if sf < 0.0 else sf)
-        self.start = self.lanes.start[0]
-        ax = self.plan.axis_index
-        self._initial = {n: [float(v) for v in vals[n]] for n in _INITIAL}
-        if self.start == 'zero':
-            node_x0 = [self._initial[n][ax] for n in _INITIAL]
-            if any(v != 0.0 for v in node_x0):
-                msg = (f"start=zero, but the node's initial state on axis {self.plan.axis} is "
-                       f'{node_x0!r}; set its initial_* parameters to 0 or use another start')
-                raise ConfigError(msg)
+        t = read_target(self.cfg, vals)
+        self.params, self.method, self.max_step = t.params, t.method, t.max_step
+        self.plan, self.lanes, self.start, self._initial = t.plan, t.lanes, t.start, t.initial
+        self._encoder = msgcodec.ImuEncoder(t.frame)
         self._records = np.full((self.plan.n_freqs, self.plan.n_samples, 3), np.nan)
         self._valid = np.zeros(self.plan.n_freqs, dtype=np.bool_)
-        self.get_logger().info(
-            f'node under test: {self.params!r}, method={self.method}, '
-            f'max_step={self.max_step!r} s, world_frame={self.plan.world_frame}, '
-            f'gravity={self.plan.gravity_mps2!r}; start={self.start}, '
-            f'dt={self.plan.dt_s!r} s')
+        self.get_logger().info(t.describe())
 
     def _start_frequency(self, attempt: int = 0) -> None:
         i = self._freq
         plan = self.plan
-        msgs = self._encoder.encode_many(
-            plan.stamps_ns(self._block), np.tile([0.0, 0.0, 0.0, 1.0], (plan.n_samples, 1)),
-            np.zeros(9), np.zeros((plan.n_samples, 3)), np.zeros(9), plan.specific_force(i),
-            np.zeros(9))
+        msgs = run_messages(plan, self._encoder, i, self._block)
         n = plan.n_samples
-        self._run = _Run(freq_index=i, attempt=attempt, block=self._block,
+        self._run = Run(freq_index=i, attempt=attempt, block=self._block,
                          tracker=SampleTracker(n, len(OUTPUT_TOPICS), int(self.cfg['window'])
                                                if self.cfg['pacing'] == 'lockstep' else n),
                          msgs=msgs)
@@ -315,7 +241,7 @@ class SweepNode(Node):
         if self.start != 'zero':
             ax = plan.axis_index
             ps = []
-            for j, name in enumerate(_INITIAL):
+            for j, name in enumerate(INITIAL):
                 v = list(self._initial[name])
                 v[ax] = float(self.lanes.x0[i, j])
                 ps.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY, v))
@@ -368,12 +294,12 @@ class SweepNode(Node):
             self._rt_timer = self.create_timer(period, self._send_realtime)
             self._send_realtime()
 
-    def _send_one(self, run: _Run) -> None:
+    def _send_one(self, run: Run) -> None:
         k = run.tracker.mark_sent(time.monotonic_ns())
         self._pub.publish(run.msgs[k])
         self._n_sent_total += 1
 
-    def _send_lockstep(self, run: _Run) -> None:
+    def _send_lockstep(self, run: Run) -> None:
         while run.tracker.can_send():
             self._send_one(run)
 
@@ -425,20 +351,7 @@ class SweepNode(Node):
         i = run.freq_index
         tr = run.tracker
         wall = time.monotonic() - run.t_start
-        rec = np.full((self.plan.n_samples, 3), np.nan)
-        ax = self.plan.axis_index
-        for j, bufs in enumerate(run.bufs):
-            if not bufs:
-                continue
-            if j == 0:
-                b = msgcodec.decode_point_stamped_many(bufs)
-                stamps, vals = b.stamp_ns, b.position_m
-            else:
-                b = msgcodec.decode_vector3_stamped_many(bufs)
-                stamps, vals = b.stamp_ns, b.xyz
-            idx = (np.asarray(stamps, dtype=np.int64) - self.plan.start_ns(run.block)
-                   ) // self.plan.dt_ns
-            rec[idx, j] = vals[:, ax]
+        rec = run_record(self.plan, run)
         foreign = self._foreign()
         if foreign:
             self._fail(f'cannot sweep: {foreign} (one node under test and this sweep must be '
@@ -480,7 +393,7 @@ class SweepNode(Node):
             self._write_results(total)
             return
         # give the node under test its own initial state back before writing and exiting
-        ps = [Parameter(n, Parameter.Type.DOUBLE_ARRAY, self._initial[n]) for n in _INITIAL]
+        ps = [Parameter(n, Parameter.Type.DOUBLE_ARRAY, self._initial[n]) for n in INITIAL]
         fut = self._param_cli.set_parameters(ps)
         fut.add_done_callback(lambda f: self._on_restored(f, total))
 
