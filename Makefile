@@ -1,7 +1,8 @@
 # Two entry points (README): `make demo` runs the main job on the bundled data,
 # `make test` runs the whole test suite.  Both first create .venv and install into it
 # everything requirements.txt pins (the ROS 2 Jazzy wheels included) and this package
-# (editable).  `PYTHON=python3.11 make test` picks the interpreter for the venv.
+# (editable), and compile its numba kernels (warm-cache; else the first start does, ~20 s).
+# `PYTHON=python3.11 make test` picks the interpreter for the venv.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -22,6 +23,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(PY) -m pip install -q pip==$(PIP_VERSION)
 	$(PY) -m pip install -q -r requirements.txt
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	$(PY) -m double_integrator_ros warm-cache
 	touch $(STAMP)
 
 # Replay the bundled quadrotor flight, print the metrics table, write bag/CSV/plots to $(OUT).

@@ -3,13 +3,57 @@
 The layout is the ament_python template's: the package marker in the ament resource index,
 ``package.xml`` and the configuration files under ``share/double_integrator_ros``, and the
 executables under ``lib/double_integrator_ros`` (``setup.cfg``), where ``ros2 run`` looks.
+``install`` and ``develop`` (what colcon runs) then compile the numba kernels into the
+installed package, so that the first start is not a 20 s compile (``warm-cache``).
 """
 
+import os
+import subprocess
+import sys
 from glob import glob
 
 from setuptools import find_packages, setup
+from setuptools.command.develop import develop
+from setuptools.command.install import install
 
 package_name = 'double_integrator_ros'
+
+
+def _warm_cache(lib_dir):
+    """Compile the numba kernels into the installed package (``python -m ... warm-cache``).
+
+    Without it the first start after an install compiles for ~20 s.  Best effort: a build
+    without the runtime dependencies leaves that to the first start.
+    ``DOUBLE_INTEGRATOR_NO_WARM_CACHE=1`` skips it.
+    """
+    if os.environ.get('DOUBLE_INTEGRATOR_NO_WARM_CACHE'):
+        return
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (lib_dir, env.get('PYTHONPATH')) if p)
+    env.pop('NUMBA_CACHE_DIR', None)        # the installed package's own cache folder
+    cmd = [sys.executable, '-m', package_name, 'warm-cache']
+    if subprocess.run(cmd, env=env, check=False).returncode:
+        print(f'{package_name}: the numba kernels were not compiled at install time; the '
+              'first start compiles them', file=sys.stderr)
+
+
+class InstallAndWarm(install):
+    """``setup.py install`` (colcon build), then the numba kernels compiled into it."""
+
+    def run(self):
+        """Install, then warm the cache."""
+        super().run()
+        _warm_cache(self.install_lib)
+
+
+class DevelopAndWarm(develop):
+    """``setup.py develop`` (colcon build --symlink-install), then the numba kernels."""
+
+    def run(self):
+        """Link the sources, then warm the cache (not when uninstalling)."""
+        super().run()
+        if not self.uninstall:
+            _warm_cache(os.path.dirname(os.path.abspath(__file__)))
 
 setup(
     name=package_name,
@@ -24,6 +68,7 @@ setup(
     # them here would let pip replace the system's numpy/scipy on a native ROS install.
     install_requires=['setuptools'],
     zip_safe=True,
+    cmdclass={'install': InstallAndWarm, 'develop': DevelopAndWarm},
     maintainer='double_integrator_ros maintainers',
     maintainer_email='maintainers@double-integrator-ros.invalid',
     description='Nonlinear and linear double integrators for IMU velocity/position estimation',

@@ -17,6 +17,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'tune': ('double_integrator_ros.cli.tune', 'choose epsilon and alpha3 for a band'),
     'tune-bags': ('double_integrator_ros.cli.tune_bags',
                   'cross-validated parameter tuning over many bags (local or Dask)'),
+    'warm-cache': ('double_integrator_ros.cli.warm_cache',
+                   'compile the numba kernels ahead (an install step)'),
 }
 
 

@@ -291,6 +291,20 @@ def test_every_module_is_installed(colcon_install: ColconInstall) -> None:
     assert sorted(map(str, sources - installed)) == []
 
 
+def test_the_install_step_compiles_the_numba_kernels(colcon_install: ColconInstall) -> None:
+    """``setup.py install`` ran warm-cache: the first ``ros2 run`` is not a 20 s compile."""
+    site = next((colcon_install.install_base / PKG / 'lib').glob('python3*/site-packages'))
+    caches = sorted((site / PKG / '__numba_cache__').glob('*'))
+    assert len(caches) == 1, caches
+    assert (caches[0] / 'warm-node').is_file() and (caches[0] / 'warm-replay').is_file()
+    proc = subprocess.run(
+        [sys.executable, '-c', f'import {PKG}, os; print(os.environ["NUMBA_CACHE_DIR"])'],
+        env={k: v for k, v in colcon_install.env.items() if k != 'NUMBA_CACHE_DIR'},
+        cwd=colcon_install.install_base, capture_output=True, text=True,
+        timeout=HELP_TIMEOUT_S, check=True)
+    assert proc.stdout.strip() == str(caches[0])
+
+
 def test_install_env_imports_the_installed_package(colcon_install: ColconInstall) -> None:
     proc = subprocess.run(
         [sys.executable, '-c', f'import {PKG}; print({PKG}.__file__)'],

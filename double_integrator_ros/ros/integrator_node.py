@@ -59,7 +59,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from .. import msgcodec
+from .. import jit_cache, msgcodec
 from ..core.errors import ConfigError, InputError
 from ..core.noise_model import orientation_covariance
 from ..core.pipeline import (
@@ -129,13 +129,14 @@ class IntegratorNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        if not jit_cache.is_warm('node'):       # say what a silent 20 s would be, first
+            self.get_logger().info(jit_cache.cold_start_note())
         values = declare_table(self, INTEGRATOR_PARAMS)
         self._cfg: IntegratorSettings = validate(values)  # ConfigError: bad --ros-args values
         self._pipeline = ImuPipeline(self._cfg.pipeline)
-        # compile (or load from numba's cache) the per-sample kernel now, on a throwaway
-        # pipeline, so that the first IMU message is not held up by the JIT
-        ImuPipeline(self._cfg.pipeline).process_one(1, 0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, 1.0,
-                                           True, True)
+        # compile (or load from numba's cache) the per-sample kernel now, so that the first
+        # IMU message is not held up by the JIT
+        jit_cache.warm_node(self._cfg.pipeline)
         self._pending: IntegratorSettings | None = None
         # the pose covariance's rotation block per (message covariance, used the message)
         self._rot_cache: dict[tuple[tuple[float, ...], bool], list[float]] = {}
