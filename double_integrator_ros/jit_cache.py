@@ -114,6 +114,21 @@ def mark_warm(what: str) -> None:
         pass
 
 
+def prune_stale() -> list[Path]:
+    """Remove the package folder's caches of other source keys (old versions of the code).
+
+    Only the in-package folder is pruned (never a ``NUMBA_CACHE_DIR`` of the user's); the
+    folders removed are returned.
+    """
+    here = cache_dir()
+    if here.parent != PACKAGE_DIR / IN_PACKAGE:
+        return []
+    stale = [p for p in here.parent.iterdir() if p.is_dir() and p != here]
+    for p in stale:
+        shutil.rmtree(p, ignore_errors=True)
+    return stale
+
+
 def cold_start_note() -> str:
     """The line a start with a cold cache logs before it compiles."""
     return (f'compiling numba kernels into {cache_dir()} (first start after an install, '

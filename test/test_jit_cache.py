@@ -64,6 +64,21 @@ def test_a_read_only_package_uses_the_user_cache_seeded_from_the_install(
     assert not got.with_name('numba-other').exists()
 
 
+def test_only_the_package_folders_stale_caches_are_pruned(tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    pkg = _fake_package(tmp_path)
+    root = pkg / '__numba_cache__'
+    for key in ('old1', 'old2', 'now'):
+        (root / key).mkdir(parents=True)
+    monkeypatch.setattr(jit_cache, 'PACKAGE_DIR', pkg)
+    monkeypatch.setenv('NUMBA_CACHE_DIR', str(root / 'now'))
+    assert sorted(p.name for p in jit_cache.prune_stale()) == ['old1', 'old2']
+    assert [p.name for p in root.iterdir()] == ['now']
+    monkeypatch.setenv('NUMBA_CACHE_DIR', str(tmp_path / 'mine' / 'x'))   # the user's
+    (tmp_path / 'mine' / 'y').mkdir(parents=True)
+    assert jit_cache.prune_stale() == [] and (tmp_path / 'mine' / 'y').is_dir()
+
+
 def _run(code: str, env: dict[str, str]) -> str:
     return subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
                           text=True, check=True, cwd=REPO).stdout.strip()

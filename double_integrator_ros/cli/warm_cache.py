@@ -6,7 +6,8 @@ that compilation at install time instead (the Makefile's venv target and ``setup
 install``/``develop`` run it, so colcon does too).  It compiles what the node and the
 replay run - one sample through the node's pipeline, then a replay of a short synthetic
 bag with ground truth - into the cache folder of :mod:`double_integrator_ros.jit_cache`
-and prints that folder and the time taken.  Exit status 0, or 1 if compiling failed.
+and prints that folder and the time taken; the package folder's caches of older sources
+are removed.  Exit status 0, or 1 if compiling failed.
 """
 
 from __future__ import annotations
@@ -84,7 +85,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'warm-cache: error: compiling the numba kernels failed: '
               f'{type(err).__name__}: {err}', file=sys.stderr)
         return 1
-    say(f'numba kernels ready in {jit_cache.cache_dir()} ({time.perf_counter() - t0:.1f} s)')
+    stale = jit_cache.prune_stale()
+    say(f'numba kernels ready in {jit_cache.cache_dir()} ({time.perf_counter() - t0:.1f} s)'
+        + (f'; removed {len(stale)} caches of older sources' if stale else ''))
     return 0
 
 
