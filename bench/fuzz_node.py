@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 NODE = 'integrator_node'
+REPO = Path(__file__).resolve().parents[1]
 T0 = 1_700_000_000_000_000_000
 DT_NS = 5_000_000
 _NS = 1_000_000_000
@@ -65,6 +66,7 @@ REFUSE: tuple[tuple[str, Any], ...] = (
     ('publish_odometry', 'yes'), ('world_frame', 'ned'), ('world_frame', 'x' * 1_000_000),
     ('fast_path', False), ('imu_queue_depth', 1), ('reset_queue_depth', 1000),
     ('no_orientation', 'estimate'), ('use_orientation', False), ('still_period', 2.0),
+    ('parameter_queue_depth', 1),
 )
 #: Valid changes sent between the attacks (the final checks restore the start values).
 ACCEPT: tuple[tuple[str, Any], ...] = (
@@ -80,6 +82,9 @@ EXTREME: tuple[tuple[str, Any], ...] = (
 )
 
 
+#: The parts of the RSS in /proc/<pid>/status: heap and stacks, shared memory (Fast DDS's
+#: shared-memory transport segments), mapped files.
+RSS_KINDS = ('RssAnon', 'RssShmem', 'RssFile')
 #: Cases per window of the RSS growth report (:meth:`Report.rss_growth_per`).
 RSS_WINDOW = 10_000
 #: The attack categories (``good``: clean messages in between).
@@ -111,6 +116,9 @@ class Report:
     rss_trace_mb: list[float] = field(default_factory=list)
     #: (cases sent, RSS in MB) at every check, the first after start-up (0 cases)
     rss_at: list[tuple[int, float]] = field(default_factory=list)
+    #: RssAnon / RssShmem / RssFile (MB) after start-up and at the end (/proc/<pid>/status)
+    rss_kinds_start: dict[str, float] = field(default_factory=dict)
+    rss_kinds_end: dict[str, float] = field(default_factory=dict)
     get_param_s: float | None = None
     reset_s: float | None = None
     burst_sent: int = 0
@@ -163,6 +171,9 @@ class Report:
                f'  RSS start {self.rss_start_mb:.1f} MB, end {self.rss_end_mb:.1f} MB '
                f'(growth {self.rss_growth_mb:+.1f} MB), peak {self.rss_peak_mb:.1f} MB; at the '
                f'checks: {_trace(self.rss_trace_mb)}',
+               '  RSS growth by kind: ' + ', '.join(
+                   f'{k[3:].lower()} {self.rss_kinds_end.get(k, math.nan) - v:+.1f} MB'
+                   for k, v in self.rss_kinds_start.items()),
                f'  RSS growth per {RSS_WINDOW} cases: ' + (', '.join(
                    f'{mb:+.1f} MB (to case {n})' for n, mb in self.rss_growth_per())
                    or f'(fewer than {RSS_WINDOW} cases)'),
@@ -410,21 +421,29 @@ class _Client:
 START_PARAMS = {'diagnostics_period': 0.5, 'log_throttle': 1.0}
 
 
-def _node_cmd(fast: bool) -> list[str]:
-    exe = Path(sys.executable).parent / NODE
-    cmd = [str(exe)] if exe.exists() else [sys.executable, '-m',
-                                           'double_integrator_ros.ros.integrator_node']
-    cmd += ['--ros-args', '-p', f'fast_path:={str(fast).lower()}']
+#: The node as its console script runs it (setup.py: ros.entry.integrator_node).
+_ENTRY = ('import sys; from double_integrator_ros.ros.entry import integrator_node; '
+          'sys.exit(integrator_node())')
+
+
+def _node_cmd(fast: bool, extra: tuple[str, ...] = ()) -> list[str]:
+    cmd = [sys.executable, '-c', _ENTRY, '--ros-args', '-p', f'fast_path:={str(fast).lower()}']
     for k, v in START_PARAMS.items():
         cmd += ['-p', f'{k}:={v!r}']
+    for assignment in extra:
+        cmd += ['-p', assignment]
     return cmd
 
 
 def run_campaign(n_cases: int, fast: bool, seed: int = 1, env: dict[str, str] | None = None,
                  log_dir: Path | None = None, huge: int = 4096, extreme: bool = False,
                  check_every: int = 500, bound_s: float = 10.0, burst: int = 100,
-                 rate_hz: float = 2000.0, kinds: frozenset[str] = KINDS) -> Report:
-    """Start a node, attack it with ``n_cases`` cases, check it, stop it; the report."""
+                 rate_hz: float = 2000.0, kinds: frozenset[str] = KINDS,
+                 node_params: tuple[str, ...] = ()) -> Report:
+    """Start a node, attack it with ``n_cases`` cases, check it, stop it; the report.
+
+    ``node_params``: extra ``NAME:=VALUE`` start parameters of the node.
+    """
     from std_srvs.srv import Trigger
 
     from double_integrator_ros.settings import INTEGRATOR_PARAMS
@@ -439,7 +458,8 @@ def run_campaign(n_cases: int, fast: bool, seed: int = 1, env: dict[str, str] | 
     report = Report(path='fast' if fast else 'plain', log=str(log))
     start = time.monotonic()
     with log.open('wb') as fh:
-        proc = subprocess.Popen(_node_cmd(fast), env=env, stdout=fh, stderr=subprocess.STDOUT)
+        proc = subprocess.Popen(_node_cmd(fast, node_params), env=env, stdout=fh,
+                                stderr=subprocess.STDOUT, cwd=REPO)
     client = _Client(int(env['ROS_DOMAIN_ID']))
     try:
         _attack(client, proc, report, cases(random.Random(seed), n_cases, huge, extreme,
@@ -456,6 +476,7 @@ def run_campaign(n_cases: int, fast: bool, seed: int = 1, env: dict[str, str] | 
             _final_burst(client, report, burst, bound_s)
             client.wait(lambda: False, 1.2)          # one more diagnostics period
             report.rss_end_mb = _rss_mb(proc.pid)
+            report.rss_kinds_end = {k: _rss_mb(proc.pid, k) for k in RSS_KINDS}
             report.rss_peak_mb = _rss_mb(proc.pid, 'VmHWM')
     finally:
         if client.diag:
@@ -489,6 +510,7 @@ def _attack(client: _Client, proc: subprocess.Popen, report: Report,
     client.wait(lambda: False, 1.5)                  # let discovery settle on both sides
     value, _ = client.get_param('epsilon', 30.0)
     report.rss_start_mb = _rss_mb(proc.pid)
+    report.rss_kinds_start = {k: _rss_mb(proc.pid, k) for k in RSS_KINDS}
     report.rss_at.append((0, report.rss_start_mb))
     if value is None:
         report.hangs.append('no parameter answer after start-up (30 s)')
@@ -564,12 +586,15 @@ def main(argv: list[str] | None = None) -> int:
                     help='attack categories to send (the others become good messages)')
     ap.add_argument('--extreme', action='store_true',
                     help='also send the in-range parameter values of issue 14 items 2 and 8')
+    ap.add_argument('--node-param', action='append', default=[], metavar='NAME:=VALUE',
+                    help='an extra start parameter of the node (repeatable)')
     ns = ap.parse_args(argv)
     bad = 0
     for path in ns.paths.split(','):
         rep = run_campaign(ns.cases, path == 'fast', ns.seed, huge=ns.huge,
                            extreme=ns.extreme, rate_hz=ns.rate,
-                           kinds=frozenset(ns.kinds.split(',')))
+                           kinds=frozenset(ns.kinds.split(',')),
+                           node_params=tuple(ns.node_param))
         print('\n'.join(rep.lines()), flush=True)
         bad += (rep.crashed or bool(rep.hangs) or rep.tracebacks > 0 or
                 rep.sigterm_exit != 0 or not rep.burst_finite or bool(rep.wrongly_accepted)

@@ -165,6 +165,12 @@ integrator_node:
     # middleware, so a client sending many at once needs this depth (and as deep a queue of
     # its own) [int; requests; [1, 10000]; default 10; read-only: set at start]
     reset_queue_depth: 10
+    # depth of the request queues of the node's parameter services (reliable, keep last;
+    # rclpy's default is 1000): the middleware keeps a buffer per queued request, grown to the
+    # largest request seen, so this bounds the memory hostile 1 MB requests can hold; a burst
+    # of more calls than this at once loses the excess [int; requests; [1, 10000]; default 10;
+    # read-only: set at start]
+    parameter_queue_depth: 10
     # raw (serialized) subscription decoded by msgcodec, pre-encoded raw publishing and the
     # EventsExecutor; false: deserialised messages and the default executor [bool; default
     # true; read-only: set at start]

@@ -11,7 +11,8 @@ Interfaces (relative names, remappable)
   (``geometry_msgs/Vector3Stamped``, x3, gravity removed);
 * publishes ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every
   ``diagnostics_period``;
-* serves ``integrator/reset`` (``std_srvs/Trigger``; queues of depth ``reset_queue_depth``).
+* serves ``integrator/reset`` (``std_srvs/Trigger``; queues of depth ``reset_queue_depth``)
+  and the parameter services (queues of depth ``parameter_queue_depth``).
 
 Each callback does message -> :class:`~double_integrator_ros.core.pipeline.ImuPipeline`
 call -> messages; the replay tool calls the same pipeline with the same parameter table,
@@ -71,7 +72,7 @@ from ..core.pipeline import (
 )
 from ..settings import INTEGRATOR_PARAMS, NODE_NAME, IntegratorSettings, validate
 from .diagnostics import Window, level_and_text
-from .parameters import current_values, declare_table
+from .parameters import current_values, declare_table, start_parameter_services
 from .signals import StopRequested, StopSignals
 from .spin import spin
 
@@ -128,11 +129,13 @@ class IntegratorNode(Node):
     """The live node: one :class:`ImuPipeline`, thin message adapters around it."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **kwargs)
+        # parameter services with queues of parameter_queue_depth (rclpy's are 1000 deep)
+        super().__init__(NODE_NAME, start_parameter_services=False, **kwargs)
         if not jit_cache.is_warm('node'):       # say what a silent 20 s would be, first
             self.get_logger().info(jit_cache.cold_start_note())
         values = declare_table(self, INTEGRATOR_PARAMS)
         self._cfg: IntegratorSettings = validate(values)  # ConfigError: bad --ros-args values
+        start_parameter_services(self, self._cfg.parameter_queue_depth)
         self._pipeline = ImuPipeline(self._cfg.pipeline)
         # compile (or load from numba's cache) the per-sample kernel now, so that the first
         # IMU message is not held up by the JIT

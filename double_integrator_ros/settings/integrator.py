@@ -226,6 +226,12 @@ _SPECS = (
        'qos_profile_services_default): a burst of more calls than this loses the excess '
        'in the middleware, so a client sending many at once needs this depth (and as deep '
        'a queue of its own)', 1, 10000, read_only=True, group='output'),
+    _P('parameter_queue_depth', 'int', 10, 'requests',
+       'depth of the request queues of the node\'s parameter services (reliable, keep last; '
+       'rclpy\'s default is 1000): the middleware keeps a buffer per queued request, grown '
+       'to the largest request seen, so this bounds the memory hostile 1 MB requests can '
+       'hold; a burst of more calls than this at once loses the excess', 1, 10000,
+       read_only=True, group='output'),
     _P('fast_path', 'bool', True, '',
        'raw (serialized) subscription decoded by msgcodec, pre-encoded raw publishing and '
        'the EventsExecutor; false: deserialised messages and the default executor',
@@ -278,6 +284,7 @@ class IntegratorSettings:
     diagnostics_period_s: float
     log_throttle_s: float
     reset_queue_depth: int
+    parameter_queue_depth: int
     fast_path: bool
 
     def replace(self, **changes: Any) -> IntegratorSettings:
@@ -337,5 +344,5 @@ def validate(params: Mapping[str, Any] | None = None, *,
         imu_queue_depth=v['imu_queue_depth'], publish_odometry=v['publish_odometry'],
         publish_vectors=v['publish_vectors'], diagnostics_period_s=v['diagnostics_period'],
         log_throttle_s=v['log_throttle'], reset_queue_depth=v['reset_queue_depth'],
-        fast_path=v['fast_path'])
+        parameter_queue_depth=v['parameter_queue_depth'], fast_path=v['fast_path'])
 
