@@ -49,8 +49,15 @@ def load_rows(bag: Path, world: str, imu_t: np.ndarray, gt, sim: GnssSimSpec | N
     if sim is not None:
         rows = simulate_gnss(gt.stamp_ns, gt.position_m, sim)
         return dataclasses.replace(rows, delay_ns=np.full(len(rows), int(delay_s * 1e9)))
-    from double_integrator_ros.bag import read_aiding_rows
-    return read_aiding_rows(bag, world)
+    from double_integrator_ros.replay.aiding import read_references
+
+    cfg = validate({'world_frame': world, 'gnss_topic': '/gnss/fix',
+                    'gnss_velocity_topic': '/gnss/vel'})
+    refs = read_references(bag, cfg, gt, None)
+    if refs is None:
+        msg = f'{bag}: no GNSS topics (use --simulate-gnss)'
+        raise SystemExit(msg)
+    return refs.rows
 
 
 def run(bag: Path, tc: float, args: argparse.Namespace, tb: float | None = None) -> dict:

@@ -11,7 +11,8 @@ Interfaces (relative names, remappable)
   (``geometry_msgs/Vector3Stamped``, x3, gravity removed);
 * publishes ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every
   ``diagnostics_period``;
-* serves ``integrator/reset`` (``std_srvs/Trigger``; queues of depth ``reset_queue_depth``);
+* serves ``integrator/reset`` (``std_srvs/Trigger``; queues of depth ``reset_queue_depth``)
+  and the parameter services (queues of depth ``parameter_queue_depth``);
 * aided navigation, when some aiding topic is set (``gnss_topic``, ``gnss_velocity_topic``,
   ``baro_topic``, ``odometry_topic``, ``pose_topic``; all '' by default: the node is then
   exactly the IMU-only node): subscribes each (``qos_profile_sensor_data``), runs
@@ -55,6 +56,7 @@ from rclpy.qos import QoSProfile, qos_profile_services_default
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
+from .. import jit_cache
 from ..core.aiding.pipeline import AidedPipeline
 from ..core.errors import ConfigError
 from ..core.estimation.pipeline import ImuPipeline, SampleStatus
@@ -65,7 +67,7 @@ from .diagnostics import Window, level_and_text
 from .imu_input import ImuInput
 from .logs import ThrottledLog
 from .outputs import OUTPUT_QOS, Outputs
-from .parameters import current_values, declare_table
+from .parameters import current_values, declare_table, start_parameter_services
 from .signals import StopRequested, StopSignals
 from .spin import spin
 from .warmup import warm_up
@@ -75,9 +77,13 @@ class IntegratorNode(Node):
     """The live node: one :class:`ImuPipeline` (and :class:`AidedPipeline`), thin adapters."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **kwargs)
+        # parameter services with queues of parameter_queue_depth (rclpy's are 1000 deep)
+        super().__init__(NODE_NAME, start_parameter_services=False, **kwargs)
+        if not jit_cache.is_warm('node'):       # say what a silent 20 s would be, first
+            self.get_logger().info(jit_cache.cold_start_note())
         values = declare_table(self, INTEGRATOR_PARAMS)
         self._cfg: IntegratorSettings = validate(values)  # ConfigError: bad --ros-args values
+        start_parameter_services(self, self._cfg.parameter_queue_depth)
         cfg = self._cfg
         self._pipeline = ImuPipeline(cfg.pipeline)
         #: aided navigation (some aiding topic set): the pipeline feeds the observer
@@ -86,6 +92,7 @@ class IntegratorNode(Node):
         # compile (or load from numba's cache) the per-sample kernels now, on throwaway
         # objects, so that the first messages are not held up by the JIT
         warm_up(cfg)
+        jit_cache.mark_warm('node')
         self._pending: IntegratorSettings | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
