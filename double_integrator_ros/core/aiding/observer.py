@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import numpy.typing as npt
-from scipy.stats import chi2
+from scipy.special import chdtri
 
 from ..params import IntegratorParams
 from . import kernels as K
@@ -31,8 +31,10 @@ _N_STATUS = len(FuseStatus)
 
 def gate_thresholds(gate_sigma: float) -> tuple[float, float, float]:
     """Chi-square bounds for 1, 2, 3 measured axes at the two-sided ``gate_sigma`` level."""
-    p = math.erf(gate_sigma / math.sqrt(2.0))
-    return tuple(float(chi2.ppf(p, dof)) for dof in (1, 2, 3))  # type: ignore[return-value]
+    # chdtri(dof, q): the chi-square bound exceeded with probability q (scipy.special, a
+    # light import: scipy.stats costs the node's start-up ~0.5 s)
+    q = math.erfc(gate_sigma / math.sqrt(2.0))
+    return tuple(float(chdtri(dof, q)) for dof in (1, 2, 3))  # type: ignore[return-value]
 
 
 class AidedObserver:
