@@ -119,12 +119,40 @@ def run_aided(imu: ImuBatch, cfg: IntegratorSettings, refs: References,
     v = ao.velocity_mps
     v_frame = np.column_stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1], v[:, 2]])
     vb = rotate(po.orientation_xyzw, v_frame, inverse=True)
+    q, r = _attitude_in_use(po, ao)
+    # the twist's covariance: the diagonal of R^T diag(var) R (the body frame), as the node
+    vv = ao.velocity_variance_m2ps2
+    vvb = np.einsum('nji,nj->ni', r * r, vv)
     out = dataclasses.replace(
         po, state=np.stack([ao.position_m, ao.velocity_mps, ao.accel_mps2], axis=2),
-        velocity_body_mps=vb, position_variance_m2=ao.position_variance_m2,
-        velocity_variance_m2ps2=ao.velocity_variance_m2ps2)
+        velocity_body_mps=vb, orientation_xyzw=q, position_variance_m2=ao.position_variance_m2,
+        velocity_variance_m2ps2=vvb)
     return AidedRun(out, ao, po, ap.counters(), ap.pipeline.counters(), rows, windows,
                     outages, int(n_drop))
+
+
+def _attitude_in_use(po: PipelineOutput, ao: AidedOutput
+                     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Per sample the published quaternion and body -> world rotation of the aided state.
+
+    The pipeline's orientation, turned about the world z axis by the heading offset where
+    the attitude is estimated (no absolute yaw): ``qz(psi) * q`` and ``Rz(psi) R(q)``, the
+    node's ``ros.outputs.attitude_in_use``.
+    """
+    q = np.array(po.orientation_xyzw, dtype=np.float64)
+    x, y, z, w = q.T
+    r = np.empty((len(q), 3, 3))
+    r[:, 0] = np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)])
+    r[:, 1] = np.column_stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)])
+    r[:, 2] = np.column_stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)])
+    psi = ao.heading_offset_rad    # 0 with an absolute attitude (never aligned then)
+    c, s = np.cos(psi), np.sin(psi)
+    r0, r1 = r[:, 0].copy(), r[:, 1].copy()
+    r[:, 0] = c[:, None] * r0 - s[:, None] * r1
+    r[:, 1] = s[:, None] * r0 + c[:, None] * r1
+    ch, sh = np.cos(0.5 * psi), np.sin(0.5 * psi)
+    qt = np.column_stack([ch * x - sh * y, ch * y + sh * x, ch * z + sh * w, ch * w - sh * z])
+    return qt, r
 
 
 def outage_evaluation(run: AidedRun, imu_only_position: npt.NDArray[np.float64] | None,
