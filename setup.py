@@ -31,8 +31,10 @@ def _warm_cache(lib_dir):
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join(p for p in (lib_dir, env.get('PYTHONPATH')) if p)
     env.pop('NUMBA_CACHE_DIR', None)        # the installed package's own cache folder
+    # run from lib_dir (``-m`` puts the working directory first on sys.path; setup.py runs
+    # in the source tree, whose copy must not shadow the installed one)
     cmd = [sys.executable, '-m', package_name, 'warm-cache']
-    if subprocess.run(cmd, env=env, check=False).returncode:
+    if subprocess.run(cmd, env=env, cwd=lib_dir, check=False).returncode:
         print(f'{package_name}: the numba kernels were not compiled at install time; the '
               'first start compiles them', file=sys.stderr)
 
