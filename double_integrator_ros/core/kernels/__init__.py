@@ -33,7 +33,10 @@ Modules (one job each; this ``__init__`` exports their public names):
 * :mod:`.step` - the step function :func:`advance` / :func:`advance_s`;
 * :mod:`.lanes` - the parallel batch :func:`run_lanes` (linear lanes grouped apart:
   :func:`linear_last`);
-* :mod:`.stream` - the streaming buffer (:data:`STREAM`) and :func:`stream_step`.
+* :mod:`.stream` - the streaming buffer (:data:`STREAM`) and :func:`stream_step`;
+* :mod:`.orbit` - :func:`period_lanes`: one period of a sine with the implicit method, its
+  tangent (the monodromy matrix) and the period's Fourier sums (the orbit estimator's
+  period map).
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ from __future__ import annotations
 from .explicit import EXACT, EXACT_BLOCK, dx3, euler_substep, spow, zoh_matrices
 from .implicit import SR, implicit_lanes, work_array
 from .lanes import LANE_GROUP, linear_last, run_lanes
+from .orbit import period_lanes
 from .step import advance, advance_s
 from .stream import STREAM, STREAM_HEADER, StepStatus, stream_step
 from .substeps import checked_substeps, substep_count
@@ -48,6 +52,6 @@ from .substeps import checked_substeps, substep_count
 __all__ = [
     'EXACT', 'EXACT_BLOCK', 'LANE_GROUP', 'SR', 'STREAM', 'STREAM_HEADER', 'StepStatus',
     'advance', 'advance_s', 'checked_substeps', 'dx3', 'euler_substep', 'implicit_lanes',
-    'linear_last', 'run_lanes', 'spow', 'stream_step', 'substep_count', 'work_array',
-    'zoh_matrices',
+    'linear_last', 'period_lanes', 'run_lanes', 'spow', 'stream_step', 'substep_count',
+    'work_array', 'zoh_matrices',
 ]

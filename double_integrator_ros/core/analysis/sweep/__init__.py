@@ -23,6 +23,14 @@ Modules (one job each)
 ``homogeneity``
     The amplitude law of the nonlinear integrator (:func:`homogeneous_frequency`,
     :func:`homogeneity_scale`).
+``orbit``, ``orbit_result``
+    The ``orbit`` estimator: :func:`orbit_sweep` (:class:`OrbitOptions`) computes the
+    periodic steady state by shooting on the implicit method's period map, takes its
+    harmonic over one period and refines the step to h -> 0; :class:`OrbitSweep` is its
+    result (:data:`ORBIT_COLUMNS`).
+``reference``
+    :func:`radau_orbit`: the same orbit by shooting on scipy's Radau, independent of the
+    package's integrator (tests and benchmarks).
 
 Relative columns compare x2 with the ideal ``1/s`` and x1 with ``1/s^2`` (as the paper's
 Figs. 1(b), 1(c)), x3 with the input: ``gain_rel_db = gain_db - 20 lg|ideal|``,
@@ -34,10 +42,15 @@ from ..analytic import SIGNALS
 from .fit import ESTIMATORS, fit_sine
 from .grid import STARTS, LanePlan, SweepOptions, parse_freq_grid, resolve_start, settle_samples
 from .homogeneity import homogeneity_scale, homogeneous_frequency
+from .orbit import OrbitOptions, orbit_sweep
+from .orbit_result import ORBIT_COLUMNS, ORBIT_METHOD, OrbitSweep
+from .reference import RadauOrbit, radau_orbit
 from .result import CSV_COLUMNS, IDEAL_PHASE_DEG, Curve, FitResult, SweepResult, wrap_deg
 from .run import LaneFits, fit_records, run_sweep, sweep_result
 
-__all__ = ['CSV_COLUMNS', 'ESTIMATORS', 'IDEAL_PHASE_DEG', 'SIGNALS', 'STARTS', 'Curve',
-           'FitResult', 'LaneFits', 'LanePlan', 'SweepOptions', 'SweepResult', 'fit_records',
-           'fit_sine', 'homogeneity_scale', 'homogeneous_frequency', 'parse_freq_grid',
-           'resolve_start', 'run_sweep', 'settle_samples', 'sweep_result', 'wrap_deg']
+__all__ = ['CSV_COLUMNS', 'ESTIMATORS', 'IDEAL_PHASE_DEG', 'ORBIT_COLUMNS', 'ORBIT_METHOD',
+           'SIGNALS', 'STARTS', 'Curve', 'FitResult', 'LaneFits', 'LanePlan', 'OrbitOptions',
+           'OrbitSweep', 'RadauOrbit', 'SweepOptions', 'SweepResult', 'fit_records',
+           'fit_sine', 'homogeneity_scale', 'homogeneous_frequency', 'orbit_sweep',
+           'parse_freq_grid', 'radau_orbit', 'resolve_start', 'run_sweep', 'settle_samples',
+           'sweep_result', 'wrap_deg']
