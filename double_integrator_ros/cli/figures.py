@@ -5,9 +5,11 @@ Every figure is drawn twice, side by side:
 * **paper**: the paper's procedure - explicit Euler at h = 0.001 s (the recursion
   x[k+1] = x[k] + h f(x[k], a[k])), and for Figs. 1-2 the ``paper`` estimator (zero initial
   state, sine from t = 0, least-squares sin/cos fit over all 50,000 samples, eqs. 14-21);
-* **converged**: the continuous-time answer - backward Euler (``implicit``) with a substep
-  halved until halving it again moves nothing visible (the check is shown), and for
-  Figs. 1-2 the ``steady`` estimator (transient removed, harmonics fitted).
+* **converged**: the continuous-time answer - for Figs. 3-6 backward Euler (``implicit``)
+  with a substep halved until halving it again moves nothing visible (the check is shown);
+  for Figs. 1-2 the periodic steady state of eq. 1 itself (the ``orbit`` estimator:
+  shooting on the implicit method's period map, the harmonic over one period, the step
+  refined until the result moves by less than 0.001 dB / 0.01 deg).
 
 Figures: Fig. 1 (alpha3 in {0.3, 0.5, 1} x R in {3, 4, 5}, k = (0.1, 0.1, 1), A_m = 1),
 Fig. 2 (alpha3 = 0.3, R = 3, A_m in {5, 1, 0.5}), Figs. 3-6 (Section IV, 20 s and 2000 s,

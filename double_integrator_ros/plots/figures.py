@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
-from ..core.analysis.reproduction import VISIBLE_DB, VISIBLE_DEG, FigureComparison  # noqa: E402
+from ..core.analysis.reproduction import FigureComparison  # noqa: E402
 from ._common import save_figure
 
 FloatArray = npt.NDArray[np.float64]
@@ -93,20 +93,36 @@ def plot_bode_pair(left: BodeSet, right: BodeSet, path: str | Path, title: str) 
     return out
 
 
-def plot_richardson_check(freq_hz: FloatArray, labels: Sequence[str], d_gain_db: FloatArray,
-                          d_phase_deg: FloatArray, path: str | Path, title: str) -> Path:
-    """Convergence evidence: per set, the change of gain/phase between two refinements."""
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+def plot_refinement_check(freq_hz: FloatArray, labels: Sequence[str], d_gain_db: FloatArray,
+                          d_phase_deg: FloatArray, path: str | Path, title: str, *,
+                          tol: tuple[float, float] | None = None,
+                          floquet: FloatArray | None = None) -> Path:
+    """Convergence evidence: per curve, the change of gain/phase on the last refinement.
+
+    ``tol`` (dB, deg) is drawn dashed; ``floquet`` (curves x F) adds a panel with the
+    orbits' largest Floquet multiplier modulus (above 1: unstable).
+    """
+    rows = 3 if floquet is not None else 2
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 3 * rows), sharex=True)
     for i, lab in enumerate(labels):
-        axes[0].semilogx(freq_hz, np.nanmax(np.abs(d_gain_db[i]), axis=-1), lw=0.9,
-                         label=lab)
+        line, = axes[0].semilogx(freq_hz, np.nanmax(np.abs(d_gain_db[i]), axis=-1), lw=0.9,
+                                 label=lab)
         axes[1].semilogx(freq_hz, np.nanmax(np.abs(d_phase_deg[i]), axis=-1), lw=0.9)
+        if floquet is not None:
+            axes[2].semilogx(freq_hz, floquet[i], lw=0.9, color=line.get_color())
     axes[0].set_ylabel('|change| gain [dB]')
     axes[1].set_ylabel('|change| phase [deg]')
-    axes[1].set_xlabel('f [Hz]')
+    if tol is not None:
+        axes[0].axhline(tol[0], color='k', ls='--', lw=0.8)
+        axes[1].axhline(tol[1], color='k', ls='--', lw=0.8)
+    for ax in axes[:2]:
+        ax.set_yscale('log')
+    if floquet is not None:
+        axes[2].axhline(1.0, color='k', ls='--', lw=0.8)
+        axes[2].set_ylabel('max |Floquet multiplier|')
+    axes[-1].set_xlabel('f [Hz]')
     for ax in axes:
         ax.grid(True, which='both', lw=0.3)
-        ax.set_yscale('log')
     axes[0].legend(fontsize=6, ncol=2)
     return save_figure(fig, path, title, fontsize=9, dpi=100)
 
@@ -152,14 +168,15 @@ def plot_figure_comparison(fig: FigureComparison, name: str, title: str,
                    for a in cs.amplitudes)
     left = BodeSet('paper: Euler h=1 ms, paper fit', paper.freq_hz, labels,
                    _flat(paper.gain_db), _flat(paper.phase_deg))
-    right = BodeSet(f'converged: implicit h->0 (Richardson of {cs.levels_s[1]:g}, '
-                    f'{cs.levels_s[2]:g} s), steady fit', cs.freq_hz, labels,
-                    _flat(cs.gain_db), _flat(cs.phase_deg), _flat(cs.eq12_gain_db),
+    right = BodeSet('converged: periodic orbit of eq. 1 (implicit, h->0)', cs.freq_hz,
+                    labels, _flat(cs.gain_db), _flat(cs.phase_deg), _flat(cs.eq12_gain_db),
                     _flat(cs.eq12_phase_deg))
     bode = plot_bode_pair(left, right, out / f'{name}.png', title)
-    check = plot_richardson_check(
+    tol = (cs.options.tol_db, cs.options.tol_deg)
+    check = plot_refinement_check(
         cs.freq_hz, labels, _flat(cs.check_db), _flat(cs.check_deg),
         out / f'{name}_convergence.png',
-        f'{name}: change of the h->0 extrapolation between step pairs '
-        f'(visible: {VISIBLE_DB} dB / {VISIBLE_DEG} deg)')
+        f'{name}: move of the orbit estimate on its last step refinement (tolerance '
+        f'{tol[0]:g} dB / {tol[1]:g} deg) and the orbits\' stability', tol=tol,
+        floquet=cs.floquet_max.reshape(-1, cs.freq_hz.size))
     return bode, check

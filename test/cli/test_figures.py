@@ -50,10 +50,15 @@ def test_summary_numbers_are_consistent(quick_run):
     s = json.loads((quick_run / 'summary.json').read_text())
     assert s['quick'] is True
     f1 = s['frequency']['fig1']
-    # the converged linear curves agree with the analytic eq. 12 (independent check);
-    # the quick grid's coarse steps leave ~0.07 dB, the full run is checked in docs
-    assert f1['converged_vs_eq12']['gain_db'] < 0.2
-    assert f1['converged_vs_eq12']['phase_deg'] < 0.5
+    # the converged linear curves agree with the analytic eq. 12 (independent check) to
+    # the orbit estimator's refinement tolerance, in the quick run as in the full one
+    orbit = f1['orbit']
+    assert f1['converged_vs_eq12']['gain_db'] < orbit['tol_db']
+    assert f1['converged_vs_eq12']['phase_deg'] < orbit['tol_deg']
+    for fig in s['frequency'].values():
+        ev = fig['evidence']
+        assert fig['converged'] and ev['n_not_converged'] == 0
+        assert ev['check_max_db'] < orbit['tol_db'] and ev['check_max_deg'] < orbit['tol_deg']
     for c in f1['chatter']:
         p = IntegratorParams.from_R(c['R'], alpha3=c['alpha3'])
         assert c['predicted'] == pytest.approx(chatter_prediction(p, 1e-3))
@@ -92,9 +97,14 @@ def test_converged_csv_columns(quick_run):
     g = np.array([float(r['gain_db']) for r in lin])
     e = np.array([float(r['eq12_gain_db']) for r in lin])
     assert np.all(np.isfinite(e))
-    assert np.max(np.abs(g - e)) < 0.2
+    assert np.max(np.abs(g - e)) < 1e-3
     nl = [r for r in rows if float(r['alpha3']) != 1.0]
     assert all(r['eq12_gain_db'] == 'nan' for r in nl)
+    assert {r['method'] for r in rows} == {'implicit-orbit'}
+    assert {r['estimator'] for r in rows} == {'orbit'}
+    assert all(int(r['samples_per_period']) >= 32 for r in rows)
+    assert all(np.isfinite(float(r['floquet_max'])) for r in rows)
+    assert max(abs(float(r['check_db'])) for r in rows) < 1e-3
 
 
 def test_unwritable_out_is_an_error(tmp_path, capsys):

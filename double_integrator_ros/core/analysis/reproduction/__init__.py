@@ -1,15 +1,18 @@
 """Reproduction of the paper's figures: the paper's procedure against the converged answer.
 
-:mod:`.frequency` (Figs. 1-2: Euler + ``paper`` fit vs Richardson-extrapolated implicit
-sweeps), :mod:`.time_domain` (Figs. 3-6: Euler at h = 1 ms vs a step-halved implicit run)
-and :mod:`.summary` (the written findings, every number taken from the results).  Plotting
-is in :mod:`double_integrator_ros.plots`; the command line in ``cli/figures.py``.
+:mod:`.frequency` (Figs. 1-2: Euler + ``paper`` fit vs the periodic orbit of eq. 1, the
+``orbit`` estimator), :mod:`.time_domain` (Figs. 3-6: Euler at h = 1 ms vs a step-halved
+implicit run) and :mod:`.summary` (the written findings, every number taken from the
+results).  Plotting is in :mod:`double_integrator_ros.plots`; the command line in
+``cli/figures.py``.
 """
 
 from .frequency import (
     CONVERGED_COLUMNS,
     FIG1_SETS,
     FIG2_AMPS,
+    GOAL_DB,
+    GOAL_DEG,
     KEY_FREQS_HZ,
     PAPER_H_S,
     PAPER_SAMPLES,
@@ -17,17 +20,18 @@ from .frequency import (
     VISIBLE_DB,
     VISIBLE_DEG,
     ChatterRow,
-    CheckFailures,
     ColumnDiff,
-    ConvergedSweep,
     DiscreteVsEq12,
     FigureComparison,
     FreqPlan,
+    OrbitEvidence,
+    UnstableCurve,
     compare_figure,
     converged_sweep,
     fig1_params,
     fig2_params,
     freq_plan,
+    orbit_evidence,
 )
 from .summary import FiguresRun, render_summary
 from .time_domain import (
@@ -43,10 +47,11 @@ from .time_domain import (
 
 __all__ = [
     'CONVERGED_COLUMNS',
-    'FIG1_SETS', 'FIG2_AMPS', 'KEY_FREQS_HZ', 'MAX_HALVINGS', 'PAPER_H_S', 'PAPER_SAMPLES',
-    'PASS_BAND_HZ', 'TIME_FIGURES', 'VISIBLE_DB', 'VISIBLE_DEG', 'VISIBLE_FRACTION',
-    'ChatterRow', 'CheckFailures', 'ColumnDiff', 'Converged', 'ConvergedSweep',
-    'DiscreteVsEq12', 'FigureComparison', 'FiguresRun', 'FreqPlan', 'RmsWindow',
-    'TimeComparison', 'compare_figure', 'compare_time', 'converge_time', 'converged_sweep',
-    'fig1_params', 'fig2_params', 'freq_plan', 'render_summary',
+    'FIG1_SETS', 'FIG2_AMPS', 'GOAL_DB', 'GOAL_DEG', 'KEY_FREQS_HZ', 'MAX_HALVINGS',
+    'PAPER_H_S', 'PAPER_SAMPLES', 'PASS_BAND_HZ', 'TIME_FIGURES', 'VISIBLE_DB', 'VISIBLE_DEG',
+    'VISIBLE_FRACTION', 'ChatterRow', 'ColumnDiff', 'Converged', 'DiscreteVsEq12',
+    'FigureComparison', 'FiguresRun', 'FreqPlan', 'OrbitEvidence', 'RmsWindow',
+    'TimeComparison', 'UnstableCurve', 'compare_figure', 'compare_time', 'converge_time',
+    'converged_sweep', 'fig1_params', 'fig2_params', 'freq_plan', 'orbit_evidence',
+    'render_summary',
 ]

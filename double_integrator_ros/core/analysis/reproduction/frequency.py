@@ -3,9 +3,11 @@
 * **paper**: explicit Euler at h = 1 ms (the recursion x[k+1] = x[k] + h f(x[k], a[k])), the
   ``paper`` estimator (zero initial state, sine from t = 0, least-squares sin/cos fit over
   the whole record, eqs. 14-21);
-* **converged**: backward Euler (``implicit``) sweeps at h, h/2, h/4 with the ``steady``
-  estimator (transient removed, harmonics fitted), Richardson-extrapolated to h -> 0, with
-  the extrapolation's own change as the evidence.
+* **converged**: the periodic steady state of eq. 1 itself (``orbit`` estimator,
+  :func:`~..sweep.orbit_sweep`): Newton on the period map of the implicit method, the
+  harmonic over one period, the step refined until the result moves by less than
+  0.001 dB / 0.01 deg (the move is the evidence); the orbit's Floquet multipliers say
+  whether a long simulation would stay on it.
 
 :func:`compare_figure` runs both for a list of parameter sets and amplitudes and returns a
 :class:`FigureComparison`: the two sweeps and every number the written findings quote.
@@ -26,7 +28,15 @@ from ...integrator import simulate
 from ...params import IntegratorParams
 from .. import analytic
 from ..signals import chatter_amplitude, chatter_prediction
-from ..sweep import SweepResult, run_sweep, wrap_deg
+from ..sweep import (
+    ORBIT_COLUMNS,
+    OrbitOptions,
+    OrbitSweep,
+    SweepResult,
+    orbit_sweep,
+    run_sweep,
+    wrap_deg,
+)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -42,9 +52,12 @@ FIG2_AMPS: tuple[float, ...] = (5.0, 1.0, 0.5)
 PAPER_K: dict[str, float] = {'k1': 0.1, 'k2': 0.1, 'k3': 1.0}
 #: Frequencies (Hz, on the paper's grid) at which the summary compares the two columns.
 KEY_FREQS_HZ: tuple[float, ...] = (0.1, 1.1, 10.1, 50.1, 99.6)
-#: Invisible on a Bode plot (and the issue's accuracy target of the steady estimator).
+#: Invisible on a Bode plot.
 VISIBLE_DB = 0.05
 VISIBLE_DEG = 0.5
+#: What the converged column is held to: within this of the periodic orbit everywhere.
+GOAL_DB = 0.01
+GOAL_DEG = 0.1
 #: Upper end (Hz) of the band the summary calls the pass band of the Fig. 1-2 sets.
 PASS_BAND_HZ = 10.0
 #: Frequency (Hz) and record (s) of the Euler chattering measurement; fit window (s).
@@ -71,13 +84,12 @@ def ideal_gain_db(freq_hz: FloatArray) -> FloatArray:
 
 @dataclass(frozen=True)
 class FreqPlan:
-    """Grids and steps of one figures run (full or quick)."""
+    """Grids and settings of one figures run (full or quick)."""
 
     paper_grid: str
     paper_samples: int
     conv_freqs_hz: FloatArray
-    bands: tuple[tuple[float, float, float], ...]   # (f_lo Hz, f_hi Hz, record seconds)
-    levels_s: tuple[float, float, float]             # h, h/2, h/4 for the implicit runs
+    orbit: OrbitOptions            # the converged column's estimator
 
     @property
     def paper_record_s(self) -> float:
@@ -86,127 +98,33 @@ class FreqPlan:
 
 
 def freq_plan(quick: bool) -> FreqPlan:
-    """The full plan (paper grid, 50,000 samples) or the quick one for tests."""
+    """The full plan (paper grid, 50,000 samples) or the quick one for tests.
+
+    Both converge the orbit to the same tolerance (it costs little); the quick plan has
+    4 frequencies and 5,000 paper samples.
+    """
     if quick:
         return FreqPlan(paper_grid='0.1,1.1,10.1,99.6', paper_samples=5000,
                         conv_freqs_hz=np.array([0.1, 1.1, 10.1, 99.6]),
-                        bands=((0.0, 1.0, 20.0), (1.0, 10.0, 4.0), (10.0, np.inf, 1.0)),
-                        levels_s=(1e-3, 5e-4, 2.5e-4))
+                        orbit=OrbitOptions())
     grid = np.unique(np.round(np.r_[np.logspace(-1.0, 2.0, 31), KEY_FREQS_HZ], 6))
     return FreqPlan(paper_grid='0.1:0.5:100', paper_samples=PAPER_SAMPLES,
-                    conv_freqs_hz=grid,
-                    bands=((0.0, 1.0, 40.0), (1.0, 10.0, 10.0), (10.0, np.inf, 2.0)),
-                    levels_s=(5e-4, 2.5e-4, 1.25e-4))
+                    conv_freqs_hz=grid, orbit=OrbitOptions())
 
 
-#: Columns of :meth:`ConvergedSweep.to_rows` (the ``fig*_converged.csv`` header).
-CONVERGED_COLUMNS: tuple[str, ...] = (
-    'alpha3', 'epsilon', 'amplitude', 'k1', 'k2', 'k3', 'method', 'estimator', 'freq_hz',
-    'signal', 'gain_db', 'phase_deg', 'gain_rel_db', 'phase_rel_deg', 'thd', 'check_db',
-    'check_deg', 'halving_db', 'halving_deg', 'eq12_gain_db', 'eq12_phase_deg')
-
-
-@dataclass(frozen=True)
-class ConvergedSweep:
-    """Richardson-extrapolated implicit sweep and its convergence evidence.
-
-    Arrays are ``(P, A, F, 3)``; ``gain_db``/``phase_deg`` are the first-order Richardson
-    extrapolations ``2 G(h/4) - G(h/2)``; ``check_*`` their change against
-    ``2 G(h/2) - G(h)``; ``raw_*`` the plain change from h/2 to h/4 (first order in h).
-    """
-
-    params: tuple[IntegratorParams, ...]
-    amplitudes: FloatArray
-    freq_hz: FloatArray
-    levels_s: tuple[float, float, float]
-    gain_db: FloatArray
-    phase_deg: FloatArray
-    check_db: FloatArray
-    check_deg: FloatArray
-    raw_db: FloatArray
-    raw_deg: FloatArray
-    thd: FloatArray
-    eq12_gain_db: FloatArray
-    eq12_phase_deg: FloatArray
-
-    @property
-    def converged(self) -> bool:
-        """Whether the extrapolation check is invisible everywhere."""
-        return bool(np.nanmax(np.abs(self.check_db)) < VISIBLE_DB
-                    and np.nanmax(np.abs(self.check_deg)) < VISIBLE_DEG)
-
-    def to_rows(self) -> list[dict[str, object]]:
-        """One row per (set, amplitude, frequency, signal), keyed by :data:`CONVERGED_COLUMNS`.
-
-        The measured values are already formatted (6 significant digits), so a CSV of them
-        (``csvio.write_rows``) is stable across platforms.
-        """
-        ideal_g = ideal_gain_db(self.freq_hz)
-        ideal_p = np.array([-180.0, -90.0, 0.0])
-        rows: list[dict[str, object]] = []
-        for ip, p in enumerate(self.params):
-            for ia, amp in enumerate(self.amplitudes):
-                for jf, f in enumerate(self.freq_hz):
-                    for js, sig in enumerate(SIG_NAMES):
-                        ix = (ip, ia, jf, js)
-                        values = (p.alpha3, p.epsilon, float(amp), p.k1, p.k2, p.k3,
-                                  'implicit-richardson', 'steady', float(f), sig,
-                                  *(f'{v:.6g}' for v in (
-                                      self.gain_db[ix], self.phase_deg[ix],
-                                      self.gain_db[ix] - ideal_g[jf, js],
-                                      float(wrap_deg(self.phase_deg[ix] - ideal_p[js])),
-                                      self.thd[ix], self.check_db[ix], self.check_deg[ix],
-                                      self.raw_db[ix], self.raw_deg[ix],
-                                      self.eq12_gain_db[ix], self.eq12_phase_deg[ix])))
-                        rows.append(dict(zip(CONVERGED_COLUMNS, values, strict=True)))
-        return rows
-
-
-def _sweep_level(params: Sequence[IntegratorParams], amps: Sequence[float],
-                 plan: FreqPlan, h: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Steady implicit sweep at dt = max_step = h over the plan's bands, merged."""
-    f = plan.conv_freqs_hz
-    shape = (len(params), len(amps), f.size, 3)
-    g = np.full(shape, np.nan)
-    ph = np.full(shape, np.nan)
-    thd = np.full(shape, np.nan)
-    for lo, hi, rec in plan.bands:
-        sel = (f >= lo) & (f < hi)
-        if not np.any(sel):
-            continue
-        r = run_sweep(list(params), list(amps), f[sel], dt_s=h, max_step=h,
-                      n_samples=int(round(rec / h)), method='implicit', estimator='steady')
-        g[:, :, sel] = r.gain_db
-        ph[:, :, sel] = r.phase_deg
-        thd[:, :, sel] = r.thd
-    return g, ph, thd
+#: Columns of the ``fig*_converged.csv`` files (:meth:`OrbitSweep.to_rows`).
+CONVERGED_COLUMNS: tuple[str, ...] = ORBIT_COLUMNS
 
 
 def converged_sweep(params: Sequence[IntegratorParams], amps: Sequence[float],
-                    plan: FreqPlan) -> ConvergedSweep:
-    """Implicit sweeps at h, h/2, h/4 (dt = max_step), Richardson-extrapolated to h -> 0.
+                    plan: FreqPlan) -> OrbitSweep:
+    """The converged column: the periodic orbit of every point, refined to h -> 0.
 
-    Backward Euler is first order: halving h halves the error (measured: the change from
-    h/2 to h/4 is half the change from h to h/2, to 1 %), so at 100 Hz plain halving needs
-    h ~ 1e-5 s before the phase stops moving visibly; the extrapolation removes the
-    first-order term and the check shows what is left.
+    :func:`~..sweep.orbit_sweep` with the plan's options: Newton on the implicit method's
+    period map, the harmonic over one period, the step halved (Romberg-extrapolated) until
+    the estimate moves by less than 0.001 dB / 0.01 deg.
     """
-    lv = [_sweep_level(params, amps, plan, h) for h in plan.levels_s]
-    (g0, p0, _), (g1, p1, _), (g2, p2, thd) = lv
-    r01_g, r01_p = 2.0 * g1 - g0, p1 + wrap_deg(p1 - p0)
-    r12_g, r12_p = 2.0 * g2 - g1, p2 + wrap_deg(p2 - p1)
-    eq_g = np.full(g2.shape, np.nan)
-    eq_p = np.full(g2.shape, np.nan)
-    for ip, p in enumerate(params):
-        if p.is_linear:
-            gg, pp = analytic.gain_phase(analytic.continuous_response(p, plan.conv_freqs_hz))
-            eq_g[ip], eq_p[ip] = gg[None], pp[None]
-    return ConvergedSweep(
-        params=tuple(params), amplitudes=np.asarray(amps, dtype=np.float64),
-        freq_hz=plan.conv_freqs_hz, levels_s=plan.levels_s, gain_db=r12_g,
-        phase_deg=wrap_deg(r12_p), check_db=r12_g - r01_g,
-        check_deg=wrap_deg(r12_p - r01_p), raw_db=g2 - g1, raw_deg=wrap_deg(p2 - p1),
-        thd=thd, eq12_gain_db=eq_g, eq12_phase_deg=eq_p)
+    return orbit_sweep(list(params), list(amps), plan.conv_freqs_hz, plan.orbit)
 
 
 # --------------------------------------------------------------------------- findings
@@ -260,32 +178,54 @@ class DiscreteVsEq12:
 
 
 @dataclass(frozen=True)
-class CheckFailures:
-    """Where the extrapolation check exceeds VISIBLE_DB / VISIBLE_DEG (fail_* None: nowhere)."""
+class UnstableCurve:
+    """One curve (set, amplitude) with unstable orbits: where, and how unstable."""
 
-    n_points: int
-    n_fail: int
+    alpha3: float
+    R: float   # noqa: N815 - the paper's symbol
+    amplitude: float
+    n_unstable: int
+    min_freq_hz: float
+    floquet_max: float
+
+    def to_json(self) -> dict[str, float]:
+        """The row as summary.json stores it."""
+        return {'alpha3': self.alpha3, 'R': self.R, 'amplitude': self.amplitude,
+                'n_unstable': self.n_unstable, 'min_freq_hz': self.min_freq_hz,
+                'floquet_max': self.floquet_max}
+
+
+@dataclass(frozen=True)
+class OrbitEvidence:
+    """The converged column's evidence: refinement checks and the orbits' stability."""
+
+    n_points: int                  # (set, amplitude, frequency) orbits
+    n_not_converged: int           # whose last refinement move exceeds the tolerance
+    check_max_db: float
+    check_max_deg: float
     check_max_db_to_10hz: float
     check_max_deg_to_10hz: float
-    fail_min_freq_hz: float | None = None
-    fail_max_gain_rel_db: float | None = None
-    fail_signals: tuple[str, ...] = ()
-    n_fail_linear: int = 0
-    fail_max_thd: float | None = None
+    halving_max_db: float          # plain change of backward Euler on the last halving
+    halving_max_deg: float
+    samples_per_period_max: int
+    unstable: tuple[UnstableCurve, ...]
+
+    @property
+    def n_unstable(self) -> int:
+        """Orbits with a Floquet multiplier of modulus above 1."""
+        return sum(u.n_unstable for u in self.unstable)
 
     def to_json(self) -> dict[str, object]:
-        """As summary.json stores it (the fail_* keys only where the check fails)."""
-        out: dict[str, object] = {
-            'n_points': self.n_points, 'n_fail': self.n_fail,
-            'check_max_db_to_10hz': self.check_max_db_to_10hz,
-            'check_max_deg_to_10hz': self.check_max_deg_to_10hz}
-        if self.n_fail:
-            out.update({'fail_min_freq_hz': self.fail_min_freq_hz,
-                        'fail_max_gain_rel_db': self.fail_max_gain_rel_db,
-                        'fail_signals': list(self.fail_signals),
-                        'n_fail_linear': self.n_fail_linear,
-                        'fail_max_thd': self.fail_max_thd})
-        return out
+        """As summary.json stores it."""
+        return {'n_points': self.n_points, 'n_not_converged': self.n_not_converged,
+                'check_max_db': self.check_max_db, 'check_max_deg': self.check_max_deg,
+                'check_max_db_to_10hz': self.check_max_db_to_10hz,
+                'check_max_deg_to_10hz': self.check_max_deg_to_10hz,
+                'halving_max_db': self.halving_max_db,
+                'halving_max_deg': self.halving_max_deg,
+                'samples_per_period_max': self.samples_per_period_max,
+                'n_unstable': self.n_unstable,
+                'unstable': [u.to_json() for u in self.unstable]}
 
 
 def chatter_rows(params: Sequence[IntegratorParams], amps: Sequence[float]
@@ -309,7 +249,7 @@ def _triple(v: npt.ArrayLike) -> tuple[float, float, float]:
     return a, b, c
 
 
-def compare_columns(paper: SweepResult, cs: ConvergedSweep) -> list[ColumnDiff]:
+def compare_columns(paper: SweepResult, cs: OrbitSweep) -> list[ColumnDiff]:
     """Paper minus converged (relative gain dB / phase deg) at the key frequencies."""
     rows = []
     for f in KEY_FREQS_HZ:
@@ -339,22 +279,26 @@ def euler_vs_eq12(params: Sequence[IntegratorParams], f_hz: float) -> list[Discr
     return rows
 
 
-def _check_failures(cs: ConvergedSweep) -> CheckFailures:
-    bad = (np.abs(cs.check_db) >= VISIBLE_DB) | (np.abs(cs.check_deg) >= VISIBLE_DEG)
+def orbit_evidence(cs: OrbitSweep) -> OrbitEvidence:
+    """The refinement checks and the unstable orbits of a converged column."""
     band = cs.freq_hz <= PASS_BAND_HZ
-    base = {'n_points': int(bad.size), 'n_fail': int(np.count_nonzero(bad)),
-            'check_max_db_to_10hz': float(np.nanmax(np.abs(cs.check_db[:, :, band]))),
-            'check_max_deg_to_10hz': float(np.nanmax(np.abs(cs.check_deg[:, :, band])))}
-    if not np.any(bad):
-        return CheckFailures(**base)
-    ib = np.nonzero(bad)
-    rel = cs.gain_db - ideal_gain_db(cs.freq_hz)[None, None]
-    return CheckFailures(
-        **base, fail_min_freq_hz=float(cs.freq_hz[ib[2]].min()),
-        fail_max_gain_rel_db=float(np.max(rel[bad])),
-        fail_signals=tuple(sorted({SIG_NAMES[j] for j in ib[3]})),
-        n_fail_linear=int(sum(cs.params[i].is_linear for i in ib[0])),
-        fail_max_thd=float(np.nanmax(cs.thd[:, :, ib[2]])))
+    unstable = []
+    for ip, p in enumerate(cs.params):
+        for ia, amp in enumerate(cs.amplitudes):
+            sel = cs.unstable[ip, ia]
+            if np.any(sel):
+                unstable.append(UnstableCurve(
+                    p.alpha3, p.R, float(amp), int(np.count_nonzero(sel)),
+                    float(cs.freq_hz[sel].min()), float(np.nanmax(cs.floquet_max[ip, ia]))))
+    return OrbitEvidence(
+        n_points=int(cs.converged.size), n_not_converged=int(np.count_nonzero(~cs.converged)),
+        check_max_db=float(np.nanmax(np.abs(cs.check_db))),
+        check_max_deg=float(np.nanmax(np.abs(cs.check_deg))),
+        check_max_db_to_10hz=float(np.nanmax(np.abs(cs.check_db[:, :, band]))),
+        check_max_deg_to_10hz=float(np.nanmax(np.abs(cs.check_deg[:, :, band]))),
+        halving_max_db=float(np.nanmax(np.abs(cs.halving_db))),
+        halving_max_deg=float(np.nanmax(np.abs(cs.halving_deg))),
+        samples_per_period_max=int(cs.samples_per_period.max()), unstable=tuple(unstable))
 
 
 @dataclass(frozen=True)
@@ -363,9 +307,9 @@ class FigureComparison:
 
     plan: FreqPlan
     paper: SweepResult
-    converged: ConvergedSweep
+    converged: OrbitSweep
     converged_vs_eq12_db_deg: tuple[float, float] | None   # linear sets, max |difference|
-    check_failures: CheckFailures
+    evidence: OrbitEvidence
     compare: tuple[ColumnDiff, ...]
     chatter: tuple[ChatterRow, ...]
     euler_vs_eq12: tuple[DiscreteVsEq12, ...]     # at KEY_FREQS_HZ[-1]
@@ -384,13 +328,13 @@ class FigureComparison:
         return {
             'paper_grid': self.plan.paper_grid, 'paper_samples': self.plan.paper_samples,
             'n_paper_freqs': int(self.paper.freq_hz.size), 'n_conv_freqs': int(cs.freq_hz.size),
-            'levels_s': list(self.plan.levels_s), 'converged': cs.converged,
-            'check_max_db': float(np.nanmax(np.abs(cs.check_db))),
-            'check_max_deg': float(np.nanmax(np.abs(cs.check_deg))),
-            'halving_max_db': float(np.nanmax(np.abs(cs.raw_db))),
-            'halving_max_deg': float(np.nanmax(np.abs(cs.raw_deg))),
+            'orbit': {'samples0': cs.options.samples0, 'levels': cs.options.levels,
+                      'order': cs.options.order, 'tol_db': cs.options.tol_db,
+                      'tol_deg': cs.options.tol_deg},
+            'converged': bool(np.all(cs.converged)),
             'converged_vs_eq12': None if eq is None else {'gain_db': eq[0], 'phase_deg': eq[1]},
-            'check_failures': self.check_failures.to_json(),
+            'evidence': self.evidence.to_json(),
+            'periods': int(cs.periods.sum()), 'steps': int(cs.steps.sum()),
             'compare': [r.to_json() for r in self.compare],
             'chatter': [r.to_json() for r in self.chatter],
             f'euler_vs_eq12_{KEY_FREQS_HZ[-1]:g}Hz': [r.to_json() for r in self.euler_vs_eq12],
@@ -421,7 +365,7 @@ def compare_figure(params: Sequence[IntegratorParams], amps: Sequence[float],
                 float(np.nanmax(np.abs(wrap_deg(cs.phase_deg[lin] - cs.eq12_phase_deg[lin])))))
     return FigureComparison(
         plan=plan, paper=paper, converged=cs, converged_vs_eq12_db_deg=eq12,
-        check_failures=_check_failures(cs), compare=tuple(compare_columns(paper, cs)),
+        evidence=orbit_evidence(cs), compare=tuple(compare_columns(paper, cs)),
         chatter=tuple(chatter_rows([p for p in params if not p.is_linear], amps)),
         euler_vs_eq12=tuple(euler_vs_eq12(params, KEY_FREQS_HZ[-1])),
         seconds_paper=t_paper, seconds_converged=t_conv)

@@ -24,8 +24,6 @@ from .frequency import (
     KEY_FREQS_HZ,
     PAPER_H_S,
     PASS_BAND_HZ,
-    VISIBLE_DB,
-    VISIBLE_DEG,
     ColumnDiff,
     FigureComparison,
 )
@@ -62,37 +60,40 @@ def _ms(h_s: float) -> str:
 
 def _freq_section(name: str, fig: FigureComparison) -> list[str]:
     js = fig.to_json()
+    ev = fig.evidence
+    orb = js['orbit']
     lines = [f'### {name}', '']
     lines += [
         f"- paper column: Euler h = {_ms(PAPER_H_S)}, `paper` fit over {js['paper_samples']} "
         f"samples, grid `{js['paper_grid']}` ({js['n_paper_freqs']} frequencies), "
         f"{fig.seconds_paper:.1f} s.",
-        f"- converged column: `implicit` at dt = max_step = {js['levels_s']} s, `steady` fit, "
-        f"Richardson-extrapolated to h -> 0 ({js['n_conv_freqs']} frequencies), "
-        f"{fig.seconds_converged:.1f} s.  Plain halving of the finest step still moves the "
-        f"curves by up to {_fmt(js['halving_max_db'])} dB / {_fmt(js['halving_max_deg'])} deg "
-        f"(backward Euler is first order); the extrapolations of the two step pairs differ by "
-        f"at most {_fmt(js['check_max_db'])} dB / {_fmt(js['check_max_deg'])} deg "
-        f"({'invisible' if js['converged'] else 'NOT below'} the {VISIBLE_DB} dB / "
-        f"{VISIBLE_DEG} deg threshold; see `{name}_convergence.png` and the `check_*` "
-        f'columns of `{name}_converged.csv`).']
-    cf = fig.check_failures
-    lines.append(
-        f"- up to {PASS_BAND_HZ:g} Hz the check is at most {_fmt(cf.check_max_db_to_10hz)} dB "
-        f"/ {_fmt(cf.check_max_deg_to_10hz)} deg; {cf.n_fail} of {cf.n_points} "
-        f"(set, frequency, signal) points exceed the threshold.")
-    if cf.n_fail:
-        assert cf.fail_min_freq_hz is not None and cf.fail_max_gain_rel_db is not None
-        assert cf.fail_max_thd is not None
+        f"- converged column: the periodic orbit of eq. 1 at each of {js['n_conv_freqs']} "
+        f"frequencies (`orbit` estimator: Newton on the period map of `implicit` at N "
+        f"samples per period, the first harmonic over one period, N doubled from "
+        f"{orb['samples0']} and Romberg-extrapolated in h = T/N until the estimate moves by "
+        f"less than {orb['tol_db']:g} dB / {orb['tol_deg']:g} deg; no transient, no record), "
+        f"{fig.seconds_converged:.1f} s, N up to {ev.samples_per_period_max}, "
+        f"{js['periods']} period maps.  The last refinement moved the curves by at most "
+        f"{_fmt(ev.check_max_db)} dB / {_fmt(ev.check_max_deg)} deg "
+        f"({ev.n_not_converged} of {ev.n_points} orbits above the tolerance; "
+        f"`{name}_convergence.png`, the `check_*` columns of `{name}_converged.csv`); plain "
+        f"halving of the finest step still moves them by up to {_fmt(ev.halving_max_db)} dB "
+        f"/ {_fmt(ev.halving_max_deg)} deg (backward Euler is first order: that is what the "
+        f"extrapolation removes).",
+        f"- up to {PASS_BAND_HZ:g} Hz the last move is at most "
+        f"{_fmt(ev.check_max_db_to_10hz)} dB / {_fmt(ev.check_max_deg_to_10hz)} deg."]
+    if ev.unstable:
+        curves = '; '.join(
+            f"alpha3 = {u.alpha3:g}, R = {u.R:g}, A_m = {u.amplitude:g}: {u.n_unstable} from "
+            f"{_fmt(u.min_freq_hz)} Hz (largest {_fmt(u.floquet_max, 4)})" for u in ev.unstable)
         lines.append(
-            f"  They lie at f >= {_fmt(cf.fail_min_freq_hz)} Hz (above the pass band) in "
-            f"{', '.join(cf.fail_signals)}, "
-            f"{cf.n_fail_linear} of them on linear sets; the largest response there is "
-            f"{_fmt(cf.fail_max_gain_rel_db)} dB relative "
-            f"to the ideal operator and the THD reaches {_fmt(cf.fail_max_thd, 2)}.  Above "
-            f"the cut-off the non-smooth |e|^a3 law makes the response depend on the step "
-            f"less regularly than first order, so the converged column is accurate there only "
-            f"to the per-point `check_db`/`check_deg` of the CSV.")
+            f"- {ev.n_unstable} of {ev.n_points} orbits are unstable (a Floquet multiplier of "
+            f"modulus above 1; `floquet_max` in the CSV): {curves}.  There a long simulation "
+            f"leaves the orbit (a perturbation grows by that factor per period), so the "
+            f"converged curve is the periodic response, not what a long record settles to.")
+    else:
+        lines.append(f"- every orbit is stable (largest Floquet multiplier modulus "
+                     f"{_fmt(float(np.nanmax(fig.converged.floquet_max)), 6)}).")
     if fig.converged_vs_eq12_db_deg is not None:
         g, p = fig.converged_vs_eq12_db_deg
         lines.append(f"- linear sets, converged vs eq. 12 (independent, analytic): at most "
