@@ -10,7 +10,10 @@ and signal; see :data:`~double_integrator_ros.core.analysis.sweep.CSV_COLUMNS`),
 (absolute gain/phase with the ideal operators), ``bode_relative.png`` (relative to
 1, 1/s, 1/s^2), ``quality.png`` (THD, R^2, residual transient) and, with several
 amplitudes, ``describing_map.png`` (relative response against ``f A^(1 - alpha3)``: the
-homogeneity law of the nonlinear integrator).
+homogeneity law of the nonlinear integrator).  With ``--estimator orbit`` the result is the
+periodic steady state itself (:func:`~double_integrator_ros.core.analysis.sweep.orbit_sweep`:
+shooting on the implicit method's period map, step refined to h -> 0) and ``orbit.csv``
+adds each orbit's refinement check, samples per period and Floquet multiplier.
 """
 
 from __future__ import annotations
@@ -22,10 +25,20 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..core.analysis.sweep import ESTIMATORS, STARTS, SweepOptions, parse_freq_grid, run_sweep
+from ..core.analysis.sweep import (
+    ESTIMATORS,
+    ORBIT_COLUMNS,
+    STARTS,
+    OrbitOptions,
+    SweepOptions,
+    SweepResult,
+    orbit_sweep,
+    parse_freq_grid,
+    run_sweep,
+)
 from ..core.errors import IntegratorError
 from ..core.params import METHODS, IntegratorParams
-from ..csvio import write_sweep_csv
+from ..csvio import write_rows, write_sweep_csv
 
 PROGRESS_WORK = 2e7   # lane-samples above which the progress bar is on by default
 
@@ -71,9 +84,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument('--max-step', type=float, default=1e-3,
                    help='longest substep in s (default 0.001)')
     e = ap.add_argument_group('estimator')
-    e.add_argument('--estimator', choices=ESTIMATORS, default='steady',
+    e.add_argument('--estimator', choices=(*ESTIMATORS, 'orbit'), default='steady',
                    help="'steady' (default): periodic steady state, constant + harmonics; "
-                        "'paper': eqs. 14-21 exactly (zero state, sin/cos, all samples)")
+                        "'paper': eqs. 14-21 exactly (zero state, sin/cos, all samples); "
+                        "'orbit': the periodic orbit of eq. 1 by shooting, the step refined "
+                        'to h -> 0 (implicit method; ignores --dt, --samples, --method, '
+                        '--max-step, --start, --settle-fraction, --trend)')
+    e.add_argument('--orbit-tol', type=float, nargs=2, metavar=('DB', 'DEG'),
+                   default=(OrbitOptions.tol_db, OrbitOptions.tol_deg),
+                   help='orbit: refine the step until the result moves by less than DB dB '
+                        'and DEG deg (default 0.001 0.01)')
     e.add_argument('--harmonics', type=int, default=5, help='harmonics fitted (default 5)')
     e.add_argument('--trend', action='store_true', help='add a linear trend regressor')
     e.add_argument('--start', choices=STARTS, default=None,
@@ -111,6 +131,23 @@ def _param_sets(args: argparse.Namespace) -> list[IntegratorParams]:
     return sets
 
 
+def _run(plist: list[IntegratorParams], amps: list[float], freqs: Sequence[float],
+         args: argparse.Namespace) -> SweepResult:
+    """The simulated sweep (``paper``/``steady``), with a progress bar on long runs."""
+    work = len(plist) * len(amps) * len(freqs) * args.samples
+    progress = args.progress if args.progress is not None else work > PROGRESS_WORK
+    options = SweepOptions(dt_s=args.dt, n_samples=args.samples, method=args.method,
+                           max_step=args.max_step, estimator=args.estimator,
+                           harmonics=args.harmonics, trend=args.trend, start=args.start,
+                           settle_fraction=args.settle_fraction)
+    if not progress:
+        return run_sweep(plist, amps, freqs, options)
+    from tqdm import tqdm
+    desc = f'sweep {args.method}/{args.estimator}'
+    with tqdm(total=len(plist) * len(amps) * len(freqs), unit='lane', desc=desc) as bar:
+        return run_sweep(plist, amps, freqs, options, progress=bar.update)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the sweep command; returns the process exit code."""
     ap = build_parser()
@@ -119,25 +156,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         plist = _param_sets(args)
         amps = _floats(args.amplitude)
         freqs = parse_freq_grid(args.freqs)
-        work = len(plist) * len(amps) * freqs.size * args.samples
-        progress = args.progress if args.progress is not None else work > PROGRESS_WORK
-        t0 = time.perf_counter()
-        options = SweepOptions(dt_s=args.dt, n_samples=args.samples, method=args.method,
-                               max_step=args.max_step, estimator=args.estimator,
-                               harmonics=args.harmonics, trend=args.trend, start=args.start,
-                               settle_fraction=args.settle_fraction)
         lanes = len(plist) * len(amps) * freqs.size
-        if progress:
-            from tqdm import tqdm
-            desc = f'sweep {args.method}/{args.estimator}'
-            with tqdm(total=lanes, unit='lane', desc=desc) as bar:
-                res = run_sweep(plist, amps, freqs, options, progress=bar.update)
+        t0 = time.perf_counter()
+        orbit_rows = None
+        if args.estimator == 'orbit':
+            orb = orbit_sweep(plist, amps, freqs, OrbitOptions(
+                harmonics=args.harmonics, tol_db=args.orbit_tol[0], tol_deg=args.orbit_tol[1]))
+            res = orb.to_sweep_result()
+            orbit_rows = orb.to_rows()
+            js = orb.to_json()
+            print(f'sweep: {len(plist)} parameter set(s) x {len(amps)} amplitude(s) x '
+                  f'{freqs.size} frequencies = {lanes} periodic orbits, estimator=orbit: '
+                  f'{time.perf_counter() - t0:.1f} s; {js["periods"]} period maps, up to '
+                  f'{js["samples_per_period_max"]} samples per period; last refinement move '
+                  f'at most {js["check_max_db"]:.2g} dB / {js["check_max_deg"]:.2g} deg '
+                  f'({js["n_not_converged"]} above the tolerance), {js["n_unstable"]} '
+                  f'unstable (Floquet multiplier > 1)')
         else:
-            res = run_sweep(plist, amps, freqs, options)
-        elapsed = time.perf_counter() - t0
-        print(f'sweep: {len(plist)} parameter set(s) x {len(amps)} amplitude(s) x '
-              f'{freqs.size} frequencies = {lanes} lanes of {args.samples} samples, '
-              f'method={args.method}, estimator={args.estimator}: {elapsed:.1f} s')
+            res = _run(plist, amps, freqs, args)
+            print(f'sweep: {len(plist)} parameter set(s) x {len(amps)} amplitude(s) x '
+                  f'{freqs.size} frequencies = {lanes} lanes of {args.samples} samples, '
+                  f'method={args.method}, estimator={args.estimator}: '
+                  f'{time.perf_counter() - t0:.1f} s')
         for ip, p in enumerate(res.params):
             for ia, amp in enumerate(res.amplitudes):
                 g = res.gain_rel_db[ip, ia]
@@ -147,13 +187,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                         f'{g[-1, 2]:+.3f}/{g[-1, 1]:+.3f}/{g[-1, 0]:+.3f} dB')
                 if p.is_linear:
                     dev = abs(res.gain_db[ip, ia] - res.analytic_gain_db[ip, ia]).max()
-                    line += f'; max |fit - discrete eq. 12| {dev:.2g} dB'
+                    what = 'orbit - eq. 12' if orbit_rows is not None else 'fit - discrete eq. 12'
+                    line += f'; max |{what}| {dev:.2g} dB'
                 print(line)
         if args.out is not None:
             out: Path = args.out
             out.mkdir(parents=True, exist_ok=True)
             write_sweep_csv(res, out / 'sweep.csv')
             written = [out / 'sweep.csv']
+            if orbit_rows is not None:
+                write_rows(out / 'orbit.csv', ORBIT_COLUMNS, orbit_rows)
+                written.append(out / 'orbit.csv')
             if not args.no_plots:
                 from ..plots.bode import plot_bode, plot_describing_map, plot_quality
                 written.append(plot_bode(res, out / 'bode.png'))

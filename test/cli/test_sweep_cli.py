@@ -13,7 +13,12 @@ import pytest
 
 from double_integrator_ros.cli.sweep import build_parser, main
 from double_integrator_ros.core import IntegratorParams
-from double_integrator_ros.core.analysis.sweep import CSV_COLUMNS, run_sweep
+from double_integrator_ros.core.analysis.sweep import (
+    CSV_COLUMNS,
+    ORBIT_COLUMNS,
+    orbit_sweep,
+    run_sweep,
+)
 
 
 def test_sweep_writes_csv_and_plots(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -52,6 +57,26 @@ def test_paper_estimator_and_method_options(tmp_path: Path) -> None:
     assert {r['estimator'] for r in rows} == {'paper'}
     assert sorted({float(r['freq_hz']) for r in rows}) == pytest.approx([0.1, 5.1, 10.1])
     assert not (tmp_path / 'bode.png').exists()
+
+
+def test_orbit_estimator(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(['--alpha3', '0.5,1', '--R', '4', '--freqs', '1,20', '--estimator', 'orbit',
+               '--out', str(tmp_path)])
+    assert rc == 0
+    with (tmp_path / 'sweep.csv').open(newline='') as fh:
+        rows = list(csv.DictReader(fh))
+    with (tmp_path / 'orbit.csv').open(newline='') as fh:
+        orbit = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == CSV_COLUMNS and tuple(orbit[0]) == ORBIT_COLUMNS
+    assert {r['estimator'] for r in rows} == {'orbit'} and len(orbit) == len(rows) == 12
+    ref = orbit_sweep([IntegratorParams.from_R(4, alpha3=0.5),
+                       IntegratorParams.from_R(4, alpha3=1.0)],
+                      [1.0], [1.0, 20.0])
+    np.testing.assert_array_equal([float(r['gain_db']) for r in rows],
+                                  [r['gain_db'] for r in ref.to_sweep_result().to_rows()])
+    assert all(abs(float(r['check_db'])) < 1e-3 for r in orbit)
+    assert (tmp_path / 'bode.png').is_file()
+    assert '4 periodic orbits, estimator=orbit' in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(('argv', 'match'), [
