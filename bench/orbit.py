@@ -18,7 +18,7 @@ Prints
 
 Times are wall clock on a shared machine; only ratios of the same run mean something.
 Usage: ``.venv/bin/python bench/orbit.py [--quick] [--workers 2] [--cache radau.json]
-[--skip-radau] [--repeats 3] [--figures 5bbcd31]``.
+[--radau-start orbit|eq12] [--skip-radau] [--repeats 3] [--figures 5bbcd31]``.
 """
 
 from __future__ import annotations
@@ -79,12 +79,12 @@ def old_converged(params: list[IntegratorParams], amps: list[float], freqs: np.n
     return 2.0 * g2 - g1, wrap_deg(p2 + wrap_deg(p2 - p1))
 
 
-def _radau_point(args: tuple[float, float, float]) -> dict[str, object]:
-    a3, r, f = args
+def _radau_point(args: tuple[float, float, float, list[float] | None]) -> dict[str, object]:
+    a3, r, f, x_start = args
     p = IntegratorParams.from_R(r, alpha3=a3, k1=0.1, k2=0.1, k3=1.0)
     t0 = time.perf_counter()
     try:
-        o = radau_orbit(p, f)
+        o = radau_orbit(p, f, x_start=x_start)
     except Exception as err:    # noqa: BLE001 - a failed reference is reported, not fatal
         return {'key': [a3, r, f], 'error': str(err), 'seconds': time.perf_counter() - t0}
     return {'key': [a3, r, f], 'gain_db': o.gain_db.tolist(), 'phase_deg': o.phase_deg.tolist(),
@@ -92,9 +92,10 @@ def _radau_point(args: tuple[float, float, float]) -> dict[str, object]:
             'seconds': time.perf_counter() - t0}
 
 
-def radau_table(points: list[tuple[float, float, float]], workers: int,
+def radau_table(points: list[tuple[float, float, float]],
+                starts: dict[tuple[float, float, float], list[float] | None], workers: int,
                 cache: Path | None) -> dict[tuple[float, float, float], dict[str, object]]:
-    """Radau shooting at every point (cached in ``cache`` between runs)."""
+    """Radau shooting at every point from ``starts`` (cached in ``cache`` between runs)."""
     done: dict[tuple[float, float, float], dict[str, object]] = {}
     if cache is not None and cache.exists():
         for row in json.loads(cache.read_text()):
@@ -102,7 +103,8 @@ def radau_table(points: list[tuple[float, float, float]], workers: int,
     todo = [pt for pt in points if pt not in done]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        for k, row in enumerate(pool.map(_radau_point, todo), 1):
+        jobs = [(*pt, starts.get(pt)) for pt in todo]
+        for k, row in enumerate(pool.map(_radau_point, jobs), 1):
             done[tuple(row['key'])] = row
             if cache is not None:
                 cache.write_text(json.dumps(list(done.values())))
@@ -113,14 +115,22 @@ def radau_table(points: list[tuple[float, float, float]], workers: int,
     return done
 
 
-def check_table(quick: bool, workers: int, cache: Path | None) -> None:
-    """Converged (orbit) and the previous column minus Radau at every Fig. 1 point."""
+def check_table(quick: bool, workers: int, cache: Path | None, start: str) -> None:
+    """Converged (orbit) and the previous column minus Radau at every Fig. 1 point.
+
+    ``start``: Radau's Newton starts from the package's orbit state (``orbit``: 2-3 Newton
+    steps on Radau's own map, whose fixed point does not depend on the start) or from the
+    periodic state of eq. 12 of the linear set (``eq12``: ~5 steps, 2.5x the time).
+    """
     params = fig1_params()
     freqs = freq_plan(quick).conv_freqs_hz
     orb = orbit_sweep(params, [1.0], freqs, freq_plan(quick).orbit)
     old_g, old_p = old_converged(params, [1.0], freqs, quick)
     pts = [(p.alpha3, p.R, float(f)) for p in params if p.alpha3 >= 0.5 for f in freqs]
-    ref = radau_table(pts, workers, cache)
+    starts = {(p.alpha3, p.R, float(f)): (orb.x0[ip, 0, jf].tolist() if start == 'orbit'
+                                          else None)
+              for ip, p in enumerate(params) for jf, f in enumerate(freqs)}
+    ref = radau_table(pts, starts, workers, cache)
     print('\nconverged (orbit) minus Radau orbit, gain dB / phase deg; old = the previous '
           'converged column minus Radau; check = the orbit estimator\'s last refinement move')
     print(f'{"a3":>4} {"R":>2} {"f Hz":>8} | ' + ' | '.join(f'{s:^19}' for s in SIGNALS)
@@ -232,12 +242,15 @@ def main() -> None:
     ap.add_argument('--cache', type=Path, default=None,
                     help='JSON file keeping the Radau results between runs')
     ap.add_argument('--skip-radau', action='store_true', help='no independent check')
+    ap.add_argument('--radau-start', choices=('orbit', 'eq12'), default='orbit',
+                    help="Radau's Newton start: the package's orbit state or eq. 12's "
+                         'periodic state (slower); the fixed point is Radau\'s either way')
     ap.add_argument('--repeats', type=int, default=3, help='timing repeats')
     ap.add_argument('--figures', metavar='REV', default=None,
                     help='also time `figures --only freq` of git revision REV vs this tree')
     args = ap.parse_args()
     if not args.skip_radau:
-        check_table(args.quick, args.workers, args.cache)
+        check_table(args.quick, args.workers, args.cache, args.radau_start)
     time_columns(args.quick, args.repeats)
     if args.figures:
         time_figures(args.figures, args.repeats, args.quick)

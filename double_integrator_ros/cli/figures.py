@@ -15,6 +15,9 @@ Figures: Fig. 1 (alpha3 in {0.3, 0.5, 1} x R in {3, 4, 5}, k = (0.1, 0.1, 1), A_
 Fig. 2 (alpha3 = 0.3, R = 3, A_m in {5, 1, 0.5}), Figs. 3-6 (Section IV, 20 s and 2000 s,
 alpha3 = 0.3 and 1).  ``summary.md`` (and ``summary.json``) give the numbers of the run
 and where and why the two columns differ.  ``--quick`` runs a coarse grid (for tests).
+``--doc PATH`` also runs the tuning example and writes the whole reproduction page
+(``docs/paper_reproduction.md``), with the independent Radau table of ``bench/orbit.py``
+when ``--radau-json`` names it.
 
 The analysis is :mod:`double_integrator_ros.core.analysis.reproduction`; this module maps the
 flags, calls it and the plots, and writes the files.
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -33,16 +37,20 @@ from ..core.analysis.reproduction import (
     CONVERGED_COLUMNS,
     FIG2_AMPS,
     TIME_FIGURES,
+    TUNE_EXAMPLE,
     FigureComparison,
     FiguresRun,
+    RadauRow,
     TimeComparison,
     compare_figure,
     compare_time,
     fig1_params,
     fig2_params,
     freq_plan,
+    render_reproduction_doc,
     render_summary,
 )
+from ..core.analysis.tuning import TuneSpec, tune
 from ..core.errors import ConfigError, IntegratorError
 from ..csvio import write_rows, write_sweep_csv
 
@@ -102,7 +110,24 @@ def build_parser() -> argparse.ArgumentParser:
                          f'from the full run)')
     ap.add_argument('--only', choices=('freq', 'time'), default=None,
                     help='only the frequency (1-2) or the time (3-6) figures')
+    ap.add_argument('--doc', type=Path, default=None,
+                    help='also run the tuning example and write the reproduction page '
+                         '(docs/paper_reproduction.md) to this path (needs all figures)')
+    ap.add_argument('--radau-json', type=Path, default=None,
+                    help="with --doc: bench/orbit.py's Radau table (its --cache file), for "
+                         'the independent check of the converged column')
     return ap
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command line that regenerates the page."""
+    parts = ['python -m double_integrator_ros figures', f'--out {args.out}']
+    if args.quick:
+        parts.append('--quick')
+    parts.append(f'--doc {args.doc}')
+    if args.radau_json is not None:
+        parts.append(f'--radau-json {args.radau_json}')
+    return ' '.join(parts)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -114,20 +139,47 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as err:
         print(f'figures: error: cannot create {out}: {err}', file=sys.stderr)
         return 2
+    if args.doc is not None and args.only is not None:
+        print('figures: error: --doc needs every figure (no --only)', file=sys.stderr)
+        return 2
+    try:
+        radau = (None if args.radau_json is None else
+                 RadauRow.from_json(json.loads(args.radau_json.read_text())))
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        print(f'figures: error: cannot read {args.radau_json}: {err}', file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
+    c0 = time.process_time()
+    tuned = None
+    t_tune = None
     try:
         freq = freq_figures(out, quick=args.quick) if args.only in (None, 'freq') else {}
         tim = (time_figures(out, long_s=QUICK_LONG_S if args.quick else LONG_S)
                if args.only in (None, 'time') else {})
+        if args.doc is not None:
+            t1 = time.perf_counter()
+            tuned = tune(TuneSpec(**TUNE_EXAMPLE))
+            t_tune = time.perf_counter() - t1
     except (IntegratorError, ConfigError) as err:
         print(f'figures: error: {err}', file=sys.stderr)
         return 2
     run = FiguresRun(quick=bool(args.quick), frequency=freq, time=tim,
-                     seconds_total=time.perf_counter() - t0)
+                     seconds_total=time.perf_counter() - t0,
+                     cpu_seconds=time.process_time() - c0, load_average=os.getloadavg()[0],
+                     n_cpus=os.cpu_count(), tune_seconds=t_tune)
     (out / 'summary.json').write_text(json.dumps(run.to_json(), indent=2, default=float)
                                       + '\n')
     (out / 'summary.md').write_text(render_summary(run))
     print(f'figures: wrote {out}/summary.md in {run.seconds_total:.1f} s')
+    if args.doc is not None:
+        try:
+            args.doc.parent.mkdir(parents=True, exist_ok=True)
+            args.doc.write_text(render_reproduction_doc(run, command=_command(args),
+                                                        tune=tuned, radau=radau))
+        except OSError as err:
+            print(f'figures: error: cannot write {args.doc}: {err}', file=sys.stderr)
+            return 2
+        print(f'figures: wrote {args.doc}')
     return 0
 
 

@@ -157,20 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'tune: error: {err}', file=sys.stderr)
         return 2
     rep = report(res)
-    pred = rep['predicted']
-    p = res.params
-    print(f"{'feasible' if res.feasible else 'NOT feasible'}: alpha3 = {p.alpha3:g}, "
-          f'R = {p.R:g} (epsilon = {p.epsilon:.6g}), k = ({p.k1:g}, {p.k2:g}, {p.k3:g})')
-    print(f"  in band {spec.f_lo_hz:g}-{spec.f_hi_hz:g} Hz: max |gain error| "
-          f"{pred['inband_max_gain_error_db']:.3g} dB (tol {spec.gain_tol_db:g}), max |phase "
-          f"error| {pred['inband_max_phase_error_deg']:.3g} deg (tol {spec.phase_tol_deg:g}),"
-          f" worst at {pred['worst_at_hz']:.4g} Hz (x2 vs 1/s, x1 vs 1/s^2)")
-    print(f"  noise {spec.f_noise_hz:g} Hz: x2 attenuated "
-          f"{pred['noise_rejection_x2_vs_1_over_s_db']:.3g} dB more than 1/s "
-          f"(x2 gain {pred['x2_gain_at_noise_db']:.3g} dB), x1 "
-          f"{pred['noise_rejection_x1_vs_1_over_s2_db']:.3g} dB more than 1/s^2")
-    for n in res.notes:
-        print(f'  note: {n}')
+    print('\n'.join(res.summary_lines()))
     if args.out is not None:
         try:
             args.out.mkdir(parents=True, exist_ok=True)

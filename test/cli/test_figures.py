@@ -18,10 +18,19 @@ EXPECTED = ['fig1.png', 'fig1_paper.csv', 'fig1_converged.csv', 'fig1_convergenc
             'fig6_halving.png', 'summary.md', 'summary.json']
 
 
+#: One Radau row in bench/orbit.py's cache format (values made up: only the plumbing is tested).
+RADAU = [{'key': [0.5, 5.0, 10.1], 'gain_db': [-36.0, -16.0, 0.0],
+          'phase_deg': [-179.0, -89.0, 1.0], 'floquet': 0.99, 'newton': 2, 'seconds': 1.0},
+         {'key': [0.5, 5.0, 99.6], 'error': 'did not converge', 'seconds': 1.0}]
+
+
 @pytest.fixture(scope='module')
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp('figs')
-    assert cli.main(['--out', str(out), '--quick']) == 0
+    radau = out / 'radau.json'
+    radau.write_text(json.dumps(RADAU))
+    assert cli.main(['--out', str(out), '--quick', '--doc', str(out / 'doc.md'),
+                     '--radau-json', str(radau)]) == 0
     return out
 
 
@@ -105,6 +114,30 @@ def test_converged_csv_columns(quick_run):
     assert all(int(r['samples_per_period']) >= 32 for r in rows)
     assert all(np.isfinite(float(r['floquet_max'])) for r in rows)
     assert max(abs(float(r['check_db'])) for r in rows) < 1e-3
+
+
+def test_doc_page_is_the_run(quick_run):
+    doc = (quick_run / 'doc.md').read_text()
+    s = json.loads((quick_run / 'summary.json').read_text())
+    # the command that regenerates it, at the top
+    head = doc.split('```', 2)[1]
+    assert f"figures --out {quick_run} --quick --doc {quick_run / 'doc.md'}" in head
+    assert '--radau-json' in head and 'QUICK run' in doc
+    ev = s['frequency']['fig1']['evidence']
+    assert f"{ev['samples_per_period_max']}" in doc
+    assert 'independent orbit' in doc and 'at 1 points within' in doc
+    for head in ('## What "truth" means in Section IV', '## Two columns for every figure',
+                 '#### fig1', '#### fig2', '### Figs. 3-6', '## Tuning (`tune`)',
+                 '## Cost of this run'):
+        assert head in doc, head
+    assert 'feasible: alpha3 = ' in doc      # the tuning example's own lines
+    assert s['cpu_seconds'] > 0
+
+
+def test_doc_needs_every_figure(tmp_path, capsys):
+    assert cli.main(['--out', str(tmp_path), '--only', 'freq', '--doc',
+                     str(tmp_path / 'd.md')]) == 2
+    assert '--doc needs every figure' in capsys.readouterr().err
 
 
 def test_unwritable_out_is_an_error(tmp_path, capsys):

@@ -196,6 +196,21 @@ class TuneResult:
     slow_mode_hz: float
     notes: tuple[str, ...]
 
+    def summary_lines(self) -> list[str]:
+        """The result as ``tune`` prints it: the choice, its predicted errors, the notes."""
+        spec, c, p = self.spec, self.chosen, self.params
+        lines = [
+            f"{'feasible' if self.feasible else 'NOT feasible'}: alpha3 = {p.alpha3:g}, "
+            f'R = {p.R:g} (epsilon = {p.epsilon:.6g}), k = ({p.k1:g}, {p.k2:g}, {p.k3:g})',
+            f'  in band {spec.f_lo_hz:g}-{spec.f_hi_hz:g} Hz: max |gain error| '
+            f'{c.gain_err_db:.3g} dB (tol {spec.gain_tol_db:g}), max |phase error| '
+            f'{c.phase_err_deg:.3g} deg (tol {spec.phase_tol_deg:g}), worst at '
+            f'{c.worst_at_hz:.4g} Hz (x2 vs 1/s, x1 vs 1/s^2)',
+            f'  noise {spec.f_noise_hz:g} Hz: x2 attenuated {c.noise_rejection_db:.3g} dB more '
+            f'than 1/s (x2 gain {c.x2_noise_gain_db:.3g} dB), x1 '
+            f'{c.x1_noise_rejection_db:.3g} dB more than 1/s^2']
+        return lines + [f'  note: {n}' for n in self.notes]
+
 
 def _candidate_params(spec: TuneSpec) -> tuple[list[IntegratorParams], list[Candidate]]:
     ok: list[IntegratorParams] = []

@@ -3,8 +3,8 @@
 :mod:`.frequency` (Figs. 1-2: Euler + ``paper`` fit vs the periodic orbit of eq. 1, the
 ``orbit`` estimator), :mod:`.time_domain` (Figs. 3-6: Euler at h = 1 ms vs a step-halved
 implicit run) and :mod:`.summary` (the written findings, every number taken from the
-results).  Plotting is in :mod:`double_integrator_ros.plots`; the command line in
-``cli/figures.py``.
+results); :mod:`.report` renders the docs page of a whole run.  Plotting is in
+:mod:`double_integrator_ros.plots`; the command line in ``cli/figures.py``.
 """
 
 from .frequency import (
@@ -33,6 +33,7 @@ from .frequency import (
     freq_plan,
     orbit_evidence,
 )
+from .report import TUNE_EXAMPLE, RadauRow, render_reproduction_doc
 from .summary import FiguresRun, render_summary
 from .time_domain import (
     MAX_HALVINGS,
@@ -48,10 +49,11 @@ from .time_domain import (
 __all__ = [
     'CONVERGED_COLUMNS',
     'FIG1_SETS', 'FIG2_AMPS', 'GOAL_DB', 'GOAL_DEG', 'KEY_FREQS_HZ', 'MAX_HALVINGS',
-    'PAPER_H_S', 'PAPER_SAMPLES', 'PASS_BAND_HZ', 'TIME_FIGURES', 'VISIBLE_DB', 'VISIBLE_DEG',
-    'VISIBLE_FRACTION', 'ChatterRow', 'ColumnDiff', 'Converged', 'DiscreteVsEq12',
-    'FigureComparison', 'FiguresRun', 'FreqPlan', 'OrbitEvidence', 'RmsWindow',
+    'PAPER_H_S', 'PAPER_SAMPLES', 'PASS_BAND_HZ', 'TIME_FIGURES', 'TUNE_EXAMPLE',
+    'VISIBLE_DB', 'VISIBLE_DEG', 'VISIBLE_FRACTION', 'ChatterRow', 'ColumnDiff', 'Converged',
+    'DiscreteVsEq12', 'FigureComparison', 'FiguresRun', 'FreqPlan', 'OrbitEvidence',
+    'RadauRow', 'RmsWindow',
     'TimeComparison', 'UnstableCurve', 'compare_figure', 'compare_time', 'converge_time',
     'converged_sweep', 'fig1_params', 'fig2_params', 'freq_plan', 'orbit_evidence',
-    'render_summary',
+    'render_reproduction_doc', 'render_summary',
 ]

@@ -38,6 +38,10 @@ class FiguresRun:
     frequency: dict[str, FigureComparison] = field(default_factory=dict)   # 'fig1', 'fig2'
     time: dict[str, TimeComparison] = field(default_factory=dict)   # 'alpha3=0.3', ...
     seconds_total: float = float('nan')
+    cpu_seconds: float = float('nan')      # CPU time of the process (all threads)
+    load_average: float | None = None      # 1-minute load average at the end of the run
+    n_cpus: int | None = None
+    tune_seconds: float | None = None      # the tuning example of the docs page, if run
 
     def to_json(self) -> dict[str, Any]:
         """The numbers as ``summary.json`` stores them."""
@@ -47,6 +51,8 @@ class FiguresRun:
         if self.time:
             out['time'] = {k: v.to_json() for k, v in self.time.items()}
         out['seconds_total'] = self.seconds_total
+        out['cpu_seconds'] = self.cpu_seconds
+        out['load_average'] = self.load_average
         return out
 
 
@@ -58,7 +64,8 @@ def _ms(h_s: float) -> str:
     return f'{h_s * 1e3:g} ms'
 
 
-def _freq_section(name: str, fig: FigureComparison) -> list[str]:
+def freq_section(name: str, fig: FigureComparison) -> list[str]:
+    """Markdown lines of one Bode figure: both columns, the evidence, the tables."""
     js = fig.to_json()
     ev = fig.evidence
     orb = js['orbit']
@@ -221,7 +228,8 @@ def _item_in_band(f1: FigureComparison) -> str | None:
         f"deg, the effect of the chattering on the averaged dynamics.")
 
 
-def _freq_findings(figs: dict[str, FigureComparison]) -> list[str]:
+def freq_findings(figs: dict[str, FigureComparison]) -> list[str]:
+    """Markdown lines of the numbered findings: where and why the two columns differ."""
     f1 = figs.get('fig1') or figs.get('fig2')
     assert f1 is not None
     out = ['### Where and why the columns differ', '']
@@ -233,7 +241,8 @@ def _freq_findings(figs: dict[str, FigureComparison]) -> list[str]:
     return out
 
 
-def _scenario_intro(r: TimeComparison) -> str:
+def scenario_intro(r: TimeComparison) -> str:
+    """The Section IV scenario in one paragraph: input, start, truth, initial x2 error."""
     sc = r.paper.scenario
     p = sc.params
     (ref,) = sc.reference.components
@@ -249,9 +258,10 @@ def _scenario_intro(r: TimeComparison) -> str:
         f"{_fmt(r.x2_error_start_mps)} m/s off.")
 
 
-def _time_section(res: dict[str, TimeComparison]) -> list[str]:
+def time_section(res: dict[str, TimeComparison]) -> list[str]:
+    """Markdown lines of Figs. 3-6: RMS table, step halving, drift, chattering."""
     first = next(iter(res.values()))
-    lines = ['## Figs. 3-6: Section IV time-domain scenario', '', _scenario_intro(first), '',
+    lines = ['## Figs. 3-6: Section IV time-domain scenario', '', scenario_intro(first), '',
              '| alpha3 | column | window [s] | RMS x1 [m] | RMS x2 [m/s] | RMS x3 [m/s^2] |',
              '|---|---|---|---|---|---|']
     for r in res.values():
@@ -335,8 +345,8 @@ def render_summary(run: FiguresRun) -> str:
         lines += ['## Figs. 1-2: frequency sweeps', '']
         for name in ('fig1', 'fig2'):
             if name in run.frequency:
-                lines += _freq_section(name, run.frequency[name])
-        lines += _freq_findings(run.frequency)
+                lines += freq_section(name, run.frequency[name])
+        lines += freq_findings(run.frequency)
     if run.time:
-        lines += _time_section(run.time)
+        lines += time_section(run.time)
     return '\n'.join(lines) + '\n'

@@ -135,8 +135,8 @@ def _period(eq: _Eq1, x0: FloatArray, rtol: float, scale: FloatArray,
 
 def radau_orbit(params: IntegratorParams, freq_hz: float, amplitude: float = 1.0, *,
                 rtol: float = 1e-8, x_start: npt.ArrayLike | None = None,
-                tol: float = 1e-8, max_newton: int = 30, fd_step: float = 1e-3
-                ) -> RadauOrbit:
+                tol: float = 1e-8, max_newton: int = 30, fd_step: float = 1e-3,
+                stall_tol: float = 1e-6) -> RadauOrbit:
     """The periodic orbit of eq. 1 for ``a = A sin(2 pi f t)`` by Newton on Radau's map.
 
     Parameters
@@ -148,8 +148,11 @@ def radau_orbit(params: IntegratorParams, freq_hz: float, amplitude: float = 1.0
     x_start
         Newton's start (default: the periodic state of eq. 12, the closed form of the
         linear set with the same eps and k).
-    tol
-        Newton stops when a step is below ``tol`` of the ideal state sizes.
+    tol, stall_tol
+        Newton stops when a step is below ``tol`` of the ideal state sizes; after
+        ``max_newton`` steps it accepts a last step below ``stall_tol`` (the noise of
+        Radau's map, amplified by Newton's matrix near a multiplier of 1, can keep the
+        steps above ``tol``; ``last_step`` reports it).
     max_newton, fd_step
         Most Newton steps; finite-difference step of the monodromy matrix (relative to
         the ideal sizes; it is recomputed at the first three steps, then kept).
@@ -187,9 +190,10 @@ def radau_orbit(params: IntegratorParams, freq_hz: float, amplitude: float = 1.0
         if last < tol:
             break
     else:
-        msg = (f'Radau shooting did not converge at {freq_hz!r} Hz in {max_newton} steps '
-               f'(last step {last:.3g} of the state size)')
-        raise IntegratorError(msg)
+        if last >= stall_tol:
+            msg = (f'Radau shooting did not converge at {freq_hz!r} Hz in {max_newton} '
+                   f'steps (last step {last:.3g} of the state size)')
+            raise IntegratorError(msg)
     _, quad, n = _period(eq, x, rtol, scale, True)
     period_s = 2.0 * math.pi / eq.w
     harmonic = (2.0 / period_s) * (quad[:3] + 1j * quad[3:]) / amplitude
