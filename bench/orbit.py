@@ -10,20 +10,25 @@ Prints
    records, kept here as the baseline).  Radau stalls on the |e|^0.3 law, so the alpha3 =
    0.3 sets show the estimator's own refinement check instead; the Floquet column is the
    orbit's largest multiplier modulus (> 1: unstable);
-2. **the time of the converged column** of Figs. 1 and 2, the orbit estimator against
+2. **the refinement check of every Fig. 1 and Fig. 2 curve**: the converged column
+   against an orbit sweep on another step sequence (N from 48 instead of 32) refined ten
+   times tighter: the only check of the alpha3 = 0.3 curves (Fig. 2 is all alpha3 = 0.3);
+3. **the time of the converged column** of Figs. 1 and 2, the orbit estimator against
    that previous procedure, alternated in one run (ratio new/old per repeat);
-3. with ``--figures REV``: the whole ``figures --only freq`` as the CLI process a user
+4. with ``--figures REV``: the whole ``figures --only freq`` as the CLI process a user
    runs, of git revision REV (extracted with ``git archive`` into a temporary folder) and
    of this tree, alternated, after one warm-up run each (numba compiles once per source).
 
 Times are wall clock on a shared machine; only ratios of the same run mean something.
 Usage: ``.venv/bin/python bench/orbit.py [--quick] [--workers 2] [--cache radau.json]
-[--radau-start orbit|eq12] [--skip-radau] [--repeats 3] [--figures 5bbcd31]``.
+[--radau-start orbit|eq12] [--skip-radau] [--skip-refinement] [--repeats 3]
+[--figures 5bbcd31]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -172,6 +177,34 @@ def check_table(quick: bool, workers: int, cache: Path | None, start: str) -> No
           f'in Fig. 1: {int(np.count_nonzero(orb.unstable))} of {orb.unstable.size}')
 
 
+def refinement_table(quick: bool) -> None:
+    """Converged column minus a tighter orbit sweep on another step sequence, per curve."""
+    plan = freq_plan(quick)
+    o = plan.orbit
+    tight = dataclasses.replace(o, samples0=48, tol_db=o.tol_db / 10, tol_deg=o.tol_deg / 10,
+                                levels=o.levels + 2)
+    print(f'\nconverged minus a tighter orbit sweep (N from {tight.samples0}, tolerance '
+          f'{tight.tol_db:g} dB / {tight.tol_deg:g} deg), max over the converged grid:')
+    worst = np.zeros(2)
+    for name, params, amps in (('fig1', fig1_params(), [1.0]),
+                               ('fig2', fig2_params(), list(FIG2_AMPS))):
+        a = orbit_sweep(params, amps, plan.conv_freqs_hz, o)
+        t0 = time.perf_counter()
+        b = orbit_sweep(params, amps, plan.conv_freqs_hz, tight)
+        el = time.perf_counter() - t0
+        for ip, p in enumerate(params):
+            for ia, amp in enumerate(amps):
+                dg = np.abs(a.gain_db[ip, ia] - b.gain_db[ip, ia]).max(axis=0)
+                dp = np.abs(wrap_deg(a.phase_deg[ip, ia] - b.phase_deg[ip, ia])).max(axis=0)
+                worst = np.maximum(worst, [dg.max(), dp.max()])
+                print(f'  {name} a3={p.alpha3:g} R={p.R:g} A={amp:g}: ' + ', '.join(
+                    f'{s} {dg[j]:.5f} dB / {dp[j]:.4f} deg' for j, s in enumerate(SIGNALS))
+                    + f'  (tight: N up to {b.samples_per_period[ip, ia].max()}, '
+                    f'{int(np.count_nonzero(~b.converged[ip, ia]))} not converged)')
+        print(f'  ({name} tight sweep {el:.1f} s)')
+    print(f'max |converged - tighter|: {worst[0]:.5f} dB / {worst[1]:.4f} deg')
+
+
 def time_columns(quick: bool, repeats: int) -> None:
     """The converged column of Figs. 1-2: orbit estimator vs the previous procedure."""
     plan = freq_plan(quick)
@@ -245,14 +278,18 @@ def main() -> None:
     ap.add_argument('--radau-start', choices=('orbit', 'eq12'), default='orbit',
                     help="Radau's Newton start: the package's orbit state or eq. 12's "
                          'periodic state (slower); the fixed point is Radau\'s either way')
+    ap.add_argument('--skip-refinement', action='store_true', help='no refinement table')
     ap.add_argument('--repeats', type=int, default=3, help='timing repeats')
     ap.add_argument('--figures', metavar='REV', default=None,
                     help='also time `figures --only freq` of git revision REV vs this tree')
     args = ap.parse_args()
     if not args.skip_radau:
         check_table(args.quick, args.workers, args.cache, args.radau_start)
-    time_columns(args.quick, args.repeats)
-    if args.figures:
+    if not args.skip_refinement:
+        refinement_table(args.quick)
+    if args.repeats > 0:
+        time_columns(args.quick, args.repeats)
+    if args.figures and args.repeats > 0:
         time_figures(args.figures, args.repeats, args.quick)
 
 
