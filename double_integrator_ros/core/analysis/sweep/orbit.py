@@ -185,9 +185,9 @@ def _shoot(lanes: _Lanes, sel: IntArray, x_start: FloatArray, n: int,
         with np.errstate(invalid='ignore', over='ignore'):
             ph = np.sqrt(np.sum((r / scale[act]) ** 2, axis=1))
         good = np.isfinite(ph) & (ph <= (1.0 - 1e-4 * lam[act]) * phi[act])
-        fail = np.zeros(act.size, dtype=np.bool_)
+        stop = np.zeros(act.size, dtype=np.bool_)   # given up or done
         lam[act[~good]] *= 0.5
-        fail[~good] = lam[act[~good]] < _MIN_LAMBDA
+        stop[~good] = lam[act[~good]] < _MIN_LAMBDA
         g = np.flatnonzero(good)
         acc = act[g]
         x[acc] = xt[g]
@@ -198,7 +198,7 @@ def _shoot(lanes: _Lanes, sel: IntArray, x_start: FloatArray, n: int,
         dn = np.zeros((g.size, 3))
         if np.any(solvable):
             dn[solvable] = np.linalg.solve(a_mat[solvable], r[g][solvable][..., None])[..., 0]
-        fail[g[~solvable]] = True
+        stop[g[~solvable]] = True
         d[acc] = dn
         fund = sums[g, :, 2] + 1j * sums[g, :, 3]
         dfd = (np.einsum('lic,lc->li', dfund[g, :, :, 0], dn)
@@ -212,9 +212,8 @@ def _shoot(lanes: _Lanes, sel: IntArray, x_start: FloatArray, n: int,
         out.fund[done] = fund[small] + dfd[small]
         out.sums[done] = sums[gs]
         out.floquet[done] = np.max(np.abs(np.linalg.eigvals(mono[gs])), axis=1)
-        fin = np.zeros(act.size, dtype=np.bool_)
-        fin[g[small]] = True
-        act = act[~(fin | fail)]
+        stop[gs] = True
+        act = act[~stop]
     return out
 
 
