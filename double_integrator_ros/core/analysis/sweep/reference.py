@@ -136,7 +136,7 @@ def _period(eq: _Eq1, x0: FloatArray, rtol: float, scale: FloatArray,
 def radau_orbit(params: IntegratorParams, freq_hz: float, amplitude: float = 1.0, *,
                 rtol: float = 1e-8, x_start: npt.ArrayLike | None = None,
                 tol: float = 1e-8, max_newton: int = 30, fd_step: float = 1e-3,
-                stall_tol: float = 1e-6) -> RadauOrbit:
+                stall_tol: float = 1e-5) -> RadauOrbit:
     """The periodic orbit of eq. 1 for ``a = A sin(2 pi f t)`` by Newton on Radau's map.
 
     Parameters
@@ -152,7 +152,8 @@ def radau_orbit(params: IntegratorParams, freq_hz: float, amplitude: float = 1.0
         Newton stops when a step is below ``tol`` of the ideal state sizes; after
         ``max_newton`` steps it accepts a last step below ``stall_tol`` (the noise of
         Radau's map, amplified by Newton's matrix near a multiplier of 1, can keep the
-        steps above ``tol``; ``last_step`` reports it).
+        steps above ``tol``; ``last_step`` reports it).  A start that far off the orbit
+        moves the harmonic by about that fraction: 1e-5 is 1e-4 dB.
     max_newton, fd_step
         Most Newton steps; finite-difference step of the monodromy matrix (relative to
         the ideal sizes; it is recomputed at the first three steps, then kept).
