@@ -28,7 +28,6 @@ Usage: ``.venv/bin/python bench/orbit.py [--quick] [--workers 2] [--cache radau.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import statistics
@@ -181,8 +180,7 @@ def refinement_table(quick: bool) -> None:
     """Converged column minus a tighter orbit sweep on another step sequence, per curve."""
     plan = freq_plan(quick)
     o = plan.orbit
-    tight = dataclasses.replace(o, samples0=48, tol_db=o.tol_db / 10, tol_deg=o.tol_deg / 10,
-                                levels=o.levels + 2)
+    tight = o.refined()
     print(f'\nconverged minus a tighter orbit sweep (N from {tight.samples0}, tolerance '
           f'{tight.tol_db:g} dB / {tight.tol_deg:g} deg), max over the converged grid:')
     worst = np.zeros(2)

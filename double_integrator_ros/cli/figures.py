@@ -15,7 +15,8 @@ Figures: Fig. 1 (alpha3 in {0.3, 0.5, 1} x R in {3, 4, 5}, k = (0.1, 0.1, 1), A_
 Fig. 2 (alpha3 = 0.3, R = 3, A_m in {5, 1, 0.5}), Figs. 3-6 (Section IV, 20 s and 2000 s,
 alpha3 = 0.3 and 1).  ``summary.md`` (and ``summary.json``) give the numbers of the run
 and where and why the two columns differ.  ``--quick`` runs a coarse grid (for tests).
-``--doc PATH`` also runs the tuning example and writes the whole reproduction page
+``--doc PATH`` also runs the tuning example and the converged columns' refinement
+cross-check, and writes the whole reproduction page
 (``docs/paper_reproduction.md``), with the independent Radau table of ``bench/orbit.py``
 when ``--radau-json`` names it.
 
@@ -47,6 +48,7 @@ from ..core.analysis.reproduction import (
     fig1_params,
     fig2_params,
     freq_plan,
+    refined_sweeps,
     render_reproduction_doc,
     render_summary,
 )
@@ -152,6 +154,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     c0 = time.process_time()
     tuned = None
     t_tune = None
+    refined = None
     try:
         freq = freq_figures(out, quick=args.quick) if args.only in (None, 'freq') else {}
         tim = (time_figures(out, long_s=QUICK_LONG_S if args.quick else LONG_S)
@@ -160,13 +163,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             t1 = time.perf_counter()
             tuned = tune(TuneSpec(**TUNE_EXAMPLE))
             t_tune = time.perf_counter() - t1
+            t_ref = time.perf_counter()
+            refined = refined_sweeps(FiguresRun(quick=bool(args.quick), frequency=freq))
+            t_ref = time.perf_counter() - t_ref
     except (IntegratorError, ConfigError) as err:
         print(f'figures: error: {err}', file=sys.stderr)
         return 2
     run = FiguresRun(quick=bool(args.quick), frequency=freq, time=tim,
                      seconds_total=time.perf_counter() - t0,
                      cpu_seconds=time.process_time() - c0, load_average=os.getloadavg()[0],
-                     n_cpus=os.cpu_count(), tune_seconds=t_tune)
+                     n_cpus=os.cpu_count(), tune_seconds=t_tune,
+                     refine_seconds=None if refined is None else t_ref)
     (out / 'summary.json').write_text(json.dumps(run.to_json(), indent=2, default=float)
                                       + '\n')
     (out / 'summary.md').write_text(render_summary(run))
@@ -175,7 +182,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             args.doc.parent.mkdir(parents=True, exist_ok=True)
             args.doc.write_text(render_reproduction_doc(run, command=_command(args),
-                                                        tune=tuned, radau=radau))
+                                                        tune=tuned, radau=radau,
+                                                        refined=refined))
         except OSError as err:
             print(f'figures: error: cannot write {args.doc}: {err}', file=sys.stderr)
             return 2

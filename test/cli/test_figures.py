@@ -131,6 +131,7 @@ def test_doc_page_is_the_run(quick_run):
                  '## Cost of this run'):
         assert head in doc, head
     assert 'feasible: alpha3 = ' in doc      # the tuning example's own lines
+    assert "a refinement ten times tighter on another step sequence" in doc
     assert s['cpu_seconds'] > 0
 
 

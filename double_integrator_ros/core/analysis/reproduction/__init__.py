@@ -33,7 +33,7 @@ from .frequency import (
     freq_plan,
     orbit_evidence,
 )
-from .report import TUNE_EXAMPLE, RadauRow, render_reproduction_doc
+from .report import TUNE_EXAMPLE, RadauRow, refined_sweeps, render_reproduction_doc
 from .summary import FiguresRun, render_summary
 from .time_domain import (
     MAX_HALVINGS,
@@ -55,5 +55,5 @@ __all__ = [
     'RadauRow', 'RmsWindow',
     'TimeComparison', 'UnstableCurve', 'compare_figure', 'compare_time', 'converge_time',
     'converged_sweep', 'fig1_params', 'fig2_params', 'freq_plan', 'orbit_evidence',
-    'render_reproduction_doc', 'render_summary',
+    'refined_sweeps', 'render_reproduction_doc', 'render_summary',
 ]

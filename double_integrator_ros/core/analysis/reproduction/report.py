@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sweep import SIGNALS, wrap_deg
+from ..sweep import SIGNALS, OrbitSweep, orbit_sweep, wrap_deg
 from ..tuning import TuneResult
 from .frequency import FigureComparison
 from .summary import FiguresRun, freq_findings, freq_section, scenario_intro, time_section
@@ -47,6 +47,34 @@ class RadauRow:
             p = tuple(float(v) for v in r['phase_deg'])    # type: ignore[attr-defined]
             out.append(cls(a3, big_r, f, g, p))            # type: ignore[arg-type]
         return out
+
+
+def refined_sweeps(run: FiguresRun) -> dict[str, OrbitSweep]:
+    """The converged column of each Bode figure again, with :meth:`OrbitOptions.refined`.
+
+    The cross-check of the step refinement (what the alpha3 = 0.3 curves rest on).
+    """
+    out = {}
+    for name, fig in run.frequency.items():
+        cs = fig.converged
+        out[name] = orbit_sweep(list(cs.params), cs.amplitudes, cs.freq_hz,
+                                cs.options.refined())
+    return out
+
+
+def _refinement_check(run: FiguresRun, refined: dict[str, OrbitSweep]
+                      ) -> tuple[float, float, float, float]:
+    """Max |converged - refined| (dB, deg) over every point, and over the alpha3 < 0.5 ones."""
+    worst = np.zeros(4)
+    for name, tight in refined.items():
+        cs = run.frequency[name].converged
+        dg = np.abs(cs.gain_db - tight.gain_db)
+        dp = np.abs(wrap_deg(cs.phase_deg - tight.phase_deg))
+        low = np.array([p.alpha3 < 0.5 for p in cs.params])
+        worst = np.maximum(worst, [np.nanmax(dg), np.nanmax(dp),
+                                   np.nanmax(dg[low], initial=0.0),
+                                   np.nanmax(dp[low], initial=0.0)])
+    return float(worst[0]), float(worst[1]), float(worst[2]), float(worst[3])
 
 
 def _fmt(v: float, nd: int = 3) -> str:
@@ -100,8 +128,8 @@ def _header(run: FiguresRun, command: str) -> list[str]:
         "Its text is in "
         '`double_integrator_ros/core/analysis/reproduction/report.py`; every number comes '
         'from that run, except the independent Radau orbits of the converged check, which '
-        '`bench/orbit.py --cache bench/radau_fig1.json` computes (about an hour of one core) '
-        'and `--radau-json` reads.', '',
+        '`bench/orbit.py --cache bench/radau_fig1.json` computes (about half an hour of one '
+        'core) and `--radau-json` reads.', '',
         'It explains what `figures`, `simulate` and `tune` compute and what they found about '
         'X. Wang, "Frequency-Domain Analysis of Nonlinear and Linear Integrators".', '',
         '```bash',
@@ -132,7 +160,8 @@ def _truth(run: FiguresRun) -> list[str]:
         '`SineSum.integral_from` in `core/analysis/signals.py`.', '']
 
 
-def _two_columns(run: FiguresRun, radau: Sequence[RadauRow] | None) -> list[str]:
+def _two_columns(run: FiguresRun, radau: Sequence[RadauRow] | None,
+                 refined: dict[str, OrbitSweep] | None) -> list[str]:
     lines = ['## Two columns for every figure', '',
              "* **paper**: the paper's own procedure - explicit Euler at h = 1 ms "
              '(`x[k+1] = x[k] + h f(x[k], a[k])`), and for the Bode plots the `paper` '
@@ -190,15 +219,19 @@ def _two_columns(run: FiguresRun, radau: Sequence[RadauRow] | None) -> list[str]
                 'points within ' + ', '.join(
                     f'{s} {_fmt(wg[j], 2)} dB / {_fmt(wp[j], 2)} deg'
                     for j, s in enumerate(SIGNALS)))
-    nl3 = [ip for ip, p in enumerate(cs.params) if p.alpha3 < 0.5]
-    if nl3:
+    if refined:
+        rg, rp, lg, lp = _refinement_check(run, refined)
+        tight = next(iter(refined.values())).options
         checks.append(
-            'Radau stalls on the |e|^0.3 law, so the alpha3 = 0.3 sets rest on the step '
-            f'refinement (last move at most {_fmt(float(np.nanmax(np.abs(cs.check_db[nl3]))))}'
-            f' dB / {_fmt(float(np.nanmax(np.abs(cs.check_deg[nl3]))))} deg; a ten times '
-            'tighter refinement moves them by less than the tolerance), on the homogeneity law '
-            'of eq. 1 (exact on the orbits, to 1e-8 dB) and on the linear limit (the '
-            'nonlinear code path at alpha3 = 1 - 1e-9 gives eq. 12): `test/core/test_orbit.py`')
+            f'a refinement ten times tighter on another step sequence (N from '
+            f'{tight.samples0}, tolerance {tight.tol_db:g} dB / {tight.tol_deg:g} deg) moves '
+            f'the converged curves of Figs. 1-2 by at most {_fmt(rg, 2)} dB / {_fmt(rp, 2)} '
+            f'deg ({_fmt(lg, 2)} dB / {_fmt(lp, 2)} deg on the alpha3 = 0.3 curves, which '
+            'rest on it: Radau stalls on the |e|^0.3 law)')
+    checks.append(
+        'and the test suite (`test/core/test_orbit.py`) holds the orbits to the homogeneity '
+        'law of eq. 1 (exact on them, to 1e-8 dB) and to the linear limit (the nonlinear '
+        'code path at alpha3 = 1 - 1e-9 gives eq. 12)')
     if checks:
         lines.append('  Independent checks: ' + '; '.join(checks) + '.')
     if any(e.n_unstable for e in ev):
@@ -266,13 +299,20 @@ def _cost(run: FiguresRun) -> list[str]:
                      f'{r.seconds:.1f} s.')
     if run.tune_seconds is not None:
         lines.append(f'- tuning example: {run.tune_seconds:.1f} s.')
+    if run.refine_seconds is not None:
+        lines.append(f'- refinement cross-check of the converged columns: '
+                     f'{run.refine_seconds:.1f} s.')
     return lines + ['']
 
 
 def render_reproduction_doc(run: FiguresRun, *, command: str, tune: TuneResult | None = None,
-                            radau: Sequence[RadauRow] | None = None) -> str:
-    """The markdown of ``docs/paper_reproduction.md`` (every number from the arguments)."""
-    lines = _header(run, command) + _truth(run) + _two_columns(run, radau)
+                            radau: Sequence[RadauRow] | None = None,
+                            refined: dict[str, OrbitSweep] | None = None) -> str:
+    """The markdown of ``docs/paper_reproduction.md`` (every number from the arguments).
+
+    ``refined``: :func:`refined_sweeps` of the run (the refinement cross-check).
+    """
+    lines = _header(run, command) + _truth(run) + _two_columns(run, radau, refined)
     if run.frequency:
         lines += ['## Findings', '', '### Figs. 1-2: frequency sweeps', '']
         for name in ('fig1', 'fig2'):
@@ -281,6 +321,7 @@ def render_reproduction_doc(run: FiguresRun, *, command: str, tune: TuneResult |
                           for s in freq_section(name, run.frequency[name])]
         lines += [f'#{s}' if s.startswith('### ') else s for s in freq_findings(run.frequency)]
     if run.time:
-        lines += [f'#{s}' if s.startswith('## ') else s for s in time_section(run.time)]
+        lines += [f'#{s}' if s.startswith('## ') else s
+                  for s in time_section(run.time, intro=False)]
     lines += _tuning(tune) + _cost(run)
     return '\n'.join(lines).rstrip('\n') + '\n'

@@ -42,6 +42,7 @@ class FiguresRun:
     load_average: float | None = None      # 1-minute load average at the end of the run
     n_cpus: int | None = None
     tune_seconds: float | None = None      # the tuning example of the docs page, if run
+    refine_seconds: float | None = None    # the refinement cross-check of the docs page
 
     def to_json(self) -> dict[str, Any]:
         """The numbers as ``summary.json`` stores them."""
@@ -258,10 +259,14 @@ def scenario_intro(r: TimeComparison) -> str:
         f"{_fmt(r.x2_error_start_mps)} m/s off.")
 
 
-def time_section(res: dict[str, TimeComparison]) -> list[str]:
-    """Markdown lines of Figs. 3-6: RMS table, step halving, drift, chattering."""
+def time_section(res: dict[str, TimeComparison], intro: bool = True) -> list[str]:
+    """Markdown lines of Figs. 3-6: RMS table, step halving, drift, chattering.
+
+    ``intro``: open with the scenario's paragraph (:func:`scenario_intro`).
+    """
     first = next(iter(res.values()))
-    lines = ['## Figs. 3-6: Section IV time-domain scenario', '', scenario_intro(first), '',
+    lines = ['## Figs. 3-6: Section IV time-domain scenario', '',
+             *([scenario_intro(first), ''] if intro else []),
              '| alpha3 | column | window [s] | RMS x1 [m] | RMS x2 [m/s] | RMS x3 [m/s^2] |',
              '|---|---|---|---|---|---|']
     for r in res.values():

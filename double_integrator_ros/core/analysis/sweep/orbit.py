@@ -35,6 +35,7 @@ THD, R^2 and offset of the finest level's period.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -110,6 +111,15 @@ class OrbitOptions:
     def samples(self, level: int) -> int:
         """Samples per period at ``level`` (0-based)."""
         return self.samples0 * 2 ** level
+
+    def refined(self) -> OrbitOptions:
+        """The cross-check of these settings: another step sequence, ten times tighter.
+
+        N starts at 1.5 ``samples0``, the tolerances are a tenth, two more levels.
+        """
+        return dataclasses.replace(self, samples0=self.samples0 * 3 // 2,
+                                   tol_db=self.tol_db / 10.0, tol_deg=self.tol_deg / 10.0,
+                                   levels=self.levels + 2)
 
 
 @dataclass
