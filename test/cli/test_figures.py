@@ -18,10 +18,19 @@ EXPECTED = ['fig1.png', 'fig1_paper.csv', 'fig1_converged.csv', 'fig1_convergenc
             'fig6_halving.png', 'summary.md', 'summary.json']
 
 
+#: One Radau row in bench/orbit.py's cache format (values made up: only the plumbing is tested).
+RADAU = [{'key': [0.5, 5.0, 10.1], 'gain_db': [-36.0, -16.0, 0.0],
+          'phase_deg': [-179.0, -89.0, 1.0], 'floquet': 0.99, 'newton': 2, 'seconds': 1.0},
+         {'key': [0.5, 5.0, 99.6], 'error': 'did not converge', 'seconds': 1.0}]
+
+
 @pytest.fixture(scope='module')
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp('figs')
-    assert cli.main(['--out', str(out), '--quick']) == 0
+    radau = out / 'radau.json'
+    radau.write_text(json.dumps(RADAU))
+    assert cli.main(['--out', str(out), '--quick', '--doc', str(out / 'doc.md'),
+                     '--radau-json', str(radau)]) == 0
     return out
 
 
@@ -50,10 +59,15 @@ def test_summary_numbers_are_consistent(quick_run):
     s = json.loads((quick_run / 'summary.json').read_text())
     assert s['quick'] is True
     f1 = s['frequency']['fig1']
-    # the converged linear curves agree with the analytic eq. 12 (independent check);
-    # the quick grid's coarse steps leave ~0.07 dB, the full run is checked in docs
-    assert f1['converged_vs_eq12']['gain_db'] < 0.2
-    assert f1['converged_vs_eq12']['phase_deg'] < 0.5
+    # the converged linear curves agree with the analytic eq. 12 (independent check) to
+    # the orbit estimator's refinement tolerance, in the quick run as in the full one
+    orbit = f1['orbit']
+    assert f1['converged_vs_eq12']['gain_db'] < orbit['tol_db']
+    assert f1['converged_vs_eq12']['phase_deg'] < orbit['tol_deg']
+    for fig in s['frequency'].values():
+        ev = fig['evidence']
+        assert fig['converged'] and ev['n_not_converged'] == 0
+        assert ev['check_max_db'] < orbit['tol_db'] and ev['check_max_deg'] < orbit['tol_deg']
     for c in f1['chatter']:
         p = IntegratorParams.from_R(c['R'], alpha3=c['alpha3'])
         assert c['predicted'] == pytest.approx(chatter_prediction(p, 1e-3))
@@ -92,9 +106,39 @@ def test_converged_csv_columns(quick_run):
     g = np.array([float(r['gain_db']) for r in lin])
     e = np.array([float(r['eq12_gain_db']) for r in lin])
     assert np.all(np.isfinite(e))
-    assert np.max(np.abs(g - e)) < 0.2
+    assert np.max(np.abs(g - e)) < 1e-3
     nl = [r for r in rows if float(r['alpha3']) != 1.0]
     assert all(r['eq12_gain_db'] == 'nan' for r in nl)
+    assert {r['method'] for r in rows} == {'implicit-orbit'}
+    assert {r['estimator'] for r in rows} == {'orbit'}
+    assert all(int(r['samples_per_period']) >= 32 for r in rows)
+    assert all(np.isfinite(float(r['floquet_max'])) for r in rows)
+    assert max(abs(float(r['check_db'])) for r in rows) < 1e-3
+
+
+def test_doc_page_is_the_run(quick_run):
+    doc = (quick_run / 'doc.md').read_text()
+    s = json.loads((quick_run / 'summary.json').read_text())
+    # the command that regenerates it, at the top
+    head = doc.split('```', 2)[1]
+    assert f"figures --out {quick_run} --quick --doc {quick_run / 'doc.md'}" in head
+    assert '--radau-json' in head and 'QUICK run' in doc
+    ev = s['frequency']['fig1']['evidence']
+    assert f"{ev['samples_per_period_max']}" in doc
+    assert 'independent orbit' in doc and 'at 1 points within' in doc
+    for head in ('## What "truth" means in Section IV', '## Two columns for every figure',
+                 '#### fig1', '#### fig2', '### Figs. 3-6', '## Tuning (`tune`)',
+                 '## Cost of this run'):
+        assert head in doc, head
+    assert 'feasible: alpha3 = ' in doc      # the tuning example's own lines
+    assert "a refinement ten times tighter on another step sequence" in doc
+    assert s['cpu_seconds'] > 0
+
+
+def test_doc_needs_every_figure(tmp_path, capsys):
+    assert cli.main(['--out', str(tmp_path), '--only', 'freq', '--doc',
+                     str(tmp_path / 'd.md')]) == 2
+    assert '--doc needs every figure' in capsys.readouterr().err
 
 
 def test_unwritable_out_is_an_error(tmp_path, capsys):
