@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.estimation.pipeline import OUTPUT_FIELDS, ImuPipeline, PipelineOutput
+from ..core.estimation.pipeline import ImuPipeline, PipelineOutput
 from ..msgcodec import ImuBatch
 from .progress import progress_bar
 
@@ -60,11 +60,7 @@ def run_pipeline(imu: ImuBatch, config: IntegratorSettings, progress: bool = Fal
                                   imu.angular_velocity_rad_s[s:e]))
         bar.update(e - s)
     bar.close()
-    if len(parts) == 1:
-        out = parts[0]
-    else:
-        out = PipelineOutput(*(np.concatenate([getattr(p, f) for p in parts])
-                               for f in OUTPUT_FIELDS))
+    out = PipelineOutput.concatenate(parts)
     return ReplayRun(out, pipe.counters(), config, pipe.last_bias_refusal)
 
 

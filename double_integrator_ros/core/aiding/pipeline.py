@@ -356,21 +356,13 @@ class AidedPipeline:
             run(k, n)
         if n:
             self._max_stamp = max(self._max_stamp, int(running[-1]))
-        return _concat_p(parts_p), _concat_a(parts_a)
+        return PipelineOutput.concatenate(parts_p), _concat_a(parts_a)
 
     def counters(self) -> dict[str, int]:
         """The observer's per-source counts plus rows refused as future, alignments."""
         out = self.observer.counters()
         out.update(self._counts)
         return out
-
-
-def _concat_p(parts: list[PipelineOutput]) -> PipelineOutput:
-    from ..estimation.pipeline import OUTPUT_FIELDS
-    if len(parts) == 1:
-        return parts[0]
-    return PipelineOutput(*(np.concatenate([getattr(p, f) for p in parts])
-                            for f in OUTPUT_FIELDS))
 
 
 def _concat_a(parts: list[AidedOutput]) -> AidedOutput:

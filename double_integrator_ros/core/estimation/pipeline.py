@@ -152,6 +152,14 @@ class PipelineOutput:
         """True where the sample was accepted."""
         return ~pk.IS_REJECT[self.status]
 
+    @staticmethod
+    def concatenate(parts: Sequence[PipelineOutput]) -> PipelineOutput:
+        """The outputs of consecutive calls as one (the chunks of a run, in order)."""
+        if len(parts) == 1:
+            return parts[0]
+        return PipelineOutput(*(np.concatenate([getattr(p, f) for p in parts])
+                                for f in PipelineOutput.__dataclass_fields__))
+
 
 #: The :class:`PipelineOutput` fields, in order (concatenating chunks).
 OUTPUT_FIELDS = tuple(PipelineOutput.__dataclass_fields__)
